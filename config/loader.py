@@ -1,0 +1,131 @@
+"""YAML configuration (shared by autopilot/ and sitl/): loading and validation with errors that name the file and the key.
+
+Every gain, limit and geometry is data under ``config/``. Loaders call the ``number`` /
+``vec4`` / ``section`` helpers so that a missing, non-numeric or out-of-range value fails at
+load with a message such as ``config/vehicles/lingrui.yaml: key 'mass_kg' is missing``.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from config import CONFIG_DIR
+
+
+class ConfigError(ValueError):
+    """A configuration file is missing, malformed, or holds an invalid value."""
+
+
+def load_yaml(path: str | Path) -> dict:
+    """Read one YAML mapping; a missing file or a non-mapping document is a ConfigError."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    return data
+
+
+def config_path(kind: str, name: str) -> Path:
+    """``config_path('vehicles', 'lingrui')`` -> config/vehicles/lingrui.yaml; a path passes through."""
+    candidate = Path(name)
+    if candidate.suffix in (".yaml", ".yml") and candidate.exists():
+        return candidate
+    path = CONFIG_DIR / kind / f"{name}.yaml"
+    if not path.exists():
+        known = sorted(p.stem for p in (CONFIG_DIR / kind).glob("*.yaml"))
+        raise ConfigError(f"{path}: no {kind} config named '{name}' (known: {', '.join(known)})")
+    return path
+
+
+class Section:
+    """A mapping read from ``path`` at ``prefix``: typed getters raise ConfigError naming the key."""
+
+    def __init__(self, data: Mapping[str, Any], path: str | Path, prefix: str = ""):
+        self.data = data
+        self.path = path
+        self.prefix = prefix
+
+    def _key(self, key: str) -> str:
+        return f"{self.prefix}{key}"
+
+    def fail(self, key: str, problem: str) -> ConfigError:
+        return ConfigError(f"{self.path}: key '{self._key(key)}' {problem}")
+
+    def has(self, key: str) -> bool:
+        return key in self.data and self.data[key] is not None
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        if key not in self.data:
+            if default is ...:
+                raise self.fail(key, "is missing")
+            return default
+        return self.data[key]
+
+    def section(self, key: str, default: Any = ...) -> "Section":
+        value = self.raw(key, default)
+        if value is None:
+            value = {}
+        if not isinstance(value, Mapping):
+            raise self.fail(key, f"must be a mapping, got {type(value).__name__}")
+        return Section(value, self.path, self._key(key) + ".")
+
+    def number(self, key: str, default: Any = ..., *, minimum: float | None = None,
+               maximum: float | None = None, positive: bool = False) -> float:
+        return self._check_number(key, self.raw(key, default), minimum, maximum, positive)
+
+    def _check_number(self, key: str, value: Any, minimum, maximum, positive) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(key, f"must be finite, got {value!r}")
+        if positive and value <= 0.0:
+            raise self.fail(key, f"must be > 0, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.fail(key, f"must be >= {minimum}, got {value!r}")
+        if maximum is not None and value > maximum:
+            raise self.fail(key, f"must be <= {maximum}, got {value!r}")
+        return value
+
+    def vector(self, key: str, length: int, default: Any = ..., *, positive: bool = False,
+               minimum: float | None = None) -> tuple[float, ...]:
+        """A list of ``length`` numbers; a scalar is broadcast to every axis."""
+        value = self.raw(key, default)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value] * length
+        if not isinstance(value, (list, tuple)) or len(value) != length:
+            raise self.fail(key, f"must be a number or a list of {length} numbers, got {value!r}")
+        return tuple(self._check_number(f"{key}[{i}]", v, minimum, None, positive)
+                     for i, v in enumerate(value))
+
+    def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise self.fail(key, f"must be a string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise self.fail(key, f"must be one of {', '.join(choices)}, got {value!r}")
+        return value
+
+    def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, f"must be an integer, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.fail(key, f"must be >= {minimum}, got {value!r}")
+        return value
+
+
+def open_config(kind: str, name: str) -> Section:
+    """Load ``config/<kind>/<name>.yaml`` (or a YAML path) as a top-level Section."""
+    path = config_path(kind, name)
+    return Section(load_yaml(path), path)
