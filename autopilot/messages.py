@@ -28,3 +28,59 @@ class VehicleState:
     eta: Vec4
     nu: Vec4
     nu_r: Vec4
+
+
+# ---------------------------------------------------------------- sensor input (DESIGN 4.1)
+# Decoded from MAVLink (SITL) or drivers (the Pi). Body frame FRD, NED, SI units; time_s is the
+# sensor's own time (the lockstep clock), never the wall clock.
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(slots=True)
+class ImuSample:
+    time_s: float
+    gyro_radps: Vec3                  # body rates p, q, r
+    accel_mps2: Vec3                  # specific force (gravity included: at rest (0, 0, -9.81))
+    mag_gauss: Vec3 | None = None     # body-frame field; None when not updated in this sample
+
+
+@dataclass(slots=True)
+class DepthSample:
+    time_s: float
+    depth_m: float                    # positive down, from absolute pressure (DESIGN 2)
+
+
+@dataclass(slots=True)
+class PositionFix:
+    """Horizontal position in the local NED frame around home (GPS near the surface, or an
+    acoustic fix such as USBL at depth)."""
+
+    time_s: float
+    north_m: float
+    east_m: float
+    sigma_m: float                    # 1-sigma horizontal accuracy
+    source: str = "gps"               # "gps" | "usbl"
+
+
+@dataclass(slots=True)
+class DvlVelocity:
+    """Body-frame velocity from a DVL: over the ground (bottom track) or through the water
+    (water track: the paper's nu_r, Sec. 3.4)."""
+
+    time_s: float
+    velocity_mps: Vec3
+    bottom_track: bool                # True: over ground; False: relative to the water
+    sigma_mps: float
+
+
+@dataclass(slots=True)
+class Estimate:
+    """Estimator output: the state the controller sees, the current, and the uncertainty."""
+
+    time_s: float
+    state: VehicleState
+    current_ned: Vec3                 # v_c estimate (m/s)
+    position_sigma_m: float           # 1-sigma horizontal position uncertainty
+    heading_sigma_rad: float
+    position_valid: bool              # False once dead reckoning has drifted past its limit

@@ -188,3 +188,106 @@ def n_function(p: VehicleParams) -> Callable[[float, float, float, float], Vec4]
                 dm * u * v - (Nr + Nrr * abs(r)) * r)
 
     return n
+
+
+# ---------------------------------------------------------------- thrusters and frame
+
+@dataclass(frozen=True)
+class ThrusterCurve:
+    """Normalised command in [-1, 1] -> steady thrust (N), T200-class shape:
+    |F| = F_max ((|cmd| - deadband) / (1 - deadband))^exponent beyond the deadband, with
+    separate forward (cmd > 0) and reverse limits. exponent 1 and deadband 0 is a linear,
+    ideal thruster (the paper's "nonlinear response of the thruster is not considered")."""
+
+    max_forward_n: float
+    max_reverse_n: float
+    deadband: float = 0.0
+    exponent: float = 1.0
+    time_constant_s: float = 0.0      # first-order lag of the thrust response (0: none)
+
+    def thrust_n(self, command: float) -> float:
+        mag = abs(command)
+        if mag <= self.deadband:
+            return 0.0
+        x = min(1.0, (mag - self.deadband) / (1.0 - self.deadband)) ** self.exponent
+        return x * self.max_forward_n if command > 0.0 else -x * self.max_reverse_n
+
+    def command(self, thrust_n: float) -> float:
+        """Inverse of thrust_n (clipped to the limits): the command that gives ``thrust_n``."""
+        if thrust_n == 0.0:
+            return 0.0
+        limit = self.max_forward_n if thrust_n > 0.0 else self.max_reverse_n
+        x = min(1.0, abs(thrust_n) / limit) ** (1.0 / self.exponent)
+        mag = self.deadband + (1.0 - self.deadband) * x
+        return mag if thrust_n > 0.0 else -mag
+
+
+@dataclass(frozen=True)
+class Thruster:
+    name: str
+    position_m: tuple[float, float, float]      # body FRD, from the origin of the body frame
+    direction: tuple[float, float, float]       # unit thrust direction for a positive command
+    curve: ThrusterCurve
+
+    @property
+    def column(self) -> Vec4:
+        """Its column of the allocation matrix: [X, Y, Z, N] per newton of thrust."""
+        (rx, ry, _), (dx, dy, dz) = self.position_m, self.direction
+        return (dx, dy, dz, rx * dy - ry * dx)
+
+
+@dataclass(frozen=True)
+class Frame:
+    name: str
+    thrusters: tuple[Thruster, ...]
+
+    @property
+    def B(self) -> np.ndarray:
+        """Allocation (configuration) matrix, tau = B f: 4 x n."""
+        return np.array([t.column for t in self.thrusters]).T
+
+    @property
+    def lower_n(self) -> np.ndarray:
+        return np.array([-t.curve.max_reverse_n for t in self.thrusters])
+
+    @property
+    def upper_n(self) -> np.ndarray:
+        return np.array([t.curve.max_forward_n for t in self.thrusters])
+
+
+def _curve(sec, base: ThrusterCurve | None = None) -> ThrusterCurve:
+    get = (lambda key: sec.number(key, getattr(base, key))) if base else sec.number
+    curve = ThrusterCurve(max_forward_n=get("max_forward_n"), max_reverse_n=get("max_reverse_n"),
+                          deadband=get("deadband"), exponent=get("exponent"),
+                          time_constant_s=get("time_constant_s"))
+    if curve.max_forward_n <= 0 or curve.max_reverse_n <= 0 or curve.exponent <= 0:
+        raise sec.fail("max_forward_n", "limits and exponent must be > 0")
+    if not 0.0 <= curve.deadband < 1.0 or curve.time_constant_s < 0.0:
+        raise sec.fail("deadband", "deadband must be in [0, 1) and time_constant_s >= 0")
+    return curve
+
+
+def load_frame(name: str = "vectored6") -> Frame:
+    """Load ``config/frames/<name>.yaml``: a default thruster curve and the thrusters' geometry;
+    the allocation matrix must reach all four degrees of freedom."""
+    cfg = open_config("frames", name)
+    base = _curve(cfg.section("thruster_model"))
+    items = cfg.raw("thrusters")
+    if not isinstance(items, list) or not items:
+        raise cfg.fail("thrusters", "must be a non-empty list")
+    thrusters = []
+    for i, item in enumerate(items):
+        if not isinstance(item, dict):
+            raise cfg.fail(f"thrusters[{i}]", "must be a mapping")
+        sec = type(cfg)(item, cfg.path, f"thrusters[{i}].")
+        direction = np.array(sec.vector("direction", 3))
+        norm = float(np.linalg.norm(direction))
+        if norm < 1e-9:
+            raise sec.fail("direction", "must not be zero")
+        thrusters.append(Thruster(name=sec.string("name"), position_m=sec.vector("position_m", 3),
+                                  direction=tuple(direction / norm),  # type: ignore[arg-type]
+                                  curve=_curve(sec.section("curve", {}), base)))
+    frame = Frame(cfg.string("name"), tuple(thrusters))
+    if np.linalg.matrix_rank(frame.B) < 4:
+        raise ConfigError(f"{cfg.path}: thrusters do not reach all of surge, sway, heave, yaw")
+    return frame
