@@ -285,7 +285,7 @@ def load_frame(name: str = "vectored6") -> Frame:
         if norm < 1e-9:
             raise sec.fail("direction", "must not be zero")
         thrusters.append(Thruster(name=sec.string("name"), position_m=sec.vector("position_m", 3),
-                                  direction=tuple(direction / norm),  # type: ignore[arg-type]
+                                  direction=tuple(float(v) for v in direction / norm),
                                   curve=_curve(sec.section("curve", {}), base)))
     frame = Frame(cfg.string("name"), tuple(thrusters))
     if np.linalg.matrix_rank(frame.B) < 4:

@@ -8,7 +8,7 @@ from autopilot.model import COEFFICIENTS, Vec4
 from config.loader import ConfigError, Section, open_config
 from sitl.environment import CurrentConfig, Disturbance
 
-REFERENCES = ("helix", "comb")
+REFERENCES = ("helix", "comb", "hold")
 
 
 @dataclass(frozen=True)
@@ -27,6 +27,15 @@ class Scenario:
     tau_limit: Vec4 | None = None
     mismatch: dict = field(default_factory=dict)
     sweep_mps: tuple[float, ...] = ()
+    # The two-process SITL (issue 3): actuation, sensors, and what the autopilot runs.
+    frame: str = "direct4"
+    sensors: str = "ideal"
+    control_rate_hz: float = 1000.0
+    controller: str = "OSMC"
+    home_lat_deg: float = 0.0
+    home_lon_deg: float = 0.0
+    hold_eta: Vec4 | None = None      # the point a "hold" reference keeps
+    sensor_overrides: dict = field(default_factory=dict)   # merged over config/sensors/<sensors>
 
     def with_current_step(self, index: int, speed_mps: float) -> "Scenario":
         """A copy whose ``index``-th scheduled current step has the given speed (sweeps)."""
@@ -51,9 +60,21 @@ def _mismatch(sec: Section) -> dict:
     return factors
 
 
+def merged(base: dict, overrides: dict) -> dict:
+    """``base`` with ``overrides`` applied key by key, nested mappings merged (not replaced)."""
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 def load_scenario(name: str) -> Scenario:
     cfg = open_config("scenarios", name)
     initial = cfg.section("initial")
+    home = cfg.section("home", {})
     tau_limit = cfg.raw("tau_limit", None)
     sweep = cfg.raw("sweep_mps", [])
     if not isinstance(sweep, list):
@@ -73,7 +94,20 @@ def load_scenario(name: str) -> Scenario:
         tau_limit=None if tau_limit is None else cfg.vector("tau_limit", 4, positive=True),
         mismatch=_mismatch(cfg.section("mismatch", {})),
         sweep_mps=tuple(cfg.vector("sweep_mps", len(sweep), minimum=0.0)) if sweep else (),
+        frame=cfg.string("frame", "direct4"),
+        sensors=cfg.string("sensors", "ideal"),
+        control_rate_hz=cfg.number("control_rate_hz", 1000.0, positive=True),
+        controller=cfg.string("controller", "OSMC"),
+        home_lat_deg=home.number("lat_deg", 0.0, minimum=-90.0, maximum=90.0),
+        home_lon_deg=home.number("lon_deg", 0.0, minimum=-180.0, maximum=180.0),
+        hold_eta=cfg.vector("hold", 4) if cfg.has("hold") else None,  # type: ignore[arg-type]
+        sensor_overrides=dict(cfg.section("sensor_overrides", {}).data),
     )
+    if scenario.reference == "hold" and scenario.hold_eta is None:
+        raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")
+    if abs(round(1.0 / (scenario.control_rate_hz * scenario.dt_s)) * scenario.control_rate_hz
+           * scenario.dt_s - 1.0) > 1e-9:
+        raise ConfigError(f"{cfg.path}: control_rate_hz must divide the physics rate 1/dt_s")
     if scenario.dt_s > scenario.duration_s:
         raise ConfigError(f"{cfg.path}: dt_s must be shorter than duration_s")
     return scenario

@@ -20,6 +20,17 @@ class Controller(Protocol):
         """Clear integrators and adaptive state (on arming, mode change, or a new run)."""
         ...
 
+    def limited(self, tau_achieved: Vec4) -> None:
+        """What the thrusters could actually give of the last demand: axes where it fell short
+        hold their integrators next step (conditional-integration anti-windup)."""
+        ...
+
+
+def short_axes(tau: Vec4, tau_achieved: Vec4) -> tuple[bool, bool, bool, bool]:
+    """Per axis: did allocation fall short of the demand?"""
+    return tuple(abs(a - d) > 1e-6 * (1.0 + abs(d))  # type: ignore[return-value]
+                 for d, a in zip(tau, tau_achieved))
+
 
 class StepClock:
     """dt from successive sample times; the first sample (and a repeated or older one) gives 0."""

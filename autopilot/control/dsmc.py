@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.control.base import StepClock
+from autopilot.control.base import StepClock, short_axes
 from autopilot.control.gains import DSMCGains
 from autopilot.control.observer import CurrentObserver
 from autopilot.messages import ZERO4, Reference, Vec4, VehicleState
@@ -46,9 +46,14 @@ class DSMC:
         self.chi = [0.0] * 4         # int(Psi s_v) dt, Eq. 30
         self.v_re: Vec4 = ZERO4
         self.s_v: Vec4 = ZERO4
+        self.tau: Vec4 = ZERO4
+        self.hold = (False, False, False, False)   # body axes whose integrators are held
         self.current_estimate: Vec4 = ZERO4
         if self.observer is not None:
             self.observer.reset()
+
+    def limited(self, tau_achieved: Vec4) -> None:
+        self.hold = short_axes(self.tau, tau_achieved)
 
     @property
     def tau_d_estimate(self) -> Vec4:
@@ -80,12 +85,18 @@ class DSMC:
             vc0 = vc1 = vc2 = vc3 = vcd0 = vcd1 = vcd2 = vcd3 = 0.0
 
         # Outer loop, Eq. 20-25: w = J v_re = eta_d' + K eta_e + rho tanh(S_eta/sigma) - v_c_hat.
+        # Integrators hold on axes the thrusters could not serve last step (anti-windup; the
+        # paper assumes unlimited thrust): surge or sway short holds both x and y.
         e0, e1, e2, e3 = ed[0] - eta[0], ed[1] - eta[1], ed[2] - eta[2], ssa(ed[3] - eta[3])
         ie = self.int_eta_e
-        ie[0] += e0 * dt
-        ie[1] += e1 * dt
-        ie[2] += e2 * dt
-        ie[3] += e3 * dt
+        h0, h1, h2, h3 = self.hold
+        if not (h0 or h1):
+            ie[0] += e0 * dt
+            ie[1] += e1 * dt
+        if not h2:
+            ie[2] += e2 * dt
+        if not h3:
+            ie[3] += e3 * dt
         th0 = _tanh((e0 + K0 * ie[0]) * inv_sigma)
         th1 = _tanh((e1 + K1 * ie[1]) * inv_sigma)
         th2 = _tanh((e2 + K2 * ie[2]) * inv_sigma)
@@ -114,17 +125,20 @@ class DSMC:
         G0, G1, G2, G3 = g.Gamma
         ve0, ve1, ve2, ve3 = vre0 - ur, vre1 - vr, w2 - wr, w3 - rr
         iv, chi = self.int_v_e, self.chi
-        iv[0] += ve0 * dt
-        iv[1] += ve1 * dt
-        iv[2] += ve2 * dt
-        iv[3] += ve3 * dt
+        dt0, dt1, dt2, dt3 = (0.0 if h0 else dt), (0.0 if h1 else dt), (0.0 if h2 else dt), \
+            (0.0 if h3 else dt)
+        iv[0] += ve0 * dt0
+        iv[1] += ve1 * dt1
+        iv[2] += ve2 * dt2
+        iv[3] += ve3 * dt3
         sv0, sv1, sv2, sv3 = ve0 + Kv0 * iv[0], ve1 + Kv1 * iv[1], ve2 + Kv2 * iv[2], ve3 + Kv3 * iv[3]
-        chi[0] += P0 * sv0 * dt
-        chi[1] += P1 * sv1 * dt
-        chi[2] += P2 * sv2 * dt
-        chi[3] += P3 * sv3 * dt
+        chi[0] += P0 * sv0 * dt0
+        chi[1] += P1 * sv1 * dt1
+        chi[2] += P2 * sv2 * dt2
+        chi[3] += P3 * sv3 * dt3
         self.s_v = (sv0, sv1, sv2, sv3)
-        return (p.m11 * (dvre0 + Kv0 * ve0) + n0 + chi[0] + G0 * _tanh(sv0 * inv_theta),
-                p.m22 * (dvre1 + Kv1 * ve1) + n1 + chi[1] + G1 * _tanh(sv1 * inv_theta),
-                p.m33 * (wd2 + Kv2 * ve2) + n2 + chi[2] + G2 * _tanh(sv2 * inv_theta),
-                p.m44 * (wd3 + Kv3 * ve3) + n3 + chi[3] + G3 * _tanh(sv3 * inv_theta))
+        self.tau = (p.m11 * (dvre0 + Kv0 * ve0) + n0 + chi[0] + G0 * _tanh(sv0 * inv_theta),
+                    p.m22 * (dvre1 + Kv1 * ve1) + n1 + chi[1] + G1 * _tanh(sv1 * inv_theta),
+                    p.m33 * (wd2 + Kv2 * ve2) + n2 + chi[2] + G2 * _tanh(sv2 * inv_theta),
+                    p.m44 * (wd3 + Kv3 * ve3) + n3 + chi[3] + G3 * _tanh(sv3 * inv_theta))
+        return self.tau

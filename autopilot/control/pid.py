@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.control.base import StepClock
+from autopilot.control.base import StepClock, short_axes
 from autopilot.control.gains import PIDGains
 from autopilot.messages import Reference, Vec4, VehicleState
 from autopilot.model import VehicleParams, ssa
@@ -26,6 +26,11 @@ class CascadedPID:
         self.clock = StepClock()
         self.integral = [0.0] * 4       # m/s^2 (already times vel_I)
         self.v_err_last: list[float] | None = None
+        self.tau = (0.0, 0.0, 0.0, 0.0)
+        self.hold = (False, False, False, False)
+
+    def limited(self, tau_achieved: Vec4) -> None:
+        self.hold = short_axes(self.tau, tau_achieved)
 
     def step(self, t: float, ref: Reference, state: VehicleState) -> Vec4:
         dt = self.clock.dt(t)
@@ -43,8 +48,11 @@ class CascadedPID:
         a = [0.0] * 4
         for i in range(4):
             bound = g.vel_IMAX[i]
-            self.integral[i] = min(bound, max(-bound, self.integral[i] + g.vel_I[i] * v_err[i] * dt))
+            if not self.hold[i]:
+                self.integral[i] = min(bound, max(-bound,
+                                                  self.integral[i] + g.vel_I[i] * v_err[i] * dt))
             d_term = g.vel_D[i] * (v_err[i] - last[i]) / dt if dt > 0.0 else 0.0
             a[i] = a_ff[i] + g.vel_P[i] * v_err[i] + self.integral[i] + d_term
         p = self.p
-        return (p.m11 * a[0], p.m22 * a[1], p.m33 * a[2] + p.g_z, p.m44 * a[3])
+        self.tau = (p.m11 * a[0], p.m22 * a[1], p.m33 * a[2] + p.g_z, p.m44 * a[3])
+        return self.tau

@@ -33,6 +33,9 @@ class SMC:
     def reset(self) -> None:
         self.clock = StepClock()
 
+    def limited(self, tau_achieved: Vec4) -> None:
+        """SMC has no integrator to hold."""
+
     def step(self, t: float, ref: Reference, state: VehicleState) -> Vec4:
         self.clock.dt(t)  # SMC has no integrator; kept so every controller sees the same clock
         g = self.gains

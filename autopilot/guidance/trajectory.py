@@ -115,9 +115,24 @@ class Comb:
                          (x[2], y[2], z[2], p[2]))
 
 
-def make_reference(kind: str):
-    """A reference by scenario name: ``helix`` or ``comb``."""
-    kinds = {"helix": Helix, "comb": Comb}
-    if kind not in kinds:
-        raise ValueError(f"unknown reference '{kind}' (choose from {', '.join(kinds)})")
-    return kinds[kind]()
+class Hold:
+    """Hold a fixed pose (station keeping)."""
+
+    def __init__(self, eta_d: tuple[float, float, float, float]):
+        self.ref = Reference(tuple(eta_d), (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+
+    def __call__(self, t: float) -> Reference:
+        return self.ref
+
+
+def make_reference(kind: str, hold_eta=None):
+    """A reference by scenario name: ``helix``, ``comb`` or ``hold`` (at ``hold_eta``)."""
+    if kind == "helix":
+        return Helix()
+    if kind == "comb":
+        return Comb()
+    if kind == "hold":
+        if hold_eta is None:
+            raise ValueError("a 'hold' reference needs the pose to hold")
+        return Hold(hold_eta)
+    raise ValueError(f"unknown reference '{kind}' (choose from helix, comb, hold)")

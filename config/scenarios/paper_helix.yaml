@@ -21,3 +21,8 @@ disturbance:                    # tau_d = -10 sin(0.2 t) on every axis, Eq. 39
   omega_radps: 0.2
 tau_limit: null                 # [X N, Y N, Z N, N N m] to saturate; off for the paper benchmark
 mismatch: {}                    # plant coefficient scale factors, e.g. {X_u: 1.2}
+# Two-process SITL (rov-sitl): ideal actuation and exact sensors, control at the paper's 1 kHz.
+frame: direct4
+sensors: ideal
+control_rate_hz: 1000
+controller: OSMC

@@ -1,0 +1,453 @@
+"""Extended Kalman filter for the 4-DOF vehicle (DESIGN 4.2): IMU-driven prediction, depth,
+magnetometer heading, position fixes and the DVL's bottom and water tracks.
+
+State (14), in this order (``STATE_NAMES``)::
+
+    x, y, z, psi          eta in NED (m, rad)
+    u, v, w, r            nu: body (FRD) velocity over ground (m/s, rad/s)
+    vc_n, vc_e            horizontal current in NED (m/s); its vertical part is taken as 0
+    b_gz                  gyro-z bias (rad/s)
+    b_ax, b_ay, b_az      accelerometer biases, body FRD (m/s^2)
+
+and nu_r = nu - J(psi)^T v_c (the velocity through the water) is derived, not a state. r is
+the bias-corrected gyro of the last IMU sample (its row of the Jacobian holds only -1 on b_gz),
+so its covariance is the gyro noise plus the bias uncertainty.
+
+Intervals longer than ``max_step_s`` are split into sub-steps (at most ``max_substeps``).
+``position_valid`` is latched False when the position sigma passes its limit during
+prediction, and cleared by the next accepted fix.
+
+Prediction (roll = pitch = 0), with the IMU as the motion input, over dt = imu.time_s - t::
+
+    r'    = gyro_z - b_gz                                   (r is the bias-corrected gyro)
+    psi  += dt r'
+    x, y += dt J(psi_mid) [u, v]                            (psi_mid = psi + dt r' / 2)
+    z    += dt w
+    u    += dt (f_x - b_ax + r' v)                          (nu' = a_body - omega x nu)
+    v    += dt (f_y - b_ay - r' u)
+    w    += dt (f_z - b_az + g)                             (gravity: f = (0, 0, -g) at rest)
+    v_c  *= exp(-dt / T_c)  (or held: random walk when T_c = 0)
+    biases held (random walks)
+
+with process noise from the densities in ``config/estimator/*.yaml`` (gyro and accelerometer
+white noise enter psi/r and u/v/w; the current and the biases are driven random walks).
+
+Measurements are sequential scalar updates (each row of H has 1 to 4 non-zeros):
+
+- magnetometer (inside ``predict`` when ``imu.mag_gauss`` is set): psi = atan2(-m_y, m_x) +
+  declination, with a wrap-aware innovation and sigma = mag noise / |horizontal field|;
+- depth: z;
+- position fix: x, y with sigma_m from the fix, behind a 2-dof chi-square gate (``outliers``
+  counts the gated fixes; after ``position_reinit_after`` consecutive ones the next fix
+  re-initialises x, y so that a filter that lost its position can recover);
+- DVL bottom track: u, v, w;  water track: u_r = u - (c vc_n + s vc_e),
+  v_r = v - (-s vc_n + c vc_e), w_r = w. With both tracks (or fixes plus the water track) the
+  current is observable.
+
+The first magnetometer heading, depth sample and position fix initialise psi, z and x/y
+directly (value and variance; their correlations zeroed) instead of an update from the
+uninformed prior.
+
+Time comes only from the samples; the first sample of any kind sets the clock. A sample newer
+than the filter time first propagates the filter to its time (holding the last IMU input;
+before any IMU sample only the clock moves); a sample *older* than the filter time is
+applied at the current filter time, as if it had been taken now: no retrodiction (``stale``
+counts them). A sample with a NaN or inf anywhere (or a magnetometer with no horizontal field)
+is rejected whole, counted in ``rejected``, and leaves the state untouched.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.estimation.config import EstimatorConfig, load_estimator_config
+from autopilot.messages import DepthSample, DvlVelocity, Estimate, ImuSample, PositionFix, \
+    VehicleState
+
+STATE_NAMES = ("x", "y", "z", "psi", "u", "v", "w", "r", "vc_n", "vc_e",
+               "b_gz", "b_ax", "b_ay", "b_az")
+N_STATES = len(STATE_NAMES)
+IX, IY, IZ, IPSI, IU, IV, IW, IR, IVCN, IVCE, IBG, IBAX, IBAY, IBAZ = range(N_STATES)
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_isfinite = math.isfinite
+_cos = math.cos
+_sin = math.sin
+_sqrt = math.sqrt
+
+
+def _wrap(a: float) -> float:
+    """Wrap to [-pi, pi)."""
+    if -_PI <= a < _PI:
+        return a
+    return (a + _PI) % _TWO_PI - _PI
+
+
+class Estimator:
+    """The EKF. Pure and clock-free: its time is the last sample's (see the module doc)."""
+
+    def __init__(self, config: EstimatorConfig | None = None):
+        self.config = config if config is not None else load_estimator_config("default")
+        c = self.config
+        self._g = c.gravity_mps2
+        self._max_step = c.max_step_s
+        self._max_substeps = c.max_substeps
+        self._depth_var = c.depth_sigma_m ** 2
+        self._mag_noise = c.mag_noise_gauss
+        self._hdg_min = c.heading_sigma_min_rad
+        self._decl = c.mag_declination_rad
+        self._pos_min = c.min_position_sigma_m
+        self._dvl_min = c.min_dvl_sigma_mps
+        self._gate = c.position_chi2
+        self._reinit_after = c.position_reinit_after
+        self._valid_sigma = c.position_valid_sigma_m
+        self._P0 = np.diag(np.square([
+            c.sigma0_position_m, c.sigma0_position_m, c.sigma0_depth_m, c.sigma0_heading_rad,
+            c.sigma0_velocity_mps, c.sigma0_velocity_mps, c.sigma0_velocity_mps,
+            c.sigma0_yaw_rate_radps, c.sigma0_current_mps, c.sigma0_current_mps,
+            c.sigma0_gyro_bias_radps, c.sigma0_accel_bias_mps2, c.sigma0_accel_bias_mps2,
+            c.sigma0_accel_bias_mps2]))
+        # Work buffers, allocated once.
+        self._x = np.zeros(N_STATES)
+        self._P = self._P0.copy()
+        self._F = np.eye(N_STATES)
+        self._FT = self._F.T            # a view: follows every in-place change of F
+        self._T = np.empty((N_STATES, N_STATES))
+        self._Q = np.zeros((N_STATES, N_STATES))
+        self._h = np.zeros(N_STATES)
+        self._ph = np.empty(N_STATES)   # P h
+        self._k = np.empty(N_STATES)    # gain
+        self._dx = np.empty(N_STATES)   # gain * innovation
+        self._q_dt = -1.0
+        self._phi = 1.0
+        self.reset()
+
+    @classmethod
+    def from_config(cls, name_or_path: str = "default") -> "Estimator":
+        """``config/estimator/<name>.yaml`` (or a YAML path)."""
+        return cls(load_estimator_config(name_or_path))
+
+    # ------------------------------------------------------------------ state management
+
+    def reset(self, time_s: float | None = None) -> None:
+        """Back to the prior: state zero, covariance from ``initial_sigma``, counters zero."""
+        self._x[:] = 0.0
+        self._P[:] = self._P0
+        self._t = time_s
+        self._input: tuple[float, float, float, float] | None = None   # last (g_z, f_x, f_y, f_z)
+        self._heading_init = False
+        self._depth_init = False
+        self._position_init = False
+        self._position_lost = False     # latched when sigma passes the limit, until a fix
+        self._consecutive_outliers = 0
+        self._steps = 0
+        self.rejected = 0          # samples with a NaN/inf (or a zero horizontal field)
+        self.outliers = 0          # position fixes rejected by the chi-square gate
+        self.stale = 0             # samples older than the filter time, applied at it
+
+    @property
+    def time_s(self) -> float | None:
+        return self._t
+
+    @property
+    def state_vector(self) -> np.ndarray:
+        """A copy of the 14-state vector (order ``STATE_NAMES``)."""
+        return self._x.copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """A copy of the 14 x 14 covariance."""
+        return self._P.copy()
+
+    # ------------------------------------------------------------------ prediction
+
+    def _set_step(self, dt: float) -> None:
+        """Discrete process noise and the constant Jacobian entries for a step of dt."""
+        c = self.config
+        Q = self._Q
+        F = self._F
+        gd2 = c.gyro_noise_density ** 2
+        ad2 = c.accel_noise_density ** 2
+        pd2 = c.position_noise_density ** 2
+        Q[IX, IX] = Q[IY, IY] = Q[IZ, IZ] = pd2 * dt
+        # psi integrates the same gyro sample that r is: correlated noise.
+        Q[IPSI, IPSI] = gd2 * dt
+        Q[IR, IR] = gd2 / max(dt, 1e-3)
+        Q[IPSI, IR] = Q[IR, IPSI] = gd2 * dt / max(dt, 1e-3)
+        Q[IU, IU] = Q[IV, IV] = Q[IW, IW] = ad2 * dt
+        tc = c.current_time_constant_s
+        qc2 = c.current_noise_density ** 2
+        if tc > 0.0:
+            phi = math.exp(-dt / tc)
+            qc = qc2 * tc * 0.5 * (1.0 - phi * phi)
+        else:
+            phi = 1.0
+            qc = qc2 * dt
+        self._phi = phi
+        Q[IVCN, IVCN] = Q[IVCE, IVCE] = qc
+        Q[IBG, IBG] = c.gyro_bias_random_walk ** 2 * dt
+        Q[IBAX, IBAX] = Q[IBAY, IBAY] = Q[IBAZ, IBAZ] = c.accel_bias_random_walk ** 2 * dt
+        F[IZ, IW] = dt
+        F[IPSI, IR] = 0.0
+        F[IPSI, IBG] = -dt
+        F[IU, IBAX] = -dt
+        F[IV, IBAY] = -dt
+        F[IW, IBAZ] = -dt
+        F[IR, IR] = 0.0
+        F[IR, IBG] = -1.0
+        F[IVCN, IVCN] = F[IVCE, IVCE] = phi
+        self._q_dt = dt
+
+    def _propagate(self, dt: float, gz: float, fx: float, fy: float, fz: float) -> None:
+        n = 1
+        if dt > self._max_step:
+            n = min(math.ceil(dt / self._max_step), self._max_substeps)
+            dt = dt / n
+        if abs(dt - self._q_dt) > 1e-9:
+            self._set_step(dt)
+        x = self._x
+        F = self._F
+        P = self._P
+        T = self._T
+        g = self._g
+        phi = self._phi
+        for _ in range(n):
+            px, py, pz, psi, u, v, w, r, vcn, vce, bg, bax, bay, baz = x.tolist()
+            r1 = gz - bg
+            psi1 = psi + dt * r1
+            pm = psi + 0.5 * dt * r1
+            c = _cos(pm)
+            s = _sin(pm)
+            ax = fx - bax + r1 * v
+            ay = fy - bay - r1 * u
+            x[:] = (px + dt * (c * u - s * v), py + dt * (s * u + c * v), pz + dt * w,
+                    _wrap(psi1), u + dt * ax, v + dt * ay, w + dt * (fz - baz + g), r1,
+                    phi * vcn, phi * vce, bg, bax, bay, baz)
+            # Jacobian of the step with respect to the state before it (in place).
+            F[IX, IPSI] = -dt * (s * u + c * v)
+            F[IX, IU] = dt * c
+            F[IX, IV] = -dt * s
+            F[IY, IPSI] = dt * (c * u - s * v)
+            F[IY, IU] = dt * s
+            F[IY, IV] = dt * c
+            F[IU, IV] = dt * r1
+            F[IU, IBG] = -dt * v
+            F[IV, IU] = -dt * r1
+            F[IV, IBG] = dt * u
+            np.dot(F, P, out=T)
+            np.dot(T, self._FT, out=P)
+            P += self._Q
+        if self._position_init and not self._position_lost:
+            if self._position_sigma() > self._valid_sigma:
+                self._position_lost = True
+        self._steps += 1
+        if self._steps & 63 == 0:          # keep P symmetric against round-off
+            np.add(P, P.T, out=T)
+            np.multiply(T, 0.5, out=P)
+
+    def _advance(self, t: float) -> None:
+        """Bring the filter to sample time t (never backwards: an older t is applied now)."""
+        if self._t is None:
+            self._t = t
+        elif t > self._t:
+            if self._input is not None:
+                self._propagate(t - self._t, *self._input)
+            self._t = t
+        elif t < self._t:
+            self.stale += 1
+
+    def predict(self, imu: ImuSample) -> None:
+        """Propagate to ``imu.time_s`` with this sample's gyro z and specific force as the motion
+        input over the interval that ends at it (as a delta-angle / delta-velocity IMU reports
+        it; it is also held for measurements that arrive ahead of the next IMU sample); then
+        update the heading from the magnetometer when ``imu.mag_gauss`` is set. The first
+        sample only sets the time."""
+        t = imu.time_s
+        g0, g1, g2 = imu.gyro_radps
+        f0, f1, f2 = imu.accel_mps2
+        mag = imu.mag_gauss
+        total = t + g0 + g1 + g2 + f0 + f1 + f2       # NaN/inf anywhere -> not finite
+        if mag is not None:
+            mx, my, mz = mag
+            total += mx + my + mz
+        if not _isfinite(total):
+            self.rejected += 1
+            return
+        if mag is not None:
+            mh = _sqrt(mx * mx + my * my)
+            if not mh > 1e-9:
+                self.rejected += 1
+                return
+        self._input = (g2, f0, f1, f2)
+        self._advance(t)
+        if mag is not None:
+            psi_m = _wrap(math.atan2(-my, mx) + self._decl)
+            sig = self._mag_noise / mh
+            if sig < self._hdg_min:
+                sig = self._hdg_min
+            if not self._heading_init:
+                self._init_states((IPSI,), (psi_m,), sig * sig)
+                self._heading_init = True
+            else:
+                self._update_index(IPSI, _wrap(psi_m - self._x[IPSI]), sig * sig)
+
+    # ------------------------------------------------------------------ measurement updates
+
+    def _init_states(self, idx: tuple[int, ...], values: tuple[float, ...], var: float) -> None:
+        P = self._P
+        for i, val in zip(idx, values):
+            self._x[i] = val
+            P[i, :] = 0.0
+            P[:, i] = 0.0
+            P[i, i] = var
+
+    def _update_index(self, i: int, innov: float, var: float) -> None:
+        """Scalar update of a measurement of state i (H = e_i). P is symmetric: row = column."""
+        P = self._P
+        ph = self._ph
+        k = self._k
+        T = self._T
+        ph[:] = P[i]
+        np.multiply(ph, 1.0 / (ph.item(i) + var), out=k)
+        np.multiply(k, innov, out=self._dx)
+        x = self._x
+        x += self._dx
+        np.multiply(k[:, None], ph, out=T)
+        P -= T
+        if not -_PI <= x.item(IPSI) < _PI:
+            x[IPSI] = _wrap(x[IPSI])
+
+    def _update_row(self, innov: float, var: float) -> None:
+        """Scalar update with the measurement row in ``self._h`` (cleared afterwards)."""
+        P = self._P
+        h = self._h
+        ph = self._ph
+        k = self._k
+        T = self._T
+        np.dot(P, h, out=ph)
+        np.multiply(ph, 1.0 / (float(np.dot(h, ph)) + var), out=k)
+        np.multiply(k, innov, out=self._dx)
+        x = self._x
+        x += self._dx
+        np.multiply(k[:, None], ph, out=T)
+        P -= T
+        h[:] = 0.0
+        if not -_PI <= x.item(IPSI) < _PI:
+            x[IPSI] = _wrap(x[IPSI])
+
+    def update_depth(self, s: DepthSample) -> None:
+        d = s.depth_m
+        if not _isfinite(s.time_s + d):
+            self.rejected += 1
+            return
+        self._advance(s.time_s)
+        if not self._depth_init:
+            self._init_states((IZ,), (d,), self._depth_var)
+            self._depth_init = True
+        else:
+            self._update_index(IZ, d - self._x[IZ], self._depth_var)
+
+    def update_position(self, s: PositionFix) -> None:
+        n, e, sig = s.north_m, s.east_m, s.sigma_m
+        if not _isfinite(s.time_s + n + e + sig):
+            self.rejected += 1
+            return
+        self._advance(s.time_s)
+        if sig < self._pos_min:
+            sig = self._pos_min
+        var = sig * sig
+        if not self._position_init:
+            self._init_states((IX, IY), (n, e), var)
+            self._position_init = True
+            self._position_lost = False
+            return
+        P = self._P
+        x = self._x
+        e0 = n - x[IX]
+        e1 = e - x[IY]
+        a = P[IX, IX] + var
+        b = P[IX, IY]
+        d = P[IY, IY] + var
+        d2 = (d * e0 * e0 - 2.0 * b * e0 * e1 + a * e1 * e1) / (a * d - b * b)
+        if not d2 <= self._gate:
+            self.outliers += 1
+            self._consecutive_outliers += 1
+            if self._reinit_after and self._consecutive_outliers >= self._reinit_after:
+                self._init_states((IX, IY), (n, e), var)
+                self._consecutive_outliers = 0
+                self._position_lost = False
+            return
+        self._consecutive_outliers = 0
+        self._update_index(IX, e0, var)
+        self._update_index(IY, e - x[IY], var)
+        self._position_lost = False
+
+    def update_dvl(self, s: DvlVelocity) -> None:
+        v0, v1, v2 = s.velocity_mps
+        sig = s.sigma_mps
+        if not _isfinite(s.time_s + v0 + v1 + v2 + sig):
+            self.rejected += 1
+            return
+        self._advance(s.time_s)
+        if sig < self._dvl_min:
+            sig = self._dvl_min
+        var = sig * sig
+        x = self._x
+        if s.bottom_track:
+            self._update_index(IU, v0 - x[IU], var)
+            self._update_index(IV, v1 - x[IV], var)
+            self._update_index(IW, v2 - x[IW], var)
+            return
+        h = self._h
+        _, _, _, psi, u, _, _, _, vcn, vce = x[:10].tolist()
+        c = _cos(psi)
+        s_ = _sin(psi)
+        h[IU] = 1.0
+        h[IPSI] = s_ * vcn - c * vce
+        h[IVCN] = -c
+        h[IVCE] = -s_
+        self._update_row(v0 - (u - c * vcn - s_ * vce), var)
+        _, _, _, psi, _, v, _, _, vcn, vce = x[:10].tolist()
+        c = _cos(psi)
+        s_ = _sin(psi)
+        h[IV] = 1.0
+        h[IPSI] = c * vcn + s_ * vce
+        h[IVCN] = s_
+        h[IVCE] = -c
+        self._update_row(v1 - (v + s_ * vcn - c * vce), var)
+        self._update_index(IW, v2 - x[IW], var)
+
+    # ------------------------------------------------------------------ output
+
+    def _position_sigma(self) -> float:
+        """Semi-major axis of the horizontal 1-sigma ellipse (m)."""
+        P = self._P
+        a = P[IX, IX]
+        b = P[IX, IY]
+        d = P[IY, IY]
+        q = 0.5 * (a - d)
+        return _sqrt(max(0.5 * (a + d) + _sqrt(q * q + b * b), 0.0))
+
+    def estimate(self) -> Estimate:
+        """The state, the current and their uncertainty at the filter time. ``position_valid``
+        needs a position fix; it turns False when position_sigma_m (the semi-major axis of the
+        horizontal 1-sigma ellipse) passes ``position_valid_sigma_m`` and stays False (no
+        flicker as DVL updates nudge the sigma about the limit) until a fix is accepted."""
+        px, py, pz, psi, u, v, w, r, vcn, vce = self._x[:10].tolist()
+        c = _cos(psi)
+        s = _sin(psi)
+        P = self._P
+        pos_sigma = self._position_sigma()
+        hdg_sigma = _sqrt(max(P[IPSI, IPSI], 0.0))
+        nu_r = (u - (c * vcn + s * vce), v - (-s * vcn + c * vce), w, r)
+        return Estimate(
+            time_s=self._t if self._t is not None else 0.0,
+            state=VehicleState(eta=(px, py, pz, psi), nu=(u, v, w, r), nu_r=nu_r),
+            current_ned=(vcn, vce, 0.0),
+            position_sigma_m=pos_sigma,
+            heading_sigma_rad=hdg_sigma,
+            position_valid=(self._position_init and not self._position_lost
+                            and pos_sigma <= self._valid_sigma),
+        )

@@ -1,0 +1,79 @@
+"""The autopilot's end of the lockstep link: a MAVLink 2 TCP client to the SITL (127.0.0.1:4560).
+
+Raw socket + pymavlink's bare codec: mavutil's ``tcp:`` client spins on EOF and its
+auto-reconnect blocks; the runtime wants a socket it can select() on beside the GCS links.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+AUTOPILOT_SYSID, AUTOPILOT_COMPID = 1, 1
+
+
+class SimLink:
+    def __init__(self, host: str = "127.0.0.1", port: int = 4560):
+        self.addr = (host, port)
+        self.sock: socket.socket | None = None
+        self.mav = mavlink.MAVLink(None, AUTOPILOT_SYSID, AUTOPILOT_COMPID)
+        self.mav.robust_parsing = True
+        self.bad_bytes = 0
+
+    def connect(self, timeout_s: float) -> bool:
+        """Try to connect until timeout_s (0: one attempt); True when connected."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                sock = socket.create_connection(self.addr, timeout=1.0)
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                sock.settimeout(None)
+                self.sock = sock
+                self.mav = mavlink.MAVLink(None, AUTOPILOT_SYSID, AUTOPILOT_COMPID)
+                self.mav.robust_parsing = True
+                return True
+            except OSError:
+                if time.monotonic() >= deadline:
+                    return False
+                time.sleep(0.1)
+
+    @property
+    def connected(self) -> bool:
+        return self.sock is not None
+
+    def fileno(self) -> int:
+        return self.sock.fileno() if self.sock is not None else -1
+
+    def close(self) -> None:
+        if self.sock is not None:
+            try:
+                self.sock.close()
+            except OSError:
+                pass
+        self.sock = None
+
+    def read(self) -> list | None:
+        """Messages from what the socket has now; None when the SITL has gone."""
+        try:
+            data = self.sock.recv(65536) if self.sock is not None else b""
+        except OSError:
+            data = b""
+        if not data:
+            self.close()
+            return None
+        msgs = self.mav.parse_buffer(data) or []
+        good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+        self.bad_bytes += sum(len(m.get_msgbuf()) for m in msgs if m.get_type() == "BAD_DATA")
+        return good
+
+    def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
+        if self.sock is None:
+            return
+        msg = self.mav.hil_actuator_controls_encode(time_usec, controls, mode, flags)
+        try:
+            self.sock.sendall(msg.pack(self.mav))
+        except OSError:
+            self.close()

@@ -1,0 +1,189 @@
+"""``rov-sitl``: the simulator and the autopilot as two processes in MAVLink lockstep, one command.
+
+    rov-sitl [--scenario helix] [--duration S] [--speedup X|max] [--controller OSMC]
+             [--log DIR] [--json]
+
+Starts ``sitl.main`` (listening on TCP 127.0.0.1, a free port) and ``autopilot.main`` (connecting
+to it, serving ground stations on UDP 14550), forwards Ctrl-C to both and leaves no process
+behind. With ``--json`` it prints one object with the run's figures, computed from the two
+processes' logs: errors of the true 3-D position (the SITL's exact state) against the
+reference the autopilot flew, and of the autopilot's estimate against the truth.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sitl.metrics import mae_m, rmse_m
+from sitl.scenario import load_scenario
+
+GCS_HELP = ("ground station: QGroundControl listens on UDP 14550 and connects by itself; "
+            "MAVProxy: mavproxy.py --master=udpin:127.0.0.1:14550; "
+            "pymavlink/MAVSDK: udpin:127.0.0.1:14540")
+
+
+def say(msg: str) -> None:
+    print(f"[rov-sitl] {msg}", file=sys.stderr, flush=True)
+
+
+def _load(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path) as f:
+        data, cols = f["data"], [str(c) for c in f["columns"]]
+    return {c: data[:, i] for i, c in enumerate(cols)}
+
+
+def run_figures(log_dir: Path) -> dict:
+    """Join the SITL's truth with the autopilot's reference and estimate, tick by tick."""
+    truth, ap = _load(log_dir / "sitl.npz"), _load(log_dir / "autopilot.npz")
+    t_truth = np.round(truth["t"] * 1e6).astype(np.int64)
+    t_ap = np.round(ap["t"] * 1e6).astype(np.int64)
+    common, i_truth, i_ap = np.intersect1d(t_truth, t_ap, return_indices=True)
+    t = common * 1e-6
+    p = np.column_stack([truth[k][i_truth] for k in ("x", "y", "z")])
+    p_d = np.column_stack([ap[k][i_ap] for k in ("x_d", "y_d", "z_d")])
+    p_est = np.column_stack([ap[k][i_ap] for k in ("x", "y", "z")])
+    e = np.linalg.norm(p_d - p, axis=1)
+    late = t >= 5.0
+    np.savez_compressed(log_dir / "run.npz", t=t, truth=p, reference=p_d, estimate=p_est,
+                        current=np.column_stack([truth["vc_n"][i_truth], truth["vc_e"][i_truth]]),
+                        current_estimate=np.column_stack([ap["vch_n"][i_ap], ap["vch_e"][i_ap]]),
+                        tau=np.column_stack([ap[k][i_ap] for k in ("X", "Y", "Z", "N")]))
+    return {"rmse_m": rmse_m(e), "rmse_after_5s_m": rmse_m(e[late]) if late.any() else None,
+            "mae_m": mae_m(e), "max_err_m": float(e.max()),
+            "est_rmse_m": rmse_m(np.linalg.norm(p_est - p, axis=1)),
+            "saturated_fraction": float(np.mean(ap["saturated"][i_ap])),
+            "iteration_us_median": float(np.median(ap["iter_us"])),
+            "iteration_us_p99": float(np.percentile(ap["iter_us"], 99)),
+            "matched_ticks": int(len(common))}
+
+
+def _stop(proc: subprocess.Popen, sig=signal.SIGINT, wait_s: float = 5.0) -> None:
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(wait_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def launch(args) -> dict:
+    scenario = load_scenario(args.scenario)
+    log_dir = args.log or Path(tempfile.mkdtemp(prefix="rov-sitl-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    py = sys.executable
+    sim_cmd = [py, "-m", "sitl.main", "--scenario", args.scenario, "--port", str(args.port),
+               "--speedup", args.speedup, "--log", str(log_dir), "--give-up", str(args.give_up)]
+    if args.duration:
+        sim_cmd += ["--duration", str(args.duration)]
+    sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    procs = [sim]
+    interrupted = False
+    done: dict = {}
+
+    def forward(signum, _frame):
+        nonlocal interrupted
+        interrupted = True
+        for p in procs:
+            _stop(p, signal.SIGINT, 0.0)
+
+    old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        line = sim.stdout.readline()
+        if not line.startswith("SITL_PORT"):
+            raise RuntimeError("the simulator did not start (see its messages above)")
+        port = int(line.split()[1])
+        ap_cmd = [py, "-m", "autopilot.main", "--scenario", args.scenario,
+                  "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir)]
+        if args.controller:
+            ap_cmd += ["--controller", args.controller]
+        if args.speedup == "max":
+            ap_cmd += ["--spin-ms", "5"]
+        ap = subprocess.Popen(ap_cmd, start_new_session=True)
+        procs.append(ap)
+        say(f"simulator on tcp 127.0.0.1:{port}, autopilot pid {ap.pid}; {GCS_HELP}")
+        wall0 = time.monotonic()
+        while sim.poll() is None and not interrupted:
+            if ap.poll() is not None and ap.returncode not in (0, None):
+                say(f"autopilot exited with code {ap.returncode}")
+                break
+            time.sleep(0.05)
+        if sim.poll() is None:
+            _stop(sim, signal.SIGINT, 10.0)
+        for rest in sim.stdout.read().splitlines():
+            if rest.startswith("SITL_DONE "):
+                done = json.loads(rest[len("SITL_DONE "):])
+        wall = done.get("loop_wall_s", time.monotonic() - wall0)
+        _stop(ap, signal.SIGINT, 10.0)
+    finally:
+        for p in procs:
+            _stop(p, signal.SIGKILL, 1.0)
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    if interrupted:
+        raise KeyboardInterrupt
+    result = {"scenario": args.scenario,
+              "controller": args.controller or scenario.controller,
+              "control_rate_hz": scenario.control_rate_hz, "sitl_exit": sim.returncode,
+              "autopilot_exit": procs[-1].returncode, "log_dir": str(log_dir)}
+    try:
+        figures = run_figures(log_dir)
+    except (OSError, KeyError, ValueError) as exc:
+        raise RuntimeError(f"no usable logs in {log_dir}: {exc}") from exc
+    stats = _load(log_dir / "sitl.npz")
+    sim_time = float(stats["t"][-1] + 1.0 / scenario.control_rate_hz) if len(stats["t"]) else 0.0
+    result.update({"sim_time_s": sim_time, "wall_s": wall, "sitl": done,
+                   "real_time_factor": sim_time / wall if wall > 0 else None,
+                   "steps": int(len(stats["t"]))})
+    result.update(figures)
+    if args.log is None:
+        shutil.rmtree(log_dir, ignore_errors=True)
+        result["log_dir"] = None
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="osmc-rov: SITL plus autopilot in MAVLink lockstep")
+    ap.add_argument("--scenario", default="helix", help="config/scenarios/NAME.yaml")
+    ap.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    ap.add_argument("--speedup", default="max", help="X (1 = real time) or max")
+    ap.add_argument("--controller", default=None, help="SMC, DSMC, OSMC (default) or PID")
+    ap.add_argument("--log", type=Path, default=None,
+                    help="keep sitl.npz, autopilot.npz, run.npz and gcs.tlog here")
+    ap.add_argument("--json", action="store_true", help="print the run's figures as JSON")
+    ap.add_argument("--port", type=int, default=0, help="lockstep TCP port (0: a free one)")
+    ap.add_argument("--give-up", type=float, default=30.0,
+                    help="the SITL exits after this long without an autopilot")
+    args = ap.parse_args(argv)
+    try:
+        result = launch(args)
+    except KeyboardInterrupt:
+        say("interrupted: both processes stopped")
+        return 130
+    except Exception as exc:   # a clear message, not a traceback, for a user at the terminal
+        say(f"error: {exc}")
+        return 1
+    if args.json:
+        print(json.dumps(result, indent=1))
+    else:
+        say(f"{result['scenario']} with {result['controller']}: RMSE {result['rmse_m']:.4f} m "
+            f"(after 5 s: {result['rmse_after_5s_m']}), {result['real_time_factor']:.1f}x "
+            "real time")
+    return 0 if result["sitl_exit"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

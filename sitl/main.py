@@ -1,0 +1,290 @@
+"""The simulator process: plant + current + disturbance + thrusters + sensors, in lockstep.
+
+    rov-sitl-sim --scenario helix [--port 4560] [--speedup max|X] [--log DIR]
+
+Each tick (1 / control rate) the SITL sends the sensor samples that came due, then HIL_SENSOR
+stamped with the tick time, and waits for the autopilot's HIL_ACTUATOR_CONTROLS echoing that
+time; only then does it integrate the physics over the tick (DESIGN 1). A run is therefore
+deterministic for a seed, as fast as the two processes allow (``--speedup max``) or paced to
+the wall clock. A silent autopilot is waited for (and reported); a new connection re-syncs at
+the current tick; after ``--give-up`` seconds without an autopilot the SITL exits (code 3).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.model import load_frame, load_vehicle
+from sitl.environment import OceanCurrent
+from sitl.link import LockstepServer, SensorEncoder
+from sitl.plant import Plant
+from sitl.scenario import Scenario, load_scenario, merged
+from sitl.sensors import PressureSample, SensorSuite, Truth, depth_from_pressure
+from sitl.thrusters import ThrusterArray
+from autopilot.messages import DvlVelocity, ImuSample, PositionFix
+from config.loader import Section, open_config
+
+TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
+GIVE_UP_EXIT = 3
+SPIN_S = 0.005                # --speedup max: poll for the reply this long before sleeping
+
+
+def log(msg: str) -> None:
+    print(f"[sitl] {msg}", file=sys.stderr, flush=True)
+
+
+class World:
+    """Plant, environment, thrusters and sensors stepped at the physics rate (no I/O)."""
+
+    def __init__(self, scenario: Scenario, control_rate_hz: float):
+        vehicle = load_vehicle(scenario.vehicle)
+        self.scenario = scenario
+        self.dt = scenario.dt_s
+        self.plant = Plant(vehicle.scaled(scenario.mismatch) if scenario.mismatch else vehicle,
+                           scenario.dt_s, scenario.eta0, scenario.nu_r0, scenario.tau_limit)
+        self.current = OceanCurrent(scenario.current, scenario.seed)
+        self.tau_d = scenario.disturbance
+        self.thrusters = ThrusterArray(load_frame(scenario.frame))
+        base = open_config("sensors", scenario.sensors)
+        sensor_cfg = Section(merged(base.data, scenario.sensor_overrides), base.path)
+        self.sensors = SensorSuite.from_config(sensor_cfg, scenario.seed + 1,
+                                               imu_rate_hz=control_rate_hz)
+        self.steps_per_tick = int(round(1.0 / (control_rate_hz * scenario.dt_s)))
+        self.step_count = 0
+        self.time_s = 0.0
+        self.current.advance(0.0)
+        self.tau = (0.0, 0.0, 0.0, 0.0)
+
+    def _accel_ned(self) -> tuple[float, float, float]:
+        """d/dt (J(psi) nu_r + v_c) with the plant's mean nu_r' over the last step (the current's
+        own rate, a few mm/s^2 of Gauss-Markov, is left out)."""
+        x, (du, dv, dw, _) = self.plant.x, self.plant.nu_r_dot
+        c, s, r = math.cos(x[3]), math.sin(x[3]), x[7]
+        return (r * (-s * x[4] - c * x[5]) + c * du - s * dv,
+                r * (c * x[4] - s * x[5]) + s * du + c * dv, dw)
+
+    def truth(self) -> Truth:
+        vc = self.current.velocity_ned
+        x = self.plant.x
+        return Truth(self.time_s, x[0:4], self.plant.nu(vc), x[4:8], self._accel_ned(), vc)
+
+    def sample(self) -> list:
+        return self.sensors.sample(self.truth())
+
+    def advance(self, commands) -> list:
+        """Integrate one tick under ``commands``; the sensor samples that came due, in order."""
+        samples = []
+        dt = self.dt
+        for _ in range(self.steps_per_tick):
+            self.tau = self.thrusters.step(commands, dt)
+            self.plant.step(self.tau, self.tau_d(self.time_s), self.current.velocity_ned)
+            self.step_count += 1
+            self.time_s = self.step_count * dt
+            self.current.advance(self.time_s)
+            if self.time_s >= self.sensors.next_due_s:   # build the truth only when sampled
+                samples.extend(self.sample())
+        return samples
+
+
+class TickLog:
+    """Per-tick truth and actuation, saved as ``sitl.npz``."""
+
+    def __init__(self, n_thrusters: int):
+        self.rows: list[tuple] = []
+        self.n = n_thrusters
+
+    def add(self, world: World, commands) -> None:
+        p = world.plant
+        vc = world.current.velocity_ned
+        self.rows.append((world.time_s,) + p.x[0:4] + p.nu(vc) + p.x[4:8] + vc + world.tau
+                         + tuple(world.thrusters.thrust_n) + tuple(commands))
+
+    def save(self, path: Path) -> None:
+        names = (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
+                  "vc_n", "vc_e", "vc_d", "X", "Y", "Z", "N"]
+                 + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
+        data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(names))
+        np.savez_compressed(path, data=data, columns=np.array(names))
+
+
+def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[bytes, ImuSample]:
+    """The tick's messages: fixes and DVL first, HIL_SENSOR (the tick marker) last."""
+    out = []
+    imu = None
+    pressure = None
+    for s in samples:
+        if isinstance(s, ImuSample):
+            if imu is not None and imu.mag_gauss is not None and s.mag_gauss is None:
+                s = ImuSample(s.time_s, s.gyro_radps, s.accel_mps2, imu.mag_gauss)
+            imu = s
+        elif isinstance(s, PressureSample):
+            pressure = s
+        elif isinstance(s, PositionFix):
+            out.append(enc.position(s, depth_m))
+        elif isinstance(s, DvlVelocity):
+            out.append(enc.dvl(s))
+    if imu is None:
+        raise RuntimeError("no IMU sample at this tick: the IMU rate must equal the control rate")
+    p_pa = pressure.abs_pressure_pa if pressure is not None else None
+    temp = pressure.temperature_c if pressure is not None else 15.0
+    d = depth_from_pressure(p_pa) if p_pa is not None else depth_m
+    out.append(enc.hil_sensor(imu, p_pa, d, temp))
+    return b"".join(out), imu
+
+
+class Lockstep:
+    def __init__(self, world: World, server: LockstepServer, speedup: float | None,
+                 give_up_s: float, duration_s: float):
+        self.world = world
+        self.server = server
+        self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
+                                 world.scenario.home_lon_deg)
+        self.speedup = speedup
+        self.give_up_s = give_up_s
+        self.duration_s = duration_s
+        self.log = TickLog(len(world.thrusters.thrust_n))
+        self.ticks = 0
+        self.stalls = 0
+        self.first_reply: float | None = None     # wall time the loop started to turn
+        self.spin_s = SPIN_S if speedup is None else 0.0
+
+    def _wait_for_autopilot(self, since: float) -> bool:
+        """Block until an autopilot connects; False if it gave up."""
+        log(f"waiting for the autopilot on tcp 127.0.0.1:{self.server.port} "
+            f"(t = {self.world.time_s:.3f} s)")
+        while not self.server.accept(1.0):
+            if self.give_up_s > 0 and time.monotonic() - since > self.give_up_s:
+                log(f"no autopilot for {self.give_up_s:g} s: giving up")
+                return False
+        if self.server.connections > 1:
+            log(f"autopilot reconnected: re-syncing at t = {self.world.time_s:.3f} s")
+        return True
+
+    def _exchange(self, bundle: bytes, t_us: int):
+        """Send the tick's bundle and wait for the matching actuator reply; None: give up."""
+        silent_since = time.monotonic()
+        said = False
+        while True:
+            if not self.server.connected:
+                if not self._wait_for_autopilot(silent_since):
+                    return None
+                silent_since = time.monotonic()
+            if not self.server.send(bundle):
+                continue
+            while self.server.connected:
+                msgs = self.server.receive(1.0, self.spin_s)
+                if msgs is None:
+                    log("autopilot disconnected")
+                    break
+                for m in msgs:
+                    if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
+                        if said:
+                            log("autopilot answering again")
+                        return m.controls
+                if not msgs:
+                    waited = time.monotonic() - silent_since
+                    if not said and waited > 2.0:
+                        log(f"autopilot not answering at t = {t_us / 1e6:.3f} s: waiting")
+                        said = True
+                        self.stalls += 1
+                    if self.give_up_s > 0 and waited > self.give_up_s:
+                        log(f"autopilot silent for {self.give_up_s:g} s: giving up")
+                        return None
+
+    def run(self) -> int:
+        world = self.world
+        n = len(world.thrusters.thrust_n)
+        samples = world.sample()
+        wall0 = time.monotonic()
+        sim0 = world.time_s
+        next_truth = 0.0
+        while world.time_s < self.duration_s - 1e-9:
+            t = world.time_s
+            depth = world.plant.x[2]
+            bundle, imu = encode_bundle(self.enc, samples, depth)
+            if t >= next_truth - 1e-9:
+                x = world.plant.x
+                bundle = self.enc.truth(t, x[0:4], world.plant.nu(world.current.velocity_ned)) + bundle
+                next_truth += 1.0 / TRUTH_RATE_HZ
+            t_us = int(round(imu.time_s * 1e6))
+            stalled = time.monotonic()
+            controls = self._exchange(bundle, t_us)
+            if controls is None:
+                return GIVE_UP_EXIT
+            if self.first_reply is None:
+                self.first_reply = time.monotonic()
+            if time.monotonic() - stalled > 1.0:      # do not race to catch up after a stall
+                wall0, sim0 = time.monotonic(), t
+            commands = [c if math.isfinite(c) else 0.0 for c in controls[:n]]
+            self.log.add(world, commands)
+            samples = world.advance(commands)
+            self.ticks += 1
+            if self.speedup is not None:
+                ahead = (world.time_s - sim0) / self.speedup - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+        return 0
+
+
+def _interrupt(*_args) -> None:
+    raise KeyboardInterrupt
+
+
+def parse_speedup(text: str) -> float | None:
+    if text == "max":
+        return None
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError("speedup must be > 0 or 'max'")
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="osmc-rov simulator (lockstep MAVLink over TCP)")
+    ap.add_argument("--scenario", default="helix")
+    ap.add_argument("--port", type=int, default=4560, help="TCP port to listen on (127.0.0.1)")
+    ap.add_argument("--speedup", type=parse_speedup, default=None, help="X or max (default)")
+    ap.add_argument("--duration", type=float, default=None, help="seconds of simulated time")
+    ap.add_argument("--rate", type=float, default=None, help="control (lockstep) rate, Hz")
+    ap.add_argument("--log", type=Path, default=None, help="folder for sitl.npz")
+    ap.add_argument("--give-up", type=float, default=30.0,
+                    help="exit after this many seconds without an autopilot (0: wait forever)")
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    rate = args.rate or scenario.control_rate_hz
+    world = World(scenario, rate)
+    server = LockstepServer(port=args.port)
+    print(f"SITL_PORT {server.port}", flush=True)     # the launcher reads this line
+    duration = args.duration or scenario.duration_s
+    loop = Lockstep(world, server, args.speedup, args.give_up, duration)
+    signal.signal(signal.SIGTERM, _interrupt)
+    wall0 = time.monotonic()
+    code = 130
+    try:
+        code = loop.run()
+    except KeyboardInterrupt:
+        log("interrupted")
+    finally:
+        server.close()
+        wall = time.monotonic() - (loop.first_reply or wall0)
+        if args.log is not None and loop.log.rows:
+            args.log.mkdir(parents=True, exist_ok=True)
+            loop.log.save(args.log / "sitl.npz")
+        log(f"{loop.ticks} ticks, {world.time_s:.2f} s simulated in {wall:.2f} s wall "
+            f"(x{world.time_s / max(wall, 1e-9):.1f})")
+        print("SITL_DONE " + json.dumps({"ticks": loop.ticks, "sim_time_s": world.time_s,
+                                         "loop_wall_s": wall, "stalls": loop.stalls,
+                                         "connections": server.connections, "exit": code}),
+              flush=True)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

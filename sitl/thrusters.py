@@ -1,0 +1,101 @@
+"""Simulated thrusters (DESIGN 5): normalised commands -> per-thruster thrust -> tau = B f.
+
+Each thruster turns its command in [-1, 1] into a steady thrust through its ``ThrusterCurve``
+(deadband, power law, forward/reverse limits), and the delivered thrust follows that steady
+value through a first-order lag T f' = f_ss - f, discretised exactly for a command held over
+the step (zero-order hold):
+
+    f_{k+1} = f_ss + exp(-dt / T) (f_k - f_ss)            (T = 0: f_{k+1} = f_ss, no lag)
+
+The body force/moment is tau = B f with the frame's allocation columns, in plain Python: this
+runs once per 1 kHz physics step. No watchdog here (a later issue).
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from autopilot.model import Frame, Vec4
+
+# RPM estimate: T200-class thrust grows ~ rpm^2, about 3800 rpm at full thrust.
+RPM_AT_FULL_THRUST = 3800.0
+
+
+class ThrusterArray:
+    """The frame's thrusters, stepped with the physics: ``step(commands, dt_s) -> tau``."""
+
+    def __init__(self, frame: Frame):
+        self.frame = frame
+        self.count = len(frame.thrusters)
+        self._curves = tuple(t.curve.thrust_n for t in frame.thrusters)
+        self._time_constants_s = tuple(t.curve.time_constant_s for t in frame.thrusters)
+        self._forward_n = tuple(t.curve.max_forward_n for t in frame.thrusters)
+        self._reverse_n = tuple(t.curve.max_reverse_n for t in frame.thrusters)
+        # Columns of B, (X, Y, Z, N) per newton of each thruster: tau = sum_i f_i column_i.
+        self._columns = tuple(t.column for t in frame.thrusters)
+        self._dt_cached_s = -1.0
+        self._decay: tuple[float, ...] = ()
+        self.reset()
+
+    def reset(self) -> None:
+        """All thrust back to zero, commands to neutral."""
+        zeros = (0.0,) * self.count
+        self.thrust_n: tuple[float, ...] = zeros       # delivered thrust per thruster (N)
+        self.commands: tuple[float, ...] = zeros       # last commands after clipping, [-1, 1]
+        self.tau: Vec4 = (0.0, 0.0, 0.0, 0.0)          # last B f: X, Y, Z (N), N (N m)
+        self._steady_n: tuple[float, ...] = zeros      # curve(commands): where the lag heads
+        self._raw: tuple | None = None                 # commands as given, to skip re-evaluation
+
+    def _decays(self, dt_s: float) -> tuple[float, ...]:
+        # exp(-dt/T) per thruster, cached: dt is nearly always the same physics step.
+        if dt_s != self._dt_cached_s:
+            if not dt_s >= 0.0:
+                raise ValueError(f"thruster dt must be >= 0 s, got {dt_s}")
+            self._decay = tuple(math.exp(-dt_s / T) if T > 0.0 else 0.0
+                                for T in self._time_constants_s)
+            self._dt_cached_s = dt_s
+        return self._decay
+
+    def _set_commands(self, raw: tuple) -> None:
+        if len(raw) != self.count:
+            raise ValueError(f"{self.frame.name}: expected {self.count} thruster commands, "
+                             f"got {len(raw)}")
+        clipped = tuple([0.0 if c != c else (1.0 if c > 1.0 else (-1.0 if c < -1.0 else float(c)))
+                         for c in raw])                     # c != c: NaN means neutral
+        self.commands = clipped
+        self._steady_n = tuple([curve(c) for curve, c in zip(self._curves, clipped)])
+        self._raw = raw
+
+    def step(self, commands: Sequence[float], dt_s: float) -> Vec4:
+        """Apply ``commands`` (one per thruster, normalised; outside [-1, 1] clipped, NaN -> 0)
+        for ``dt_s`` seconds; returns tau = B f (N, N m) from the thrust at the end of the step."""
+        raw = commands if type(commands) is tuple else tuple(commands)
+        if raw != self._raw:        # commands are held between control updates: skip the curves
+            self._set_commands(raw)
+        decay = self._decay if dt_s == self._dt_cached_s else self._decays(dt_s)
+        X = Y = Z = N = 0.0
+        thrust = []
+        append = thrust.append
+        for f_ss, f, d, (bx, by, bz, bn) in zip(self._steady_n, self.thrust_n, decay,
+                                                self._columns):
+            f = f_ss + d * (f - f_ss)
+            append(f)
+            X += bx * f
+            Y += by * f
+            Z += bz * f
+            N += bn * f
+        self.thrust_n = tuple(thrust)
+        self.tau = (X, Y, Z, N)
+        return self.tau
+
+    @property
+    def rpm(self) -> tuple[float, ...]:
+        """Estimated shaft speed per thruster (rpm, signed like the thrust): thrust ~ rpm^2, so
+        rpm = sign(f) 3800 sqrt(|f| / limit), the limit being the forward or reverse maximum."""
+        out = []
+        for f, fwd, rev in zip(self.thrust_n, self._forward_n, self._reverse_n):
+            if f >= 0.0:
+                out.append(RPM_AT_FULL_THRUST * math.sqrt(f / fwd))
+            else:
+                out.append(-RPM_AT_FULL_THRUST * math.sqrt(-f / rev))
+        return tuple(out)
