@@ -28,14 +28,16 @@ def settings_from_scenario(name: str, controller: str | None = None) -> Settings
     chosen = controller or cfg.string("controller", "OSMC")
     if chosen.upper() not in {c.upper() for c in CONTROLLERS}:
         raise ConfigError(f"unknown controller '{chosen}' (choose from {', '.join(CONTROLLERS)})")
+    reference = cfg.string("reference", "none", choices=("helix", "comb", "hold", "none"))
     return Settings(
         vehicle=cfg.string("vehicle"), frame=cfg.string("frame", "direct4"),
         gains=cfg.string("gains"), controller=chosen,
-        reference=cfg.string("reference", choices=("helix", "comb", "hold")),
+        reference=None if reference == "none" else reference,
         hold_eta=cfg.vector("hold", 4) if cfg.has("hold") else None,
         estimator=cfg.string("estimator", "passthrough" if sensors == "ideal" else "ekf",
                              choices=("ekf", "passthrough")),
-        home_lat_deg=home.number("lat_deg", 0.0), home_lon_deg=home.number("lon_deg", 0.0))
+        home_lat_deg=home.number("lat_deg", 0.0), home_lon_deg=home.number("lon_deg", 0.0),
+        start_armed=bool(cfg.raw("start_armed", reference != "none")))
 
 
 def _address(text: str) -> tuple[str, int]:
@@ -55,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controller", default=None, help="SMC, DSMC, OSMC or PID")
     ap.add_argument("--log", type=Path, default=None, help="folder for autopilot.npz and gcs.tlog")
     ap.add_argument("--no-gcs", action="store_true", help="no ground-station link")
+    ap.add_argument("--state", type=Path, default=None,
+                    help="folder where parameters persist across runs (params-<gains>.json)")
     ap.add_argument("--connect-timeout", type=float, default=30.0)
     ap.add_argument("--spin-ms", type=float, default=0.0,
                     help="poll the SITL link this long before sleeping (faster-than-real-time "
@@ -68,11 +72,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.log is not None:
         args.log.mkdir(parents=True, exist_ok=True)
     link = SimLink(*args.sitl)
-    gcs = None if args.no_gcs else GcsLink(
-        tlog=args.log / "gcs.tlog" if args.log else None,
-        home=(settings.home_lat_deg, settings.home_lon_deg))
-    runtime = Runtime(settings, link, None, gcs)
+    gcs = None if args.no_gcs else GcsLink(tlog=args.log / "gcs.tlog" if args.log else None)
+    if args.state is not None:
+        args.state.mkdir(parents=True, exist_ok=True)
+    try:
+        runtime = Runtime(settings, link, None, gcs, args.state)
+    except (ConfigError, ValueError) as exc:
+        log(f"configuration error: {exc}")
+        return 2
     runtime.output = HilOutput(link, len(runtime.pipeline.frame.thrusters))
+    for warning in runtime.services.warnings:
+        log(f"parameters: {warning}")
     signal.signal(signal.SIGTERM, _interrupt)
     if not link.connect(args.connect_timeout):
         log(f"no SITL at {args.sitl[0]}:{args.sitl[1]} after {args.connect_timeout:g} s")
@@ -83,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        runtime.output_stop_safe()
+        runtime.shutdown()
         if args.log is not None and runtime.log.rows:
             runtime.log.save(args.log / "autopilot.npz", len(runtime.pipeline.frame.thrusters))
         if gcs is not None:

@@ -7,6 +7,7 @@ to measure the iteration's cost.
 """
 from __future__ import annotations
 
+import math
 import select
 import sys
 import time
@@ -21,6 +22,7 @@ from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
 from autopilot.model import load_frame, load_vehicle
+from autopilot.gcs_services import GcsServices
 from autopilot.sensor_input import SensorDecoder
 
 
@@ -36,22 +38,25 @@ class Settings:
     frame: str
     gains: str
     controller: str
-    reference: str
+    reference: str | None        # a scenario trajectory flown in AUTO when no mission is held
     hold_eta: tuple | None
     estimator: str               # "ekf" | "passthrough" (exact sensors)
     home_lat_deg: float
     home_lon_deg: float
+    start_armed: bool = True     # scripted runs: arm in AUTO at the first position estimate
 
 
 class Pipeline:
-    """The pure stages wired together; ``iterate`` is one control step."""
+    """The pure stages wired together: estimate, then control on a reference, then allocate."""
 
     def __init__(self, settings: Settings):
-        vehicle = load_vehicle(settings.vehicle)
+        self.vehicle_params = load_vehicle(settings.vehicle)
         self.frame = load_frame(settings.frame)
         self.estimator = make_estimator(settings.estimator)
-        self.controller = make_controller(settings.controller, vehicle, load_gains(settings.gains))
-        self.reference = make_reference(settings.reference, settings.hold_eta)
+        self.controller = make_controller(settings.controller, self.vehicle_params,
+                                          load_gains(settings.gains))
+        self.reference = (make_reference(settings.reference, settings.hold_eta)
+                          if settings.reference else None)
         self.allocator = Allocator(self.frame)
         self.estimate = None
         self.ref = None
@@ -67,16 +72,27 @@ class Pipeline:
         elif isinstance(sample, DvlVelocity):
             est.update_dvl(sample)
 
-    def iterate(self, imu: ImuSample, pending: list):
-        """Predict to the IMU time, apply the pending measurements, control, allocate."""
+    def estimate_step(self, imu: ImuSample, pending: list):
+        """Predict to the IMU time, then apply the measurements that came with it."""
         self.estimator.predict(imu)
         for sample in pending:
             self.measure(sample)
-        est = self.estimator.estimate()
-        t = imu.time_s
-        ref = self.reference(t)
-        tau = self.controller.step(t, ref, est.state)
-        self.estimate, self.ref, self.tau = est, ref, tau
+        self.estimate = self.estimator.estimate()
+        return self.estimate
+
+    def control_step(self, t: float, guidance, thrust_allowed: bool):
+        """tau from the controller (and the pilot's axes), then thruster commands."""
+        ref = guidance.reference
+        if ref is not None:
+            tau = self.controller.step(t, ref, self.estimate.state)
+        else:
+            tau = (0.0, 0.0, 0.0, 0.0)
+        if any(guidance.pilot_axes):
+            tau = tuple(p if own else c for p, own, c in
+                        zip(guidance.pilot_tau, guidance.pilot_axes, tau))
+        if not thrust_allowed:
+            tau = (0.0, 0.0, 0.0, 0.0)
+        self.ref, self.tau = ref or self.ref, tau
         self.allocation = self.allocator.allocate(tau)
         self.controller.limited(self.allocation.tau_achieved)
         return self.allocation
@@ -91,8 +107,9 @@ class RunLog:
     def add(self, t: float, p: Pipeline, cost_us: float) -> None:
         e, a = p.estimate, p.allocation
         st = e.state
+        eta_d = p.ref.eta_d if p.ref is not None else (math.nan,) * 4   # no reference: MANUAL
         self.rows.append((t,) + tuple(st.eta) + tuple(st.nu) + tuple(st.nu_r)
-                         + tuple(p.ref.eta_d) + tuple(p.tau) + tuple(a.tau_achieved)
+                         + tuple(eta_d) + tuple(p.tau) + tuple(a.tau_achieved)
                          + tuple(e.current_ned) + (e.position_sigma_m, float(a.saturated),
                                                    cost_us) + tuple(a.thrust_n))
 
@@ -115,17 +132,26 @@ def _poll(fds: list, spin_s: float) -> list:
 
 
 class Runtime:
-    def __init__(self, settings: Settings, sim_link, output, gcs=None, armed: bool = True):
+    def __init__(self, settings: Settings, sim_link, output, gcs=None, state_dir=None):
         self.pipeline = Pipeline(settings)
+        self.settings = settings
         self.decoder = SensorDecoder(settings.home_lat_deg, settings.home_lon_deg)
         self.link = sim_link
         self.output = output
         self.gcs = gcs
-        self.armed = armed
+        mav = gcs.mav if gcs is not None else _quiet_mav()
+        self.services = GcsServices(mav, self.pipeline, settings, state_dir)
         self.pending: list = []
         self.log = RunLog()
         self.iterations = 0
         self.saturated_last = False
+        self.last_tick_s: float | None = None
+        self.last_commands: tuple = ()
+        self.start_pending = settings.start_armed
+
+    @property
+    def vehicle(self):
+        return self.services.vehicle
 
     def handle(self, msg) -> None:
         imu = None
@@ -134,27 +160,61 @@ class Runtime:
                 imu = sample
             else:
                 self.pending.append(sample)   # the pressure inside HIL_SENSOR too: before the tick
-        if imu is not None:
-            self._tick(imu)
+        if imu is None:
+            return
+        if imu.time_s == self.last_tick_s:    # the SITL asking again: answer, do not step
+            self.pending = []
+            self.output.send(imu.time_s, self.last_commands, self.vehicle.armed)
+            return
+        self._tick(imu)
+
+    def _auto_start(self, t: float) -> None:
+        """Scripted scenarios: AUTO and armed once the estimator has what AUTO needs."""
+        v = self.vehicle
+        if v.set_mode(3, t)[0] and v.arm(t)[0]:
+            self.start_pending = False
 
     def _tick(self, imu: ImuSample) -> None:
+        t = imu.time_s
+        wall = time.monotonic()
         start = time.perf_counter()
-        alloc = self.pipeline.iterate(imu, self.pending)
-        cost_us = (time.perf_counter() - start) * 1e6
+        p = self.pipeline
+        est = p.estimate_step(imu, self.pending)
         self.pending = []
-        self.output.send(imu.time_s, alloc.commands, self.armed)
+        events = self.services.step_mode(t, wall, est)
+        if self.start_pending:
+            self._auto_start(t)
+            self.services.sync_mode(t, est)
+        guidance = self.services.guidance.guidance(t, est.state.eta, self.services.pilot)
+        alloc = p.control_step(t, guidance, self.vehicle.thrust_allowed)
+        cost_us = (time.perf_counter() - start) * 1e6
+        self.last_tick_s, self.last_commands = t, alloc.commands
+        self.output.send(t, alloc.commands, self.vehicle.armed)
         self.iterations += 1
-        self.log.add(imu.time_s, self.pipeline, cost_us)
+        self.log.add(t, p, cost_us)
         if self.gcs is not None:
-            self._report(imu.time_s, alloc.saturated)
+            self._report(t, wall, alloc, events)
 
-    def _report(self, t: float, saturated: bool) -> None:
-        if saturated != self.saturated_last:
-            self.saturated_last = saturated
-            self.gcs.statustext("Thrust saturated: demand beyond thruster limits" if saturated
-                                else "Thrust back within limits")
-        self.gcs.service(t, self.pipeline.estimate, self.armed,
-                         self.pipeline.estimate.current_ned)
+    def _report(self, t: float, wall: float, alloc, events: list) -> None:
+        out = list(events)
+        if alloc.saturated != self.saturated_last:
+            self.saturated_last = alloc.saturated
+            out += self.services.telemetry.statustext(
+                "Thrust saturated: demand beyond thruster limits" if alloc.saturated
+                else "Thrust back within limits")
+        out += self.services.telemetry_due(t, alloc.commands, alloc.saturated)
+        out += self.services.poll(wall)
+        for msg in out:
+            self.gcs.send(msg, t)
+
+    def _serve_gcs(self) -> None:
+        wall = time.monotonic()
+        t = self.last_tick_s or 0.0
+        for msg in self.gcs.read():
+            for reply in self.services.handle(msg, wall, t):
+                self.gcs.send(reply, t)
+        for reply in self.services.poll(wall):
+            self.gcs.send(reply, t)
 
     def run(self, reconnect_s: float = 5.0, spin_s: float = 0.0) -> None:
         """Serve the SITL link (and the GCS) until interrupted; reconnect when the SITL goes.
@@ -166,12 +226,14 @@ class Runtime:
                 log("SITL link lost: reconnecting")
                 self.output_stop_safe()
                 if not self.link.connect(reconnect_s):
+                    if self.gcs is not None:
+                        self._serve_gcs()
                     continue
                 log("SITL link up")
             fds = [self.link] + ([self.gcs] if self.gcs is not None else [])
-            ready = _poll(fds, spin_s) or select.select(fds, [], [], 0.5)[0]
-            if self.gcs is not None and self.gcs in ready:
-                self.gcs.read()
+            ready = _poll(fds, spin_s) or select.select(fds, [], [], 0.2)[0]
+            if self.gcs is not None:
+                self._serve_gcs()
             if self.link in ready:
                 msgs = self.link.read()
                 for m in msgs or []:
@@ -182,3 +244,12 @@ class Runtime:
             self.output.stop()
         except OSError:
             pass
+
+    def shutdown(self) -> None:
+        self.output_stop_safe()
+        self.services.params_proto.flush(time.monotonic())
+
+
+def _quiet_mav():
+    from pymavlink.dialects.v20 import common as mavlink
+    return mavlink.MAVLink(None, 1, 1)

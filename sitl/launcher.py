@@ -48,6 +48,8 @@ def run_figures(log_dir: Path) -> dict:
     t_truth = np.round(truth["t"] * 1e6).astype(np.int64)
     t_ap = np.round(ap["t"] * 1e6).astype(np.int64)
     common, i_truth, i_ap = np.intersect1d(t_truth, t_ap, return_indices=True)
+    flying = np.isfinite(ap["x_d"][i_ap])     # ticks with a reference (not MANUAL)
+    common, i_truth, i_ap = common[flying], i_truth[flying], i_ap[flying]
     t = common * 1e-6
     p = np.column_stack([truth[k][i_truth] for k in ("x", "y", "z")])
     p_d = np.column_stack([ap[k][i_ap] for k in ("x_d", "y_d", "z_d")])
@@ -95,10 +97,8 @@ def launch(args) -> dict:
     done: dict = {}
 
     def forward(signum, _frame):
-        nonlocal interrupted
+        nonlocal interrupted   # the loop below stops both with SIGINT and a grace period
         interrupted = True
-        for p in procs:
-            _stop(p, signal.SIGINT, 0.0)
 
     old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -29,10 +29,11 @@ from sitl.scenario import Scenario, load_scenario, merged
 from sitl.sensors import PressureSample, SensorSuite, Truth, depth_from_pressure
 from sitl.thrusters import ThrusterArray
 from autopilot.messages import DvlVelocity, ImuSample, PositionFix
-from config.loader import Section, open_config
+from config.loader import ConfigError, Section, open_config
 
 TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
 GIVE_UP_EXIT = 3
+RESEND_S = 0.5               # re-send a tick's bundle after this long without its reply
 SPIN_S = 0.005                # --speedup max: poll for the reply this long before sleeping
 
 
@@ -171,6 +172,7 @@ class Lockstep:
         """Send the tick's bundle and wait for the matching actuator reply; None: give up."""
         silent_since = time.monotonic()
         said = False
+        resent = 0
         while True:
             if not self.server.connected:
                 if not self._wait_for_autopilot(silent_since):
@@ -190,6 +192,11 @@ class Lockstep:
                         return m.controls
                 if not msgs:
                     waited = time.monotonic() - silent_since
+                    if waited > RESEND_S * (resent + 1):
+                        # A reply lost in a corrupted frame: ask again (the autopilot answers
+                        # a repeated tick from its last output, without stepping again).
+                        resent += 1
+                        self.server.send(bundle)
                     if not said and waited > 2.0:
                         log(f"autopilot not answering at t = {t_us / 1e6:.3f} s: waiting")
                         said = True
@@ -257,9 +264,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--give-up", type=float, default=30.0,
                     help="exit after this many seconds without an autopilot (0: wait forever)")
     args = ap.parse_args(argv)
-    scenario = load_scenario(args.scenario)
-    rate = args.rate or scenario.control_rate_hz
-    world = World(scenario, rate)
+    try:
+        scenario = load_scenario(args.scenario)
+        rate = args.rate or scenario.control_rate_hz
+        world = World(scenario, rate)
+    except (ConfigError, ValueError) as exc:
+        log(f"configuration error: {exc}")
+        return 2
     server = LockstepServer(port=args.port)
     print(f"SITL_PORT {server.port}", flush=True)     # the launcher reads this line
     duration = args.duration or scenario.duration_s

@@ -8,7 +8,7 @@ from autopilot.model import COEFFICIENTS, Vec4
 from config.loader import ConfigError, Section, open_config
 from sitl.environment import CurrentConfig, Disturbance
 
-REFERENCES = ("helix", "comb", "hold")
+REFERENCES = ("helix", "comb", "hold", "none")
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ def load_scenario(name: str) -> Scenario:
         dt_s=cfg.number("dt_s", positive=True, maximum=0.1),
         duration_s=cfg.number("duration_s", positive=True),
         seed=cfg.integer("seed", minimum=0),
-        reference=cfg.string("reference", choices=REFERENCES),
+        reference=cfg.string("reference", "none", choices=REFERENCES),
         eta0=initial.vector("eta", 4),  # type: ignore[arg-type]
         nu_r0=initial.vector("nu_r", 4, (0.0, 0.0, 0.0, 0.0)),  # type: ignore[arg-type]
         current=CurrentConfig.from_section(cfg.section("current")),

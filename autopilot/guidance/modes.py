@@ -1,0 +1,157 @@
+"""Guidance per flight mode: the reference the controller tracks, and the pilot's share of tau.
+
+ArduSub's modes (DESIGN 3): MANUAL (sticks straight to thrust), STABILIZE (heading held, sticks
+give surge, sway, heave), ALT_HOLD (depth and heading held, sticks give surge and sway and move
+the depth and heading targets), POSHOLD (pose held, sticks move it), GUIDED (fly to a target),
+AUTO (the mission, or the scenario's trajectory when no mission is loaded), SURFACE (climb to the
+surface holding x, y, heading). Pure: time and inputs come in, a ``Guidance`` goes out.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from autopilot.guidance.dubins import DubinsLegs
+from autopilot.messages import Reference, Vec4
+
+MANUAL, STABILIZE, ALT_HOLD, AUTO, GUIDED, SURFACE, POSHOLD = 19, 0, 2, 3, 4, 9, 16
+MODE_NAMES = {MANUAL: "MANUAL", STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", AUTO: "AUTO",
+              GUIDED: "GUIDED", SURFACE: "SURFACE", POSHOLD: "POSHOLD"}
+ZERO4 = (0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class PilotInput:
+    """MANUAL_CONTROL scaled to [-1, 1]: x forward, y right, z down (ArduSub sends z 0..1000
+    with 500 neutral and up positive), r yaw right."""
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    r: float = 0.0
+    time_s: float = -math.inf
+
+    @classmethod
+    def from_manual_control(cls, x: int, y: int, z: int, r: int, time_s: float) -> "PilotInput":
+        def unit(v: float) -> float:
+            return max(-1.0, min(1.0, v)) if math.isfinite(v) else 0.0
+        return cls(unit(x / 1000.0), unit(y / 1000.0), unit(-(z - 500) / 500.0), unit(r / 1000.0),
+                   time_s)
+
+
+@dataclass(frozen=True)
+class GuidanceSettings:
+    speed_mps: float = 0.5             # WPNAV_SPEED
+    accel_mps2: float = 0.2            # WPNAV_ACCEL
+    climb_mps: float = 0.3             # WPNAV_SPEED_UP
+    turn_radius_m: float = 1.0         # WP_RADIUS_M
+    pilot_speed_mps: float = 0.5       # stick full scale in the holding modes
+    pilot_yaw_rate_radps: float = 0.5
+    pilot_timeout_s: float = 1.0       # sticks older than this count as centred
+    tau_max: Vec4 = (100.0, 100.0, 80.0, 20.0)   # MANUAL full scale (N, N m)
+
+
+@dataclass
+class Guidance:
+    """What the controller tracks (None: no controller, MANUAL) and which tau axes the pilot
+    sets directly (their values in ``pilot_tau``)."""
+
+    reference: Reference | None
+    pilot_axes: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    pilot_tau: Vec4 = ZERO4
+
+
+class ModeGuidance:
+    def __init__(self, settings: GuidanceSettings, scenario_reference=None):
+        self.s = settings
+        self.scenario_reference = scenario_reference
+        self.mission = None              # a MissionPlan, built by the runtime from the items
+        self.mission_t0: float | None = None
+        self.hold: Vec4 | None = None    # the pose a holding mode keeps
+        self.target: DubinsLegs | None = None
+        self.target_t0 = 0.0
+        self.mode = None
+        self.mode_t0 = 0.0
+        self.last_t = None
+
+    def enter(self, mode: int, t: float, eta: Vec4) -> None:
+        """A mode starts (or restarts): capture what it holds."""
+        self.mode = mode
+        self.mode_t0 = t
+        self.hold = tuple(eta)
+        if mode == AUTO:
+            self.mission_t0 = t
+        self.last_t = t
+
+    def fly_to(self, t: float, eta: Vec4, target: Vec4) -> None:
+        """GUIDED: a one-leg Dubins path from here to the target pose, then hold it."""
+        s = self.s
+        psi = None if not math.isfinite(target[3]) else target[3]
+        self.target = DubinsLegs([tuple(eta), (target[0], target[1], target[2], psi)],
+                                 s.turn_radius_m, s.speed_mps, s.climb_mps, s.accel_mps2)
+        self.target_t0 = t
+
+    def _pilot(self, pilot: PilotInput, t: float) -> PilotInput:
+        return pilot if t - pilot.time_s <= self.s.pilot_timeout_s else PilotInput()
+
+    def _move_hold(self, t: float, pilot: PilotInput, axes: str) -> None:
+        """Sticks move the held target at pilot speed (body-frame x, y; z; yaw)."""
+        dt = 0.0 if self.last_t is None else max(0.0, t - self.last_t)
+        self.last_t = t
+        x, y, z, psi = self.hold
+        v, w = self.s.pilot_speed_mps * dt, self.s.pilot_yaw_rate_radps * dt
+        if "xy" in axes:
+            c, s_ = math.cos(psi), math.sin(psi)
+            x += v * (c * pilot.x - s_ * pilot.y)
+            y += v * (s_ * pilot.x + c * pilot.y)
+        if "z" in axes:
+            z = max(0.0, z + v * pilot.z)
+        if "r" in axes:
+            psi = psi + w * pilot.r
+        self.hold = (x, y, z, psi)
+
+    def guidance(self, t: float, eta: Vec4, pilot: PilotInput) -> Guidance:
+        mode = self.mode
+        pilot = self._pilot(pilot, t)
+        tm = self.s.tau_max
+        stick = (pilot.x * tm[0], pilot.y * tm[1], pilot.z * tm[2], pilot.r * tm[3])
+        if mode == MANUAL:
+            return Guidance(None, (True, True, True, True), stick)
+        if mode == STABILIZE:
+            self._move_hold(t, pilot, "r")
+            return Guidance(_hold_ref((eta[0], eta[1], eta[2], self.hold[3])),
+                            (True, True, True, False), stick)
+        if mode == ALT_HOLD:
+            self._move_hold(t, pilot, "zr")
+            return Guidance(_hold_ref((eta[0], eta[1], self.hold[2], self.hold[3])),
+                            (True, True, False, False), stick)
+        if mode == POSHOLD:
+            self._move_hold(t, pilot, "xyzr")
+            return Guidance(_hold_ref(self.hold))
+        if mode == SURFACE:
+            return Guidance(self._surface(t))
+        if mode == GUIDED:
+            if self.target is None:
+                return Guidance(_hold_ref(self.hold))
+            return Guidance(self.target(t - self.target_t0))
+        if mode == AUTO:
+            if self.mission is not None:
+                return Guidance(self.mission(t - self.mission_t0))
+            if self.scenario_reference is not None:
+                return Guidance(self.scenario_reference(t))
+            return Guidance(_hold_ref(self.hold))
+        return Guidance(_hold_ref(self.hold))
+
+    def _surface(self, t: float) -> Reference:
+        x, y, z, psi = self.hold
+        climbed = self.s.climb_mps * max(0.0, t - self.mode_t0)
+        if z - climbed <= 0.0:
+            return _hold_ref((x, y, 0.0, psi))
+        return Reference((x, y, z - climbed, psi), (0.0, 0.0, -self.s.climb_mps, 0.0), ZERO4)
+
+    def mission_time(self, t: float) -> float | None:
+        return None if self.mission_t0 is None else t - self.mission_t0
+
+
+def _hold_ref(eta: Vec4) -> Reference:
+    return Reference(tuple(eta), ZERO4, ZERO4)

@@ -1,0 +1,564 @@
+"""Telemetry to the ground station: HEARTBEAT and the message streams, with their rates.
+
+Pure: the caller passes the time (seconds, one time base for every rate) and a ``Snapshot`` of
+the vehicle; ``due`` returns the pymavlink message objects to send now, the caller packs them.
+
+Default rates (Hz) and the REQUEST_DATA_STREAM group of each message (ArduPilot's GCS_MAVLink
+stream tables; ArduSub adds NAMED_VALUE_FLOAT to EXTENDED_STATUS):
+
+    HEARTBEAT 1, HOME_POSITION 0.2, EXTENDED_SYS_STATE off    in no group
+    SYS_STATUS 1, MISSION_CURRENT 1, NAV_CONTROLLER_OUTPUT 4,
+      NAMED_VALUE_FLOAT "CUR_SPD"/"CUR_DIR" 1                 EXTENDED_STATUS
+    GLOBAL_POSITION_INT 5, LOCAL_POSITION_NED 5                POSITION
+    ATTITUDE 10                                                EXTRA1
+    VFR_HUD 4                                                  EXTRA2
+    BATTERY_STATUS 1                                           EXTRA3
+    SCALED_PRESSURE 2                                          RAW_SENSORS
+    SERVO_OUTPUT_RAW 4                                         RC_CHANNELS
+
+BATTERY_STATUS (all fields "unknown" unless the snapshot has a voltage) is there because
+QGroundControl's APM plugin re-sends its stream requests every time it has not seen
+BATTERY_STATUS or HOME_POSITION for 10 s (APMFirmwarePlugin::adjustIncomingMavlinkMessage);
+QGC also asks for HOME_POSITION and EXTENDED_SYS_STATE at 1 Hz with SET_MESSAGE_INTERVAL.
+
+Rate changes (mavlink.io "Message Interval" / "Message Rates"): MAV_CMD_SET_MESSAGE_INTERVAL
+(``set_interval``: interval_us -1 disables, 0 restores the default, which is the group's rate:
+the table's until a REQUEST_DATA_STREAM sets it, as ArduPilot's SRn_ rates) and the legacy
+REQUEST_DATA_STREAM (``handle``: start_stop 0 or rate 0 stops a group, ALL means every group;
+as in ArduPilot, a stream request replaces the per-message intervals of its group). HEARTBEAT
+belongs to no group and cannot be disabled. A clock that jumps back (a new SITL run) restarts
+the schedule.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from autopilot.geodesy import HomeFrame  # noqa: E402
+from autopilot.messages import Estimate  # noqa: E402
+from autopilot.vehicle import DEPTH_CONTROL, POSITION_CONTROL, Mode  # noqa: E402
+
+MAV_TYPE_SUBMARINE = 12
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+
+# DESIGN 3: MISSION_INT, COMMAND_INT, MAVLINK2, PARAM_FLOAT; plus PARAM_ENCODE_C_CAST, the
+# encoding autopilot/mavlink/params.py uses (as ArduPilot, which also declares it). Not
+# MISSION_FLOAT (MISSION_ITEM is deprecated) nor SET_POSITION_TARGET_* (nothing handles those
+# messages yet): a capability bit is a promise.
+DEFAULT_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                        | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                        | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                        | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                        | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+
+# DESIGN 2: pressure to depth
+RHO_WATER = 1025.0
+G = 9.81
+P_ATM = 101325.0
+
+HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
+SCALED_PRESSURE = mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE
+ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
+LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+SERVO_OUTPUT_RAW = mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW
+MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
+NAV_CONTROLLER_OUTPUT = mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT
+VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
+BATTERY_STATUS = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS
+AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
+EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
+
+# message id -> (default rate Hz or None for off, REQUEST_DATA_STREAM group or None)
+STREAMS: dict[int, tuple[float | None, int | None]] = {
+    HEARTBEAT: (1.0, None),
+    SYS_STATUS: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
+    ATTITUDE: (10.0, mavlink.MAV_DATA_STREAM_EXTRA1),
+    GLOBAL_POSITION_INT: (5.0, mavlink.MAV_DATA_STREAM_POSITION),
+    LOCAL_POSITION_NED: (5.0, mavlink.MAV_DATA_STREAM_POSITION),
+    VFR_HUD: (4.0, mavlink.MAV_DATA_STREAM_EXTRA2),
+    SCALED_PRESSURE: (2.0, mavlink.MAV_DATA_STREAM_RAW_SENSORS),
+    SERVO_OUTPUT_RAW: (4.0, mavlink.MAV_DATA_STREAM_RC_CHANNELS),
+    MISSION_CURRENT: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
+    NAV_CONTROLLER_OUTPUT: (4.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
+    NAMED_VALUE_FLOAT: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
+    BATTERY_STATUS: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
+    HOME_POSITION: (0.2, None),
+    EXTENDED_SYS_STATE: (None, None),
+}
+DATA_STREAM_GROUPS = (mavlink.MAV_DATA_STREAM_RAW_SENSORS, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+                      mavlink.MAV_DATA_STREAM_RC_CHANNELS, mavlink.MAV_DATA_STREAM_RAW_CONTROLLER,
+                      mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA1,
+                      mavlink.MAV_DATA_STREAM_EXTRA2, mavlink.MAV_DATA_STREAM_EXTRA3)
+REQUESTABLE = frozenset(STREAMS) | {AUTOPILOT_VERSION}
+
+_EPS = 1e-9
+
+# SYS_STATUS bits
+_CONTROL_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                 | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                 | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+                 | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+                 | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+                 | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                 | mavlink.MAV_SYS_STATUS_AHRS
+                 | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+
+
+@dataclass
+class SensorStatus:
+    """Per sensor: None absent, True present and healthy, False present and unhealthy."""
+
+    gyro: bool | None = True
+    accel: bool | None = True
+    mag: bool | None = True
+    pressure: bool | None = True
+    gps: bool | None = None          # the horizontal position fix (GPS at the surface, USBL)
+
+
+@dataclass
+class NavOutput:
+    """Guidance figures for NAV_CONTROLLER_OUTPUT (deg, m)."""
+
+    nav_bearing_deg: float = 0.0     # desired heading
+    target_bearing_deg: float = 0.0  # bearing to the current waypoint
+    wp_dist_m: float = 0.0
+    alt_error_m: float = 0.0
+    xtrack_error_m: float = 0.0
+
+
+@dataclass
+class Snapshot:
+    """What telemetry reports, from the caller, each call."""
+
+    time_s: float
+    estimate: Estimate | None
+    vehicle: object                            # autopilot.vehicle.Vehicle (duck-typed)
+    commands: Sequence[float] = ()             # normalised thruster commands, -1..1
+    home_lat_deg: float | None = None
+    home_lon_deg: float | None = None
+    home_alt_m: float = 0.0                    # DESIGN 2: home lies on the water surface
+    current_ned: Sequence[float] | None = None  # observer's current (m/s); else estimate's
+    nav: NavOutput | None = None
+    mission_current: Callable[[], object] | None = None   # -> MISSION_CURRENT message or None
+    pressure_pa: float | None = None           # absolute; else from the depth estimate
+    temperature_c: float | None = None
+    sensors: SensorStatus = field(default_factory=SensorStatus)
+    motors_healthy: bool = True                # False while thrust saturates
+    throttle_pct: float | None = None          # VFR_HUD throttle; else peak |command|
+    load: float = 0.0                          # main-loop load, 0..1 (SYS_STATUS.load)
+    battery_voltage_v: float | None = None
+
+
+def _finite(x) -> bool:
+    return x is not None and math.isfinite(x)
+
+
+def _i(x, lo: int, hi: int, default: int = 0) -> int:
+    """round and clamp to an integer field; non-finite -> default (pymavlink must not raise)."""
+    if not _finite(x):
+        return default
+    return max(lo, min(hi, int(round(x))))
+
+
+def statustext(mav, text: str, severity: int = mavlink.MAV_SEVERITY_INFO,
+               chunk_id: int = 0) -> list:
+    """STATUSTEXT, in 50-byte chunks sharing ``chunk_id`` (non-zero) when longer (MAVLink 2
+    STATUSTEXT id/chunk_seq; a last chunk of exactly 50 bytes is followed by an empty one)."""
+    data = text.encode("utf-8", "replace")
+    if len(data) <= 50:
+        return [mav.statustext_encode(severity, data)]
+    chunk_id = chunk_id or 1
+    chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+    if len(chunks[-1]) == 50:
+        chunks.append(b"")
+    return [mav.statustext_encode(severity, c, chunk_id, n) for n, c in enumerate(chunks)]
+
+
+def stable_uid(name: str = "osmc-rov", sysid: int = 1) -> int:
+    """A 64-bit id that stays the same across runs for one vehicle name and system id."""
+    return int.from_bytes(hashlib.sha256(f"{name}:{sysid}".encode()).digest()[:8], "big") or 1
+
+
+def sw_version(version: str = "0.1.0", kind: int = mavlink.FIRMWARE_VERSION_TYPE_DEV) -> int:
+    """AUTOPILOT_VERSION.flight_sw_version: major<<24 | minor<<16 | patch<<8 | type (the
+    encoding QGroundControl decodes in InitialConnectStateMachine)."""
+    parts = [int(p) if p.isdigit() else 0 for p in version.split(".")[:3]]
+    parts += [0] * (3 - len(parts))
+    return (parts[0] & 0xFF) << 24 | (parts[1] & 0xFF) << 16 | (parts[2] & 0xFF) << 8 | kind
+
+
+def _package_version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("osmc-rov")
+    except Exception:       # not installed: a source checkout
+        return "0.0.0"
+
+
+class Telemetry:
+    def __init__(self, mav, sysid: int = 1, compid: int = 1,
+                 capabilities: int = DEFAULT_CAPABILITIES, version: str | None = None,
+                 uid: int | None = None, git_hash: str = ""):
+        self.mav = mav
+        self.sysid, self.compid = sysid, compid
+        self.capabilities = capabilities
+        self.flight_sw_version = sw_version(version or _package_version())
+        self.uid = uid if uid is not None else stable_uid(sysid=sysid)
+        self.git_hash = git_hash
+        # per message: the group's interval (the table's, then REQUEST_DATA_STREAM's) and the
+        # SET_MESSAGE_INTERVAL override, None meaning disabled
+        self._stream = {m: (None if hz is None else 1.0 / hz) for m, (hz, _) in STREAMS.items()}
+        self._override: dict[int, float | None] = {}   # set by SET_MESSAGE_INTERVAL
+        self._next: dict[int, float | None] = {m: None for m in STREAMS}
+        self._earliest = -math.inf
+        self._last_now = -math.inf
+        self._oneshot: list[int] = []
+        self._home_key = None
+        self._home: HomeFrame | None = None
+        self.last_snapshot: Snapshot | None = None
+        self._statustext_id = 0
+
+    # ------------------------------------------------------------------ rates
+    def interval_s(self, msg_id: int) -> float | None:
+        """The interval in force (s), None when disabled. KeyError if not a stream."""
+        if msg_id in self._override:
+            return self._override[msg_id]
+        return self._stream[msg_id]
+
+    def interval_us(self, msg_id: int) -> int:
+        """MESSAGE_INTERVAL.interval_us: -1 disabled, 0 not available, > 0 the interval."""
+        if msg_id not in STREAMS:
+            return 0
+        iv = self.interval_s(msg_id)
+        return -1 if iv is None else max(1, int(round(iv * 1e6)))
+
+    def set_interval(self, msg_id: int, interval_us: float) -> bool:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: -1 disable, 0 default, > 0 interval (us). False if
+        the message cannot be streamed or the interval is invalid (HEARTBEAT cannot be
+        disabled: the connection depends on it)."""
+        if msg_id not in STREAMS or not _finite(interval_us):
+            return False
+        if interval_us == 0:
+            self._override.pop(msg_id, None)
+        elif interval_us == -1:
+            if msg_id == HEARTBEAT:
+                return False
+            self._override[msg_id] = None
+        elif interval_us > 0:
+            self._override[msg_id] = interval_us * 1e-6
+        else:
+            return False
+        self._reschedule(msg_id)
+        return True
+
+    def set_stream_rate(self, stream_id: int, rate_hz: float) -> None:
+        """REQUEST_DATA_STREAM for one group (or MAV_DATA_STREAM_ALL): 0 stops it."""
+        groups = DATA_STREAM_GROUPS if stream_id == mavlink.MAV_DATA_STREAM_ALL else (stream_id,)
+        interval = 1.0 / rate_hz if rate_hz > 0 else None
+        for msg_id, (_, group) in STREAMS.items():
+            if group in groups:
+                self._stream[msg_id] = interval
+                self._override.pop(msg_id, None)
+                self._reschedule(msg_id)
+
+    def request(self, msg_id: int) -> None:
+        """Send ``msg_id`` once on the next ``due`` (e.g. HOME_POSITION after a new home)."""
+        if msg_id in REQUESTABLE and msg_id not in self._oneshot:
+            self._oneshot.append(msg_id)
+            self._earliest = -math.inf
+
+    def _reschedule(self, msg_id: int) -> None:
+        self._next[msg_id] = None       # due at the next call
+        self._earliest = -math.inf
+
+    # ------------------------------------------------------------------ protocol interface
+    def handle(self, msg, now_s: float) -> list:
+        """REQUEST_DATA_STREAM (legacy; no answer is defined)."""
+        if msg.get_type() != "REQUEST_DATA_STREAM":
+            return []
+        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, self.compid):
+            return []
+        if msg.start_stop == 0:
+            self.set_stream_rate(msg.req_stream_id, 0)
+        elif msg.start_stop == 1:
+            self.set_stream_rate(msg.req_stream_id, msg.req_message_rate)
+        return []
+
+    def due(self, now_s: float, snapshot: Snapshot) -> list:
+        """The messages due at ``now_s`` (each stream on its own interval, one time base)."""
+        self.last_snapshot = snapshot
+        if now_s < self._last_now - _EPS:        # the clock restarted (a new SITL run)
+            self._next = dict.fromkeys(STREAMS)
+            self._earliest = -math.inf
+        self._last_now = now_s
+        if now_s < self._earliest - _EPS:
+            return []
+        out: list = []
+        for msg_id in self._oneshot:
+            out.extend(self.build_all(msg_id, snapshot))
+        self._oneshot = []
+        earliest = math.inf
+        for msg_id in STREAMS:
+            iv = self.interval_s(msg_id)
+            if iv is None:
+                continue
+            nxt = self._next[msg_id]
+            if nxt is None or now_s >= nxt - _EPS:
+                out.extend(self.build_all(msg_id, snapshot))
+                if nxt is None or now_s - nxt > iv:
+                    nxt = now_s                 # late by more than an interval: no bursts
+                nxt += iv
+                self._next[msg_id] = nxt
+            earliest = min(earliest, nxt)
+        self._earliest = earliest
+        return out
+
+    # ------------------------------------------------------------------ builders
+    def build(self, msg_id: int, snapshot: Snapshot | None = None):
+        """One message (the first, for NAMED_VALUE_FLOAT) or None if it cannot be built."""
+        msgs = self.build_all(msg_id, snapshot)
+        return msgs[0] if msgs else None
+
+    def build_all(self, msg_id: int, snapshot: Snapshot | None = None) -> list:
+        """Every message for ``msg_id`` (NAMED_VALUE_FLOAT is CUR_SPD and CUR_DIR); [] when it
+        cannot be built now (no estimate, no home, ...) or is not known."""
+        if msg_id == AUTOPILOT_VERSION:
+            return [self.autopilot_version()]
+        snap = snapshot if snapshot is not None else self.last_snapshot
+        builder = self._BUILDERS.get(msg_id)
+        if builder is None or snap is None:
+            return []
+        msg = builder(self, snap)
+        if msg is None:
+            return []
+        return msg if isinstance(msg, list) else [msg]
+
+    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> list:
+        if len(text.encode("utf-8", "replace")) > 50:
+            self._statustext_id = self._statustext_id % 0xFFFF + 1
+        return statustext(self.mav, text, severity, self._statustext_id)
+
+    def autopilot_version(self):
+        custom = list(self.git_hash.encode("ascii", "replace")[:8].ljust(8, b"\0"))
+        return self.mav.autopilot_version_encode(
+            self.capabilities, self.flight_sw_version, 0, 0, 0, custom, [0] * 8, [0] * 8,
+            0, 0, self.uid, [0] * 18)
+
+    def _homeframe(self, snap: Snapshot) -> HomeFrame | None:
+        if not (_finite(snap.home_lat_deg) and _finite(snap.home_lon_deg)):
+            return None
+        key = (snap.home_lat_deg, snap.home_lon_deg, snap.home_alt_m)
+        if key != self._home_key:
+            self._home_key, self._home = key, HomeFrame(*key)
+        return self._home
+
+    @staticmethod
+    def _boot_ms(snap: Snapshot) -> int:
+        return int(snap.time_s * 1e3) & 0xFFFFFFFF if _finite(snap.time_s) else 0
+
+    @staticmethod
+    def _ned_velocity(est: Estimate):
+        (_, _, _, psi), nu = est.state.eta, est.state.nu
+        c, s = math.cos(psi), math.sin(psi)
+        return c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2]
+
+    def _heartbeat(self, snap):
+        v = snap.vehicle
+        return self.mav.heartbeat_encode(MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                         v.base_mode, v.custom_mode, v.system_status)
+
+    def _attitude(self, snap):
+        e = snap.estimate
+        if e is None:
+            return None
+        psi, r = e.state.eta[3], e.state.nu[3]
+        yaw = math.atan2(math.sin(psi), math.cos(psi))           # ATTITUDE.yaw: -pi..pi
+        return self.mav.attitude_encode(self._boot_ms(snap), 0.0, 0.0, yaw, 0.0, 0.0, r)
+
+    def _local_position(self, snap):
+        e = snap.estimate
+        if e is None:
+            return None
+        x, y, z, _ = e.state.eta
+        vn, ve, vd = self._ned_velocity(e)
+        return self.mav.local_position_ned_encode(self._boot_ms(snap), x, y, z, vn, ve, vd)
+
+    def _global_position(self, snap):
+        e = snap.estimate
+        if e is None:
+            return None
+        x, y, z, psi = e.state.eta
+        vn, ve, vd = self._ned_velocity(e)
+        home = self._homeframe(snap)
+        if home is not None:
+            lat, lon, alt = home.to_geodetic(x, y, z)
+        else:
+            lat = lon = 0.0            # no home yet: position unknown, depth still reported
+            alt = snap.home_alt_m - z
+        i32 = 2 ** 31 - 1
+        return self.mav.global_position_int_encode(
+            self._boot_ms(snap), _i(lat * 1e7, -i32, i32), _i(lon * 1e7, -i32, i32),
+            _i(alt * 1e3, -i32, i32), _i(-z * 1e3, -i32, i32),        # relative_alt = -depth
+            _i(vn * 100, -32767, 32767), _i(ve * 100, -32767, 32767),
+            _i(vd * 100, -32767, 32767),
+            _i(math.degrees(psi) % 360.0 * 100, 0, 35999, 65535))
+
+    def _vfr_hud(self, snap):
+        e = snap.estimate
+        if e is None:
+            return None
+        vn, ve, vd = self._ned_velocity(e)
+        nu_r = e.state.nu_r
+        if snap.throttle_pct is not None:
+            throttle = snap.throttle_pct
+        else:
+            cmds = snap.commands if snap.vehicle.thrust_allowed else ()
+            throttle = 100.0 * max((abs(c) for c in cmds), default=0.0)
+        heading = math.degrees(e.state.eta[3]) % 360.0
+        return self.mav.vfr_hud_encode(
+            math.hypot(nu_r[0], nu_r[1]), math.hypot(vn, ve), _i(heading, 0, 359),
+            _i(throttle, 0, 100), -e.state.eta[2], -vd)
+
+    def _sys_status(self, snap):
+        v, sen = snap.vehicle, snap.sensors
+        present = enabled = health = 0
+        for bit, st in ((mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO, sen.gyro),
+                        (mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL, sen.accel),
+                        (mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG, sen.mag),
+                        (mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, sen.pressure),
+                        (mavlink.MAV_SYS_STATUS_SENSOR_GPS, sen.gps)):
+            if st is not None:
+                present |= bit
+                enabled |= bit
+                if st:
+                    health |= bit
+        present |= _CONTROL_BITS
+        mode = int(v.mode)
+        if mode != Mode.MANUAL:                  # MANUAL: no stabilisation
+            enabled |= (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                        | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                        | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION)
+        if mode in DEPTH_CONTROL:
+            enabled |= mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        if mode in POSITION_CONTROL:
+            enabled |= mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        if v.armed:
+            enabled |= mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        enabled |= mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        health |= (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                   | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                   | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+                   | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
+        e = snap.estimate
+        if e is not None:
+            health |= mavlink.MAV_SYS_STATUS_AHRS
+            if e.position_valid:
+                health |= mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        if snap.motors_healthy:
+            health |= mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        if v.armed or v.arming_checks().ok:
+            health |= mavlink.MAV_SYS_STATUS_PREARM_CHECK    # QGC's "Ready to dive"
+        volt = (_i(snap.battery_voltage_v * 1e3, 0, 65534, 65535)
+                if snap.battery_voltage_v is not None else 65535)
+        return self.mav.sys_status_encode(present, enabled, health, _i(snap.load * 1000, 0, 1000),
+                                          volt, -1, -1, 0, 0, 0, 0, 0, 0)
+
+    def _scaled_pressure(self, snap):
+        p = snap.pressure_pa
+        if p is None:
+            e = snap.estimate
+            if e is None:
+                return None
+            p = P_ATM + RHO_WATER * G * e.state.eta[2]          # DESIGN 2
+        temp = _i(snap.temperature_c * 100, -32767, 32767) if snap.temperature_c is not None else 0
+        return self.mav.scaled_pressure_encode(self._boot_ms(snap), p / 100.0, 0.0, temp)
+
+    def _servo_output(self, snap):
+        allowed = snap.vehicle.thrust_allowed
+        pwm = [0] * 16
+        for k, c in enumerate(list(snap.commands)[:16]):
+            c = max(-1.0, min(1.0, c)) if (allowed and _finite(c)) else 0.0
+            pwm[k] = int(round(1500 + 400 * c))                 # 1100..1900, 1500 neutral
+        return self.mav.servo_output_raw_encode(int(snap.time_s * 1e6) & 0xFFFFFFFF, 0, *pwm)
+
+    def _mission_current(self, snap):
+        return snap.mission_current() if snap.mission_current is not None else None
+
+    def _nav_output(self, snap):
+        n = snap.nav
+        if n is None:
+            return None
+        return self.mav.nav_controller_output_encode(
+            0.0, 0.0, _i(n.nav_bearing_deg, -32767, 32767), _i(n.target_bearing_deg, -32767, 32767),
+            _i(n.wp_dist_m, 0, 65535), n.alt_error_m, 0.0, n.xtrack_error_m)
+
+    def _home_position(self, snap):
+        home = self._homeframe(snap)
+        if home is None:
+            return None
+        return self.mav.home_position_encode(
+            _i(home.lat0 * 1e7, -2 ** 31, 2 ** 31 - 1), _i(home.lon0 * 1e7, -2 ** 31, 2 ** 31 - 1),
+            _i(home.alt0 * 1e3, -2 ** 31, 2 ** 31 - 1), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+            0.0, 0.0, 0.0, int(max(0.0, snap.time_s) * 1e6) if _finite(snap.time_s) else 0)
+
+    def _current(self, snap):
+        cur = snap.current_ned
+        if cur is None:
+            if snap.estimate is None:
+                return None
+            cur = snap.estimate.current_ned
+        vn, ve = cur[0], cur[1]
+        ms = self._boot_ms(snap)
+        return [self.mav.named_value_float_encode(ms, b"CUR_SPD", math.hypot(vn, ve)),
+                self.mav.named_value_float_encode(
+                    ms, b"CUR_DIR", math.degrees(math.atan2(ve, vn)) % 360.0)]  # towards, deg
+
+    def _battery(self, snap):
+        volts = [65535] * 10                                     # UINT16_MAX: unknown
+        if snap.battery_voltage_v is not None:
+            volts[0] = _i(snap.battery_voltage_v * 1e3, 0, 65534, 65535)
+        return self.mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_UNKNOWN,
+                                              mavlink.MAV_BATTERY_TYPE_UNKNOWN, 32767, volts,
+                                              -1, -1, -1, -1)
+
+    def _extended_sys_state(self, snap):
+        return self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED,
+                                                  mavlink.MAV_LANDED_STATE_UNDEFINED)
+
+    _BUILDERS = {
+        HEARTBEAT: _heartbeat, SYS_STATUS: _sys_status, ATTITUDE: _attitude,
+        GLOBAL_POSITION_INT: _global_position, LOCAL_POSITION_NED: _local_position,
+        VFR_HUD: _vfr_hud, SCALED_PRESSURE: _scaled_pressure, SERVO_OUTPUT_RAW: _servo_output,
+        MISSION_CURRENT: _mission_current, NAV_CONTROLLER_OUTPUT: _nav_output,
+        HOME_POSITION: _home_position, NAMED_VALUE_FLOAT: _current, BATTERY_STATUS: _battery,
+        EXTENDED_SYS_STATE: _extended_sys_state,
+    }
+
+
+class GcsHeartbeatMonitor:
+    """Age of the last HEARTBEAT from a ground station (MAV_TYPE_GCS), for the GCS failsafe.
+    ``gcs_sysid`` restricts it to one GCS (ArduSub's SYSID_MYGCS); None accepts any GCS
+    (QGroundControl and MAVProxy use 255, MAVSDK 245)."""
+
+    def __init__(self, gcs_sysid: int | None = None):
+        self.gcs_sysid = gcs_sysid
+        self.last_s: float | None = None
+
+    def handle(self, msg, now_s: float) -> list:
+        if (msg.get_type() == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS
+                and (self.gcs_sysid is None or msg.get_srcSystem() == self.gcs_sysid)):
+            self.last_s = now_s
+        return []
+
+    def age(self, now_s: float) -> float | None:
+        return None if self.last_s is None else max(0.0, now_s - self.last_s)

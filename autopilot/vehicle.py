@@ -1,0 +1,375 @@
+"""The vehicle state machine: arming, modes, failsafes (DESIGN 3, 4). Pure: no I/O, no clock.
+
+ArduSub is the reference for every behaviour a ground station can see:
+
+- custom mode numbers: ArduSub/mode.h ``Mode::Number`` (STABILIZE 0, ALT_HOLD 2, AUTO 3,
+  GUIDED 4, SURFACE 9, POSHOLD 16, MANUAL 19);
+- HEARTBEAT ``base_mode``/``system_status``: ArduSub/GCS_MAVLink_Sub.cpp ``base_mode()`` and
+  ``vehicle_system_status()`` (STABILIZE_ENABLED | MANUAL_INPUT_ENABLED | CUSTOM_MODE_ENABLED
+  always, GUIDED_ENABLED in AUTO/GUIDED/POSHOLD, SAFETY_ARMED when armed, never AUTO_ENABLED;
+  CRITICAL while any failsafe is active, else ACTIVE armed, STANDBY disarmed);
+- GCS failsafe: ArduSub/failsafe.cpp ``failsafe_gcs_check`` with FS_GCS_ENABLE 0 disabled,
+  1 warn only, 2 disarm, 3 depth hold ("depth hold or position hold if available",
+  ArduSub/defines.h: here POSHOLD when the position is valid, else ALT_HOLD), 4 surface; it
+  never fires if no GCS was ever heard, acts once per loss and only when armed, warns every
+  30 s, and disarms if the failsafe mode cannot be entered;
+- modes that need a position (``requires_GPS()``: AUTO, GUIDED, POSHOLD) refuse to start
+  without one (ArduSub/mode_poshold.cpp ``init``) and, once the position is lost, fall back to
+  ALT_HOLD (ArduCopter's FS_EKF_ACTION "AltHold": ArduSub's POSHOLD keeps depth control and
+  hands horizontal control to the pilot when ``!position_ok()``, which is what ALT_HOLD is).
+  SURFACE only needs depth here (ArduSub marks it requires_GPS, but surfacing is the last
+  failsafe and must stay available without a position);
+- arming: ArduPilot AP_Arming; reasons read "Arm: ..."; ``force`` (MAV_CMD_COMPONENT_ARM_DISARM
+  param2 = 21196) skips the checks as ArduPilot does; disarming is always allowed (ArduSub).
+
+Disarmed means zero thrust: the runtime sends zero commands whenever ``thrust_allowed`` is
+False.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Callable
+
+from autopilot.messages import Estimate
+
+
+class Mode(IntEnum):
+    """ArduSub custom modes (ArduSub/mode.h)."""
+
+    STABILIZE = 0
+    ALT_HOLD = 2
+    AUTO = 3
+    GUIDED = 4
+    SURFACE = 9
+    POSHOLD = 16
+    MANUAL = 19
+
+
+MODE_NAMES = {m.value: m.name for m in Mode}
+NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
+POSITION_CONTROL = NEEDS_POSITION
+DEPTH_CONTROL = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO, Mode.GUIDED))
+
+# FS_GCS_ENABLE values (ArduSub/defines.h)
+FS_GCS_DISABLED = 0
+FS_GCS_WARN_ONLY = 1
+FS_GCS_DISARM = 2
+FS_GCS_HOLD = 3
+FS_GCS_SURFACE = 4
+
+# MAV_MODE_FLAG / MAV_STATE / MAV_SEVERITY values (common.xml), here to keep this module free of
+# pymavlink.
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_MODE_FLAG_GUIDED_ENABLED = 8
+MAV_MODE_FLAG_STABILIZE_ENABLED = 16
+MAV_MODE_FLAG_MANUAL_INPUT_ENABLED = 64
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+MAV_STATE_CRITICAL = 5
+SEVERITY_CRITICAL = 2
+SEVERITY_WARNING = 4
+SEVERITY_NOTICE = 5
+SEVERITY_INFO = 6
+
+GCS_WARN_PERIOD_S = 30.0          # ArduSub repeats "heartbeat lost" every 30 s
+
+
+class Event(str):
+    """A failsafe or state event for the operator (a STATUSTEXT): a string with a severity."""
+
+    severity: int
+
+    def __new__(cls, text: str, severity: int = SEVERITY_WARNING):
+        obj = super().__new__(cls, text)
+        obj.severity = severity
+        return obj
+
+
+class Outcome(tuple):
+    """``(ok, reason)`` that also says what kind of refusal it is, for the MAV_RESULT:
+    ``kind`` is "ok", "temporary" (retrying later can work: no estimate yet, no position fix),
+    "failed" (the operator must change something: no mission, not armed) or "invalid"
+    (the request itself is not supported, e.g. an unknown mode number)."""
+
+    kind: str
+
+    def __new__(cls, ok: bool, reason: str = "", kind: str | None = None):
+        obj = super().__new__(cls, (bool(ok), reason))
+        obj.kind = kind if kind is not None else ("ok" if ok else "failed")
+        return obj
+
+    @property
+    def ok(self) -> bool:
+        return self[0]
+
+    @property
+    def reason(self) -> str:
+        return self[1]
+
+
+@dataclass(frozen=True)
+class VehicleSettings:
+    fs_gcs_enable: int = FS_GCS_DISARM        # FS_GCS_ENABLE (ArduSub default: disarm)
+    fs_gcs_timeout_s: float = 5.0             # FS_GCS_TIMEOUT (ArduSub FS_GCS_TIMEOUT_S)
+    depth_max_m: float = 0.0                  # 0: no depth limit; else SURFACE beyond it
+
+    @classmethod
+    def from_params(cls, get: Callable[[str], object]) -> "VehicleSettings":
+        """From a parameter getter (``get(name)`` -> value, None or KeyError when absent):
+        FS_GCS_ENABLE, FS_GCS_TIMEOUT, and the depth limit FENCE_ALT_MIN (ArduSub's sign:
+        metres, negative below the surface; config/autopilot.yaml enforces it always, so it
+        applies unless a FENCE_ENABLE parameter exists and is not 1)."""
+        def value(name, default):
+            try:
+                v = get(name)
+            except (KeyError, LookupError):
+                return default
+            if v is None:
+                return default
+            v = float(v)
+            return v if math.isfinite(v) else default
+
+        d = cls()
+        depth_max = 0.0
+        if value("FENCE_ENABLE", 1.0) == 1.0:
+            depth_max = max(0.0, -value("FENCE_ALT_MIN", 0.0))
+        return cls(fs_gcs_enable=int(value("FS_GCS_ENABLE", d.fs_gcs_enable)),
+                   fs_gcs_timeout_s=value("FS_GCS_TIMEOUT", d.fs_gcs_timeout_s),
+                   depth_max_m=depth_max)
+
+
+def mode_name(mode: int) -> str:
+    return MODE_NAMES.get(int(mode), f"MODE{int(mode)}")
+
+
+class Vehicle:
+    """Armed state, mode and failsafes. Feed it ``update`` every control step; ask it
+    ``arm``/``disarm``/``set_mode`` on commands."""
+
+    def __init__(self, settings: VehicleSettings | Callable[[], VehicleSettings] | None = None,
+                 has_mission: Callable[[], bool] | None = None, mode: Mode = Mode.MANUAL):
+        self._settings = settings if settings is not None else VehicleSettings()
+        self.has_mission = has_mission
+        self.armed = False
+        self.mode = Mode(mode)
+        self.estimate: Estimate | None = None
+        self.armed_since_s: float | None = None
+        self.mode_since_s = 0.0
+        self.failsafe_gcs = False
+        self.failsafe_position = False
+        self.failsafe_depth = False
+        self._gcs_warned_s: float | None = None
+        self._gcs_lost = False
+
+    # ------------------------------------------------------------------ settings, state
+    @property
+    def settings(self) -> VehicleSettings:
+        s = self._settings
+        return s if isinstance(s, VehicleSettings) else s()
+
+    @settings.setter
+    def settings(self, value) -> None:
+        self._settings = value
+
+    @property
+    def thrust_allowed(self) -> bool:
+        return self.armed
+
+    @property
+    def failsafes(self) -> frozenset:
+        return frozenset(name for name, on in (("gcs", self.failsafe_gcs),
+                                              ("position", self.failsafe_position),
+                                              ("depth", self.failsafe_depth)) if on)
+
+    @property
+    def custom_mode(self) -> int:
+        return int(self.mode)
+
+    @property
+    def base_mode(self) -> int:
+        flags = (MAV_MODE_FLAG_STABILIZE_ENABLED | MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+                 | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        if self.mode in POSITION_CONTROL:
+            flags |= MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.armed:
+            flags |= MAV_MODE_FLAG_SAFETY_ARMED
+        return flags
+
+    @property
+    def system_status(self) -> int:
+        if self.failsafes:
+            return MAV_STATE_CRITICAL
+        return MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
+
+    def _position_ok(self) -> bool:
+        e = self.estimate
+        return e is not None and bool(e.position_valid)
+
+    def _mission_ok(self) -> bool:
+        return bool(self.has_mission()) if self.has_mission is not None else False
+
+    # ------------------------------------------------------------------ checks
+    def mode_check(self, mode: int) -> Outcome:
+        """Can ``mode`` be entered now? (the mode's ``init`` checks)."""
+        try:
+            m = Mode(int(mode))
+        except ValueError:
+            return Outcome(False, f"Mode {int(mode)} not available", "invalid")
+        name = m.name
+        if m in DEPTH_CONTROL and self.estimate is None:
+            return Outcome(False, f"Mode change to {name} failed: requires depth", "temporary")
+        if m in NEEDS_POSITION and not self._position_ok():
+            return Outcome(False, f"Mode change to {name} failed: requires position",
+                           "temporary")
+        if m is Mode.AUTO and not self._mission_ok():
+            return Outcome(False, "Mode change to AUTO failed: no mission", "failed")
+        return Outcome(True)
+
+    def arming_checks(self, mode: int | None = None) -> Outcome:
+        """The pre-arm checks for ``mode`` (default: the current mode)."""
+        m = self.mode if mode is None else Mode(int(mode))
+        if self.estimate is None:
+            return Outcome(False, "Arm: Waiting for state estimate", "temporary")
+        if m in NEEDS_POSITION and not self._position_ok():
+            return Outcome(False, f"Arm: {m.name} needs a position estimate", "temporary")
+        if m is Mode.AUTO and not self._mission_ok():
+            return Outcome(False, "Arm: AUTO needs a mission", "failed")
+        return Outcome(True)
+
+    # ------------------------------------------------------------------ commands
+    def arm(self, now_s: float, force: bool = False) -> Outcome:
+        if self.armed:
+            return Outcome(True, "Already armed")
+        if not force:
+            check = self.arming_checks()
+            if not check.ok:
+                return check
+        self.armed = True
+        self.armed_since_s = now_s
+        return Outcome(True, "Arming checks skipped (forced)" if force else "")
+
+    def disarm(self, now_s: float) -> Outcome:
+        self.armed = False
+        self.armed_since_s = None
+        return Outcome(True)
+
+    def set_mode(self, mode: int, now_s: float) -> Outcome:
+        check = self.mode_check(mode)
+        if not check.ok:
+            return check
+        m = Mode(int(mode))
+        if m is not self.mode:
+            self.mode = m
+            self.mode_since_s = now_s
+        return Outcome(True)
+
+    def _failsafe_mode(self, mode: Mode, now_s: float) -> bool:
+        """Enter a failsafe mode; ArduSub disarms when that is impossible."""
+        if self.set_mode(mode, now_s).ok:
+            return True
+        self.disarm(now_s)
+        return False
+
+    # ------------------------------------------------------------------ the step
+    def update(self, now_s: float, estimate: Estimate | None,
+               gcs_heartbeat_age_s: float | None, mission_ended: bool = False,
+               surface_at_end: bool = False) -> list[Event]:
+        """One step: record the estimate, run the failsafes, return the events to report.
+
+        ``gcs_heartbeat_age_s``: seconds since the last GCS HEARTBEAT, None if none was ever
+        received. ``mission_ended``: the mission has completed its last item (level, not
+        edge: it acts while the mode is AUTO); ``surface_at_end``: the last item asks for the
+        surface (NAV_RETURN_TO_LAUNCH / NAV_LAND), else the vehicle holds position."""
+        self.estimate = estimate
+        events: list[Event] = []
+        self._mission_end(now_s, mission_ended, surface_at_end, events)
+        self._position_check(now_s, events)
+        self._depth_check(now_s, events)
+        self._gcs_check(now_s, gcs_heartbeat_age_s, events)
+        return events
+
+    def _hold_mode(self) -> Mode:
+        return Mode.POSHOLD if self._position_ok() else Mode.ALT_HOLD
+
+    def _mission_end(self, now_s, ended, surface, events) -> None:
+        if not ended or self.mode is not Mode.AUTO:
+            return
+        target = Mode.SURFACE if surface else self._hold_mode()
+        if self._failsafe_mode(target, now_s):
+            events.append(Event(f"Mission complete: {target.name}", SEVERITY_INFO))
+        else:
+            events.append(Event(f"Mission complete: {target.name} failed, disarmed",
+                                SEVERITY_CRITICAL))
+
+    def _position_check(self, now_s, events) -> None:
+        if self._position_ok():
+            if self.failsafe_position:
+                self.failsafe_position = False
+                events.append(Event("Position estimate regained", SEVERITY_INFO))
+            return
+        if not self.armed or self.mode not in NEEDS_POSITION:
+            return
+        self.failsafe_position = True
+        if self._failsafe_mode(Mode.ALT_HOLD, now_s):
+            events.append(Event("Position estimate lost: ALT_HOLD", SEVERITY_CRITICAL))
+        else:
+            events.append(Event("Position estimate lost: no depth, disarmed", SEVERITY_CRITICAL))
+
+    def _depth_check(self, now_s, events) -> None:
+        limit = self.settings.depth_max_m
+        e = self.estimate
+        depth = e.state.eta[2] if e is not None else float("nan")
+        if not (limit > 0.0) or not (depth > limit):       # also clears on NaN / no estimate
+            self.failsafe_depth = False
+            return
+        if self.failsafe_depth or not self.armed:
+            return
+        self.failsafe_depth = True
+        if self._failsafe_mode(Mode.SURFACE, now_s):
+            events.append(Event(f"Depth limit {limit:.1f} m exceeded: SURFACE", SEVERITY_CRITICAL))
+        else:
+            events.append(Event(f"Depth limit {limit:.1f} m exceeded: disarmed",
+                                SEVERITY_CRITICAL))
+
+    def _gcs_check(self, now_s, age, events) -> None:
+        s = self.settings
+        if s.fs_gcs_enable == FS_GCS_DISABLED or age is None:
+            # disabled, or never heard a GCS: ArduSub does not failsafe on a GCS it never saw
+            if self.failsafe_gcs or self._gcs_lost:
+                self.failsafe_gcs = self._gcs_lost = False
+            return
+        if age < s.fs_gcs_timeout_s:
+            if self._gcs_lost:
+                events.append(Event("GCS heartbeat regained", SEVERITY_INFO))
+            self.failsafe_gcs = self._gcs_lost = False
+            self._gcs_warned_s = None
+            return
+        self._gcs_lost = True
+        if (self._gcs_warned_s is None or now_s < self._gcs_warned_s
+                or now_s - self._gcs_warned_s >= GCS_WARN_PERIOD_S):
+            self._gcs_warned_s = now_s
+            if self.failsafe_gcs or not self.armed or s.fs_gcs_enable == FS_GCS_WARN_ONLY:
+                events.append(Event("GCS heartbeat lost", SEVERITY_WARNING))
+        if self.failsafe_gcs or not self.armed:
+            return
+        self.failsafe_gcs = True
+        action = s.fs_gcs_enable
+        if action == FS_GCS_DISARM:
+            self.disarm(now_s)
+            events.append(Event("GCS heartbeat lost: disarmed", SEVERITY_CRITICAL))
+        elif action == FS_GCS_HOLD:
+            target = self._hold_mode()
+            if self._failsafe_mode(target, now_s):
+                events.append(Event(f"GCS heartbeat lost: {target.name}", SEVERITY_CRITICAL))
+            else:
+                events.append(Event("GCS heartbeat lost: hold failed, disarmed",
+                                    SEVERITY_CRITICAL))
+        elif action == FS_GCS_SURFACE:
+            if self._failsafe_mode(Mode.SURFACE, now_s):
+                events.append(Event("GCS heartbeat lost: SURFACE", SEVERITY_CRITICAL))
+            else:
+                events.append(Event("GCS heartbeat lost: surface failed, disarmed",
+                                    SEVERITY_CRITICAL))

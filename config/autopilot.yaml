@@ -1,0 +1,109 @@
+# The autopilot's MAVLink parameters (autopilot/mavlink/params.py: build_parameters), besides
+# the gains, whose defaults come from the active gain set (config/gains/) and whose limits are
+# below. DESIGN 3: ArduSub's name where ArduSub has the setting (names and values checked
+# against ArduSub/Parameters.cpp, AC_WPNav.cpp and AC_Fence.cpp), our own prefix otherwise.
+# Each setting: type (INT32 or REAL32), default, min, max (a write outside is refused and the
+# current value echoed), description, optional units, values (INT32: the allowed ones) and
+# reboot_required (read at start only). The order here is the order of the parameter table.
+settings:
+  SYSID_THISMAV:
+    type: INT32
+    default: 1
+    min: 1
+    max: 255
+    description: MAVLink system id of this vehicle (ArduSub 4.5's name; ArduPilot master renames it MAV_SYSID)
+    reboot_required: true
+  FRAME_CONFIG:
+    type: INT32
+    default: 1
+    min: 0
+    max: 7
+    values: [1, 7]
+    description: "Thruster frame, ArduSub's numbering: 1 Vectored (config/frames/vectored6), 7 Custom (config/frames/direct4, the paper's ideal actuation)"
+    reboot_required: true
+  CTRL_TYPE:
+    type: INT32
+    default: 2
+    min: 0
+    max: 3
+    description: "Controller: 0 SMC, 1 DSMC, 2 OSMC (DSMC + current observer), 3 PID (cascaded baseline)"
+  FS_GCS_ENABLE:
+    type: INT32
+    default: 2         # ArduSub's default (FS_GCS_DISARM); a positively buoyant ROV then rises
+    min: 0
+    max: 4
+    description: "Action on loss of the GCS heartbeat (ArduSub values): 0 Disabled, 1 Warn only, 2 Disarm, 3 Depth hold, 4 Surface"
+  FS_GCS_TIMEOUT:
+    type: REAL32
+    default: 5.0       # ArduSub's FS_GCS_TIMEOUT_S
+    min: 1.0
+    max: 120.0
+    units: s
+    description: Time without a GCS heartbeat before the GCS failsafe triggers
+  WPNAV_SPEED:
+    type: REAL32
+    default: 50.0      # the mission planner's 0.5 m/s (guidance/mission.py PlanSettings)
+    min: 10.0
+    max: 200.0         # ArduSub allows 2000; Lingrui's thrust ends near 2 m/s
+    units: cm/s
+    description: Horizontal speed along the mission's Dubins path
+  WPNAV_ACCEL:
+    type: REAL32
+    default: 20.0      # 0.2 m/s^2; below ArduSub's 50..500 range, hence our own range
+    min: 5.0
+    max: 200.0
+    units: cm/s/s
+    description: Horizontal acceleration to and from the mission speed
+  WPNAV_SPEED_UP:
+    type: REAL32
+    default: 30.0
+    min: 10.0
+    max: 150.0
+    units: cm/s
+    description: Ascent rate during a mission and when surfacing
+  WPNAV_SPEED_DN:
+    type: REAL32
+    default: 30.0
+    min: 10.0
+    max: 150.0
+    units: cm/s
+    description: Descent rate during a mission
+  WP_RADIUS_M:
+    type: REAL32
+    default: 1.0
+    min: 0.1
+    max: 50.0
+    units: m
+    description: Minimum turn radius of the Dubins path between waypoints (not a waypoint acceptance radius)
+  FENCE_ALT_MIN:
+    type: REAL32
+    default: -100.0    # Lingrui's operating depth (DESIGN 5); ArduSub's -100 m floor
+    min: -100.0
+    max: 0.0
+    units: m
+    description: Depth limit as an altitude (ArduSub's sign, -depth); always enforced here, no FENCE_ENABLE
+
+# Gains: [min, max] of each gain (every axis of a vector gain), its units and description. A
+# gain that config/gains/ requires > 0 needs min > 0 here. Both shipped sets (paper, sitl) lie
+# inside these ranges.
+gain_limits:
+  dsmc:                # OSMC_*: DSMC and OSMC share these (Eq. 20-31)
+    K_eta: {min: 0.01, max: 100.0, units: 1/s, description: OSMC/DSMC outer sliding-surface slope K_eta}
+    rho: {min: 0.001, max: 100.0, units: m/s, description: OSMC/DSMC outer switching gain rho}
+    sigma: {min: 1.0e-4, max: 10.0, description: OSMC/DSMC outer boundary layer sigma}
+    K_v: {min: 0.01, max: 100.0, units: 1/s, description: OSMC/DSMC inner sliding-surface slope K_v}
+    Psi: {min: 0.001, max: 1000.0, description: OSMC/DSMC adaptive gain Psi of the unknown-dynamics estimate}
+    Gamma: {min: 0.001, max: 10000.0, units: N, description: OSMC/DSMC inner switching gain Gamma (N m for yaw)}
+    theta: {min: 1.0e-4, max: 10.0, description: OSMC/DSMC inner boundary layer theta}
+  observer:
+    alpha: {min: 0.01, max: 100.0, units: 1/s, description: Ocean-current observer rate alpha (Eq. 38)}
+  smc:
+    K: {min: 0.01, max: 100.0, units: 1/s, description: SMC sliding-surface slope K}
+    rho: {min: 0.001, max: 100.0, units: m/s/s, description: SMC switching gain rho}
+    sigma: {min: 1.0e-4, max: 10.0, description: SMC boundary layer sigma}
+  pid:
+    pos_P: {min: 0.01, max: 100.0, units: 1/s, description: PID position P gain}
+    vel_P: {min: 0.01, max: 1000.0, units: 1/s, description: PID velocity P gain}
+    vel_I: {min: 0.0, max: 1000.0, units: 1/s/s, description: PID velocity I gain}
+    vel_D: {min: 0.0, max: 100.0, description: PID velocity D gain}
+    vel_IMAX: {min: 0.0, max: 100.0, units: m/s/s, description: PID velocity integrator bound}

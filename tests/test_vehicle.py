@@ -1,0 +1,176 @@
+"""The vehicle state machine: arming checks, modes, failsafes, HEARTBEAT fields."""
+import math
+
+from autopilot.messages import Estimate, VehicleState
+from autopilot.vehicle import (FS_GCS_DISABLED, FS_GCS_DISARM, FS_GCS_HOLD, FS_GCS_SURFACE,
+                               FS_GCS_WARN_ONLY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL,
+                               MAV_STATE_STANDBY, Mode, Vehicle, VehicleSettings)
+
+
+def est(valid=True, depth=2.0, t=0.0):
+    return Estimate(t, VehicleState((1.0, 2.0, depth, 0.3), (0.2, 0.0, 0.0, 0.0),
+                                    (0.1, 0.0, 0.0, 0.0)), (0.5, 0.0, 0.0), 0.1, 0.01, valid)
+
+
+def armed_vehicle(mode=Mode.MANUAL, fs=FS_GCS_HOLD, valid=True, mission=False, **kw):
+    v = Vehicle(VehicleSettings(fs_gcs_enable=fs, fs_gcs_timeout_s=5.0, **kw),
+                has_mission=lambda: mission)
+    v.update(0.0, est(valid), None)
+    assert v.set_mode(mode, 0.0).ok
+    assert v.arm(0.0).ok
+    return v
+
+
+def test_ardusub_mode_numbers():
+    assert {m.name: m.value for m in Mode} == {
+        "STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "SURFACE": 9, "POSHOLD": 16,
+        "MANUAL": 19}
+
+
+def test_arming_refused_without_estimate():
+    v = Vehicle()
+    ok, reason = v.arm(0.0)
+    assert not ok and reason.startswith("Arm:") and "estimate" in reason
+    assert v.arm(0.0).kind == "temporary"
+    assert not v.armed and not v.thrust_allowed
+
+
+def test_arming_needs_position_for_auto_but_not_for_manual():
+    v = Vehicle(has_mission=lambda: True, mode=Mode.AUTO)
+    v.update(0.0, est(valid=False), None)
+    ok, reason = v.arm(0.0)
+    assert not ok and reason.startswith("Arm:") and "position" in reason
+    for mode in (Mode.MANUAL, Mode.STABILIZE, Mode.ALT_HOLD):
+        assert v.arming_checks(mode).ok
+    assert v.set_mode(Mode.MANUAL, 0.0).ok
+    assert v.arm(0.0) == (True, "")
+    assert v.armed and v.thrust_allowed
+    assert v.arm(1.0).ok                                  # already armed is fine
+
+
+def test_force_arm_skips_checks():
+    v = Vehicle()
+    ok, reason = v.arm(0.0, force=True)
+    assert ok and "forced" in reason and v.armed
+
+
+def test_auto_needs_a_mission_and_a_position():
+    mission = [False]
+    v = Vehicle(has_mission=lambda: mission[0])
+    v.update(0.0, est(valid=True), None)
+    outcome = v.set_mode(Mode.AUTO, 0.0)
+    assert not outcome.ok and "mission" in outcome.reason and outcome.kind == "failed"
+    assert v.mode is Mode.MANUAL
+    mission[0] = True
+    assert v.set_mode(Mode.AUTO, 0.0).ok and v.mode is Mode.AUTO
+    v.update(1.0, est(valid=False), None)         # disarmed: no failsafe, but no re-entry
+    assert v.mode is Mode.AUTO
+    assert not v.set_mode(Mode.POSHOLD, 1.0).ok
+    assert v.set_mode(Mode.POSHOLD, 1.0).kind == "temporary"
+    assert v.set_mode(7, 1.0).kind == "invalid"   # CIRCLE is not offered
+
+
+def test_disarm_means_no_thrust():
+    v = armed_vehicle()
+    assert v.thrust_allowed
+    assert v.disarm(1.0).ok
+    assert not v.armed and not v.thrust_allowed
+
+
+def test_base_mode_and_system_status_as_ardusub():
+    v = Vehicle()
+    assert v.base_mode == 16 | 64 | 1 and v.custom_mode == 19           # STAB|MANUAL_IN|CUSTOM
+    assert v.system_status == MAV_STATE_STANDBY
+    v = armed_vehicle(Mode.POSHOLD)
+    assert v.base_mode == 16 | 64 | 1 | 8 | 128 and v.custom_mode == 16  # + GUIDED, ARMED
+    assert v.system_status == MAV_STATE_ACTIVE
+    assert not v.base_mode & 4                                          # never AUTO_ENABLED
+
+
+def test_gcs_failsafe_after_the_timeout_and_not_before():
+    v = armed_vehicle(Mode.MANUAL, fs=FS_GCS_HOLD)
+    assert v.update(1.0, est(), None) == []           # never heard a GCS: no failsafe
+    assert v.update(2.0, est(), 0.0) == []
+    assert v.update(6.9, est(), 4.9) == [] and v.mode is Mode.MANUAL
+    events = v.update(7.0, est(), 5.0)
+    assert events == ["GCS heartbeat lost: POSHOLD"] and events[0].severity == 2
+    assert v.mode is Mode.POSHOLD and v.armed and v.system_status == MAV_STATE_CRITICAL
+    assert v.set_mode(Mode.MANUAL, 8.0).ok            # the pilot may take over...
+    assert v.update(9.0, est(), 7.0) == []            # ...the failsafe acts once per loss
+    assert v.mode is Mode.MANUAL
+    assert v.update(38.0, est(), 36.0) == ["GCS heartbeat lost"]      # reminder every 30 s
+    assert v.update(39.0, est(), 0.1) == ["GCS heartbeat regained"]
+    assert v.system_status == MAV_STATE_ACTIVE
+    assert v.update(45.0, est(), 6.0) == ["GCS heartbeat lost: POSHOLD"]   # a new loss
+
+
+def test_gcs_failsafe_actions():
+    v = armed_vehicle(fs=FS_GCS_HOLD, valid=False)
+    assert v.update(6.0, est(valid=False), 6.0) == ["GCS heartbeat lost: ALT_HOLD"]
+    v = armed_vehicle(fs=FS_GCS_SURFACE)
+    assert v.update(6.0, est(), 6.0) == ["GCS heartbeat lost: SURFACE"]
+    assert v.mode is Mode.SURFACE
+    v = armed_vehicle(fs=FS_GCS_DISARM)
+    assert v.update(6.0, est(), 6.0) == ["GCS heartbeat lost: disarmed"] and not v.armed
+    v = armed_vehicle(fs=FS_GCS_WARN_ONLY)
+    assert v.update(6.0, est(), 6.0) == ["GCS heartbeat lost"] and v.mode is Mode.MANUAL
+    assert v.system_status == MAV_STATE_CRITICAL
+    v = armed_vehicle(fs=FS_GCS_DISABLED)
+    assert v.update(60.0, est(), 60.0) == [] and v.system_status == MAV_STATE_ACTIVE
+    v = Vehicle(VehicleSettings(fs_gcs_enable=FS_GCS_HOLD))       # disarmed: warn, no action
+    assert v.update(6.0, est(), 6.0) == ["GCS heartbeat lost"] and v.mode is Mode.MANUAL
+
+
+def test_position_loss_falls_back_to_alt_hold():
+    v = armed_vehicle(Mode.POSHOLD)
+    assert v.update(1.0, est(valid=True), None) == []
+    events = v.update(2.0, est(valid=False), None)
+    assert events == ["Position estimate lost: ALT_HOLD"]
+    assert v.mode is Mode.ALT_HOLD and v.armed and v.system_status == MAV_STATE_CRITICAL
+    assert v.update(3.0, est(valid=True), None) == ["Position estimate regained"]
+    assert v.mode is Mode.ALT_HOLD and v.system_status == MAV_STATE_ACTIVE
+    v = armed_vehicle(Mode.MANUAL)
+    assert v.update(2.0, est(valid=False), None) == []   # MANUAL does not need a position
+
+
+def test_estimator_gone_in_a_position_mode_disarms():
+    v = armed_vehicle(Mode.POSHOLD)
+    events = v.update(2.0, None, None)
+    assert len(events) == 1 and "disarmed" in events[0] and not v.armed
+
+
+def test_mission_end_holds_or_surfaces():
+    v = armed_vehicle(Mode.AUTO, mission=True)
+    assert v.update(1.0, est(), None, mission_ended=False) == []
+    assert v.update(2.0, est(), None, mission_ended=True) == ["Mission complete: POSHOLD"]
+    assert v.mode is Mode.POSHOLD
+    assert v.update(3.0, est(), None, mission_ended=True) == []    # acts only in AUTO
+    v = armed_vehicle(Mode.AUTO, mission=True)
+    assert v.update(2.0, est(), None, True, surface_at_end=True) == ["Mission complete: SURFACE"]
+    assert v.mode is Mode.SURFACE
+
+
+def test_depth_limit_surfaces():
+    v = armed_vehicle(Mode.MANUAL, depth_max_m=10.0)
+    assert v.update(1.0, est(depth=9.9), None) == []
+    events = v.update(2.0, est(depth=10.5), None)
+    assert events == ["Depth limit 10.0 m exceeded: SURFACE"] and v.mode is Mode.SURFACE
+    assert v.update(3.0, est(depth=10.4), None) == []
+    assert v.system_status == MAV_STATE_CRITICAL
+    v.update(4.0, est(depth=9.0), None)
+    assert v.system_status == MAV_STATE_ACTIVE
+
+
+def test_settings_from_params_and_live_settings():
+    params = {"FS_GCS_ENABLE": 4, "FS_GCS_TIMEOUT": 3.0, "FENCE_ENABLE": 1, "FENCE_ALT_MIN": -50}
+    s = VehicleSettings.from_params(params.__getitem__)
+    assert s == VehicleSettings(fs_gcs_enable=4, fs_gcs_timeout_s=3.0, depth_max_m=50.0)
+    assert VehicleSettings.from_params({}.__getitem__) == VehicleSettings()
+    assert VehicleSettings.from_params({"FENCE_ALT_MIN": -100.0}.get).depth_max_m == 100.0
+    assert VehicleSettings.from_params({"FENCE_ENABLE": 0, "FENCE_ALT_MIN": -9}.get).depth_max_m == 0
+    assert VehicleSettings().fs_gcs_enable == FS_GCS_DISARM          # ArduSub's default
+    v = Vehicle(lambda: VehicleSettings.from_params(params.get))     # read at every update
+    v.update(0.0, est(), None)
+    v.arm(0.0)
+    assert v.update(3.1, est(), 3.1) == ["GCS heartbeat lost: SURFACE"]
+    assert math.isclose(v.settings.fs_gcs_timeout_s, 3.0)
