@@ -171,21 +171,21 @@ class GcsServices:
         """Failsafes, mode changes and mission progress before the controller runs."""
         plan = self.guidance.mission
         mt = self.guidance.mission_time(t)
-        ended = (self.vehicle.mode == Mode.AUTO and plan is not None and mt is not None
-                 and plan.ended(mt))
-        surface = plan.ends_at_surface if plan is not None else False
-        events = self.vehicle.update(t, est, self.heartbeats.age(wall_s), ended, surface)
         out = []
-        for ev in events:
-            out += self.telemetry.statustext(str(ev), getattr(ev, "severity", 4))
-        self.sync_mode(t, est)
         if self.vehicle.mode == Mode.AUTO and plan is not None and mt is not None:
-            for seq in plan.reached(self.mission_prev_t, mt):
+            for seq in plan.reached(self.mission_prev_t, mt):   # before the end switches mode
                 out += self.mission.reached(seq)
                 nxt = plan.item_at(mt)
                 if self.mission.can_set_current(nxt):
                     out += self.mission.set_current(nxt)
             self.mission_prev_t = mt
+        ended = (self.vehicle.mode == Mode.AUTO and plan is not None and mt is not None
+                 and plan.ended(mt))
+        surface = plan.ends_at_surface if plan is not None else False
+        events = self.vehicle.update(t, est, self.heartbeats.age(wall_s), ended, surface)
+        for ev in events:
+            out += self.telemetry.statustext(str(ev), getattr(ev, "severity", 4))
+        self.sync_mode(t, est)
         return out + self._drain()
 
     def sync_mode(self, t: float, est) -> None:

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from autopilot.control import CONTROLLERS
-from autopilot.mavlink.gcs_link import GcsLink
+from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
 from autopilot.mavlink.sim_link import SimLink
 from autopilot.outputs.hil import HilOutput
 from autopilot.runtime import Runtime, Settings, log
@@ -57,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controller", default=None, help="SMC, DSMC, OSMC or PID")
     ap.add_argument("--log", type=Path, default=None, help="folder for autopilot.npz and gcs.tlog")
     ap.add_argument("--no-gcs", action="store_true", help="no ground-station link")
+    ap.add_argument("--gcs-peer", action="append", type=_address, metavar="HOST:PORT",
+                    help="send telemetry there (repeatable; default 127.0.0.1:14550 and :14540)")
     ap.add_argument("--state", type=Path, default=None,
                     help="folder where parameters persist across runs (params-<gains>.json)")
     ap.add_argument("--connect-timeout", type=float, default=30.0)
@@ -72,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.log is not None:
         args.log.mkdir(parents=True, exist_ok=True)
     link = SimLink(*args.sitl)
-    gcs = None if args.no_gcs else GcsLink(tlog=args.log / "gcs.tlog" if args.log else None)
+    gcs = None if args.no_gcs else GcsLink(peers=args.gcs_peer or DEFAULT_PEERS,
+                                           tlog=args.log / "gcs.tlog" if args.log else None)
     if args.state is not None:
         args.state.mkdir(parents=True, exist_ok=True)
     try:

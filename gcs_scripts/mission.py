@@ -127,11 +127,22 @@ def _show_text(severity: int, text: str) -> None:
     print(f"\n[vehicle {name}] {text}", file=sys.stderr, flush=True)
 
 
-def _connect(a):
-    say(f"waiting for the vehicle on {a.connect} ...")
-    conn = mc.connect(a.connect, a.timeout, on_text=_show_text)
-    say(f"vehicle: system {conn.target_system}, component {conn.target_component}")
-    return conn
+class _connect:
+    """``with _connect(args) as conn``: the link to the vehicle, closed on the way out."""
+
+    def __init__(self, a):
+        self.a = a
+
+    def __enter__(self):
+        a = self.a
+        say(f"waiting for the vehicle on {a.connect} ...")
+        self.conn = mc.connect(a.connect, a.timeout, on_text=_show_text)
+        say(f"vehicle: system {self.conn.target_system}, component {self.conn.target_component}")
+        return self.conn
+
+    def __exit__(self, *exc):
+        self.conn.close()
+        return False
 
 
 def cmd_upload(a) -> int:
@@ -140,34 +151,39 @@ def cmd_upload(a) -> int:
     except MissionFileError as e:
         say(str(e))
         return EXIT_USAGE
-    conn = _connect(a)
-    result = mc.upload(conn, items, mc.stderr_progress("uploaded"), a.msg_timeout, a.retries)
+    with _connect(a) as conn:
+        result = mc.upload(conn, items, mc.stderr_progress("uploaded"), a.msg_timeout,
+                           a.retries)
     say(f"{result}: {len(items)} items (home + {max(0, len(items) - 1)})")
     return EXIT_OK
 
 
 def cmd_download(a) -> int:
-    conn = _connect(a)
-    items = mc.download(conn, mc.stderr_progress("downloaded"), a.msg_timeout, a.retries)
+    with _connect(a) as conn:
+        items = mc.download(conn, mc.stderr_progress("downloaded"), a.msg_timeout, a.retries)
     write_mission(a.file, items)
     say(f"wrote {a.file}: {len(items)} items")
     return EXIT_OK
 
 
 def cmd_clear(a) -> int:
-    conn = _connect(a)
-    say(mc.clear(conn, a.msg_timeout, a.retries) + ": mission cleared")
+    with _connect(a) as conn:
+        say(mc.clear(conn, a.msg_timeout, a.retries) + ": mission cleared")
     return EXIT_OK
 
 
 def cmd_set_current(a) -> int:
-    conn = _connect(a)
-    say(f"current item: {mc.set_current(conn, a.seq, a.msg_timeout, a.retries)}")
+    with _connect(a) as conn:
+        say(f"current item: {mc.set_current(conn, a.seq, a.msg_timeout, a.retries)}")
     return EXIT_OK
 
 
 def cmd_start(a) -> int:
-    conn = _connect(a)
+    with _connect(a) as conn:
+        return _start(a, conn)
+
+
+def _start(a, conn) -> int:
     items = mc.download(conn, None, a.msg_timeout, a.retries)
     if len(items) <= 1:
         say("no mission on the vehicle: upload one first (rov-mission upload FILE)")

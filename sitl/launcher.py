@@ -54,6 +54,11 @@ def run_figures(log_dir: Path) -> dict:
     p = np.column_stack([truth[k][i_truth] for k in ("x", "y", "z")])
     p_d = np.column_stack([ap[k][i_ap] for k in ("x_d", "y_d", "z_d")])
     p_est = np.column_stack([ap[k][i_ap] for k in ("x", "y", "z")])
+    if len(t) == 0:     # never flew a reference (MANUAL only, or never armed)
+        return {"rmse_m": None, "rmse_after_5s_m": None, "mae_m": None, "max_err_m": None,
+                "est_rmse_m": None, "saturated_fraction": None, "matched_ticks": 0,
+                "iteration_us_median": float(np.median(ap["iter_us"])) if len(ap["t"]) else None,
+                "iteration_us_p99": None}
     e = np.linalg.norm(p_d - p, axis=1)
     late = t >= 5.0
     np.savez_compressed(log_dir / "run.npz", t=t, truth=p, reference=p_d, estimate=p_est,
@@ -87,8 +92,9 @@ def launch(args) -> dict:
     log_dir = args.log or Path(tempfile.mkdtemp(prefix="rov-sitl-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     py = sys.executable
+    speedup = args.speedup or scenario.speedup
     sim_cmd = [py, "-m", "sitl.main", "--scenario", args.scenario, "--port", str(args.port),
-               "--speedup", args.speedup, "--log", str(log_dir), "--give-up", str(args.give_up)]
+               "--speedup", speedup, "--log", str(log_dir), "--give-up", str(args.give_up)]
     if args.duration:
         sim_cmd += ["--duration", str(args.duration)]
     sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, text=True, start_new_session=True)
@@ -110,8 +116,12 @@ def launch(args) -> dict:
                   "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir)]
         if args.controller:
             ap_cmd += ["--controller", args.controller]
-        if args.speedup == "max":
+        if speedup == "max":
             ap_cmd += ["--spin-ms", "5"]
+        for peer in args.gcs_peer or []:
+            ap_cmd += ["--gcs-peer", peer]
+        if args.state is not None:
+            ap_cmd += ["--state", str(args.state)]
         ap = subprocess.Popen(ap_cmd, start_new_session=True)
         procs.append(ap)
         say(f"simulator on tcp 127.0.0.1:{port}, autopilot pid {ap.pid}; {GCS_HELP}")
@@ -157,9 +167,18 @@ def launch(args) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="osmc-rov: SITL plus autopilot in MAVLink lockstep")
-    ap.add_argument("--scenario", default="helix", help="config/scenarios/NAME.yaml")
+    ap.add_argument("--scenario", default="default",
+                    help="config/scenarios/NAME.yaml (default: disarmed at the surface, real "
+                         "time, waiting for ground stations)")
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds")
-    ap.add_argument("--speedup", default="max", help="X (1 = real time) or max")
+    ap.add_argument("--speedup", default=None,
+                    help="X (1 = real time) or max (default: the scenario's, max for scripted "
+                         "runs)")
+    ap.add_argument("--gcs-peer", action="append", metavar="HOST:PORT",
+                    help="where the autopilot sends telemetry (default 127.0.0.1:14550 and "
+                         ":14540)")
+    ap.add_argument("--state", type=Path, default=None,
+                    help="folder where the autopilot keeps its parameters between runs")
     ap.add_argument("--controller", default=None, help="SMC, DSMC, OSMC (default) or PID")
     ap.add_argument("--log", type=Path, default=None,
                     help="keep sitl.npz, autopilot.npz, run.npz and gcs.tlog here")

@@ -36,6 +36,7 @@ class Scenario:
     home_lon_deg: float = 0.0
     hold_eta: Vec4 | None = None      # the point a "hold" reference keeps
     sensor_overrides: dict = field(default_factory=dict)   # merged over config/sensors/<sensors>
+    speedup: str = "max"              # rov-sitl's pace unless --speedup says otherwise
 
     def with_current_step(self, index: int, speed_mps: float) -> "Scenario":
         """A copy whose ``index``-th scheduled current step has the given speed (sweeps)."""
@@ -102,6 +103,7 @@ def load_scenario(name: str) -> Scenario:
         home_lon_deg=home.number("lon_deg", 0.0, minimum=-180.0, maximum=180.0),
         hold_eta=cfg.vector("hold", 4) if cfg.has("hold") else None,  # type: ignore[arg-type]
         sensor_overrides=dict(cfg.section("sensor_overrides", {}).data),
+        speedup=str(cfg.raw("speedup", "max")),
     )
     if scenario.reference == "hold" and scenario.hold_eta is None:
         raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")

@@ -1,0 +1,501 @@
+"""gcs_scripts: mission files, the survey builder and its preview, rov-plot, and the GCS side of
+the mission / command protocols against a tiny pymavlink vehicle over real UDP on 127.0.0.1.
+
+The in-test vehicle (``FakeSub``) only answers what these tests need; the integration test
+against the real autopilot lives elsewhere.
+"""
+import json
+import math
+import os
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+from gcs_scripts import mission as cli  # noqa: E402
+from gcs_scripts import mission_client as mc  # noqa: E402
+from gcs_scripts import plot as rov_plot  # noqa: E402
+from gcs_scripts import survey as sv  # noqa: E402
+from gcs_scripts.mission_files import (  # noqa: E402
+    MissionFileError, MissionItem, format_wpl, parse_plan, parse_wpl, read_mission, read_wpl,
+    write_plan, write_wpl)
+from autopilot.geodesy import HomeFrame  # noqa: E402
+
+mavlink = mavutil.mavlink
+PNG = b"\x89PNG\r\n\x1a\n"
+NAN = float("nan")
+
+
+def same(a, b):
+    return (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)) \
+        or a == b
+
+
+# ------------------------------------------------------------------------ files and builder
+
+def test_build_comb_writes_valid_wpl_and_plan(tmp_path):
+    wpl, plan, png = tmp_path / "comb.waypoints", tmp_path / "comb.plan", tmp_path / "comb.png"
+    assert cli.main(["build", "--preset", "comb", "--wpl", str(wpl), "--plan", str(plan),
+                     "--preview", str(png)]) == 0
+    lines = wpl.read_text().splitlines()
+    assert lines[0] == "QGC WPL 110"
+    rows = [ln.split("\t") for ln in lines[1:]]
+    assert all(len(r) == 12 for r in rows)
+    assert [int(r[0]) for r in rows] == list(range(len(rows)))
+    home = rows[0]
+    assert home[1] == "1" and int(home[3]) == 16                         # item 0 = home
+    assert (float(home[8]), float(home[9])) == (36.07, 120.38)
+    cmds = [int(r[3]) for r in rows]
+    assert cmds[1] == 178 and float(rows[1][5]) == 0.2                   # DO_CHANGE_SPEED
+    assert cmds[-1] == 21                                                # NAV_LAND: surface
+    for r in rows[1:]:
+        if int(r[3]) == 16:
+            assert int(r[2]) == 3                                        # GLOBAL_RELATIVE_ALT
+            assert float(r[10]) <= 0.0                                   # -depth
+    # parse back
+    items = read_wpl(wpl)
+    assert len(items) == len(rows) and items[0].seq == 0
+    # .plan: the keys QGroundControl needs
+    p = json.loads(plan.read_text())
+    assert (p["fileType"], p["version"], p["groundStation"]) == ("Plan", 1, "QGroundControl")
+    m = p["mission"]
+    assert (m["version"], m["firmwareType"], m["vehicleType"]) == (2, 3, 12)
+    assert {"cruiseSpeed", "hoverSpeed", "plannedHomePosition", "items"} <= set(m)
+    assert m["plannedHomePosition"] == [36.07, 120.38, 0.0]
+    assert len(m["items"]) == len(rows) - 1                              # home is not an item
+    assert {"geoFence", "rallyPoints"} <= set(p)
+    for k, it in enumerate(m["items"], start=1):
+        assert it["type"] == "SimpleItem" and it["doJumpId"] == k
+        assert {"autoContinue", "command", "frame", "params"} <= set(it)
+        assert len(it["params"]) == 7
+        if it["command"] == 16:
+            assert {"AMSLAltAboveTerrain", "Altitude", "AltitudeMode"} <= set(it)
+            assert it["AltitudeMode"] == 1 and it["Altitude"] == it["params"][6] <= 0
+    assert png.read_bytes()[:8] == PNG
+    # the .plan reads back to the same items
+    back = read_mission(plan)
+    assert len(back) == len(items)
+    for a, b in zip(items[1:], back[1:]):
+        assert all(same(getattr(a, f), getattr(b, f)) for f in
+                   ("command", "frame", "param1", "param2", "param3", "param4", "x", "y", "z"))
+
+
+def test_comb_preset_covers_the_rectangle_and_follows_eq45():
+    s = sv.comb_preset()
+    home = HomeFrame(*sv.HOME)
+    items = s.items()
+    wps = [it for it in items[1:] if it.command == 16]
+    ned = [home.to_ned(it.x, it.y) for it in wps]
+    xs, ys = [n for n, _, _ in ned], [e for _, e, _ in ned]
+    # Eq. 45: passes x 0..4 at y = 1, 3, 5 (1 cm: the 1e-7 deg resolution of MISSION_ITEM_INT)
+    assert min(xs) == pytest.approx(0.0, abs=0.01) and max(xs) == pytest.approx(4.0, abs=0.01)
+    assert sorted({round(y) for y in ys}) == [1, 3, 5]
+    for y in (1, 3, 5):
+        on = sorted(x for x, yy in zip(xs, ys) if abs(yy - y) < 0.05)
+        assert on[0] == pytest.approx(0, abs=0.01) and on[-1] == pytest.approx(4, abs=0.01)
+        assert max(np.diff(on)) <= 0.5 + 0.01                           # sampled every 0.5 m
+    # the first waypoint is the dive target: Eq. 45's 6 m at (0, 1); the depths follow Eq. 45
+    assert -wps[0].z == pytest.approx(6.0, abs=1e-9)
+    for it, (x, y, _) in zip(wps, ned):
+        assert -it.z == pytest.approx(sv.terrain_depth(x, y), abs=0.01)
+    # headings: north on passes 1 and 3, south on pass 2
+    assert {it.param4 for it, y in zip(wps, ys) if abs(y - 3) < 0.05} == {180.0}
+    assert {it.param4 for it, y in zip(wps, ys) if abs(y - 3) >= 0.05} == {0.0}
+    assert items[-1].command == 21
+
+
+def test_terrain_profile_values():
+    k = 0.1 * math.pi
+    off = 6 - 4 * math.cos(k)
+    assert sv.terrain_depth(0, 1) == pytest.approx(6.0)                  # continuous at 30 s
+    assert sv.terrain_depth(4, 5) == pytest.approx(off + 5 * math.sin(0.4 * math.pi))
+    assert sv.terrain_depth(2.5, 3.0) == pytest.approx(
+        off + 5 * math.sin(k * 2.5) + 4 * math.cos(k * 3.0))
+    # a lawnmower with the profile: clamped to min_depth where the profile nears the surface
+    s = sv.Survey(width_m=20, height_m=20, spacing_m=10, offset_ned=(10, 5), depth_m=None,
+                  terrain_step_m=2, min_depth_m=0.5)
+    d = [w[2] for w in s.waypoints()]
+    assert min(d) == 0.5 and max(d) <= off + 9
+    for x, y, depth, _ in s.waypoints():
+        assert depth == pytest.approx(max(0.5, sv.terrain_depth(x, y)))
+
+
+def test_lawnmower_geometry_and_options(tmp_path):
+    s = sv.Survey(width_m=25, height_m=40, spacing_m=10, heading_deg=90, depth_m=8,
+                  turn_radius_m=5, speed_mps=0.4, surface_at_end=False)
+    assert s.cross_offsets() == [0, 10, 20, 25]                          # last pass on the edge
+    p = s.passes()
+    assert len(p) == 4
+    # heading 90: passes run east, stepping south (starboard of east)
+    (a0, a1, h0), (b0, _, h1) = p[0], p[1]
+    assert a1[1] - a0[1] == pytest.approx(40) and abs(a1[0] - a0[0]) < 1e-9
+    assert b0[0] == pytest.approx(-10) and h1 == pytest.approx(h0 + math.pi)
+    items = s.items()
+    assert [it.command for it in items] == [16, 178] + [16] * 8          # no NAV_LAND
+    assert all(it.z == -8.0 for it in items[2:])
+    out = tmp_path / "lawn.png"
+    assert cli.main(["build", "--width", "25", "--height", "40", "--spacing", "10",
+                     "--heading", "90", "--depth", "8", "--turn-radius", "5",
+                     "--preview", str(out), "--wpl", str(tmp_path / "l.txt")]) == 0
+    assert out.read_bytes()[:8] == PNG
+    assert cli.main(["build", "--width", "25"]) == 2                     # missing sides
+    assert cli.main(["build", "--preset", "comb", "--width", "3"]) == 2  # preset fixes it
+
+
+def test_preview_follows_the_dubins_path(tmp_path):
+    s = sv.comb_preset()
+    tr = sv.preview(s.items(), tmp_path / "p.png", turn_radius_m=1.0, speed_mps=0.2,
+                    rectangle=s.corners())
+    assert (tmp_path / "p.png").read_bytes()[:8] == PNG
+    x, y, z = map(np.asarray, (tr.x, tr.y, tr.z))
+    # the U-turn between passes 1 and 2 is the semicircle of Eq. 45 (centre (4, 2), r = 1)
+    turn = (x > 4.0 + 1e-3) & (y > 1.0) & (y < 3.0)
+    assert turn.any()
+    assert np.allclose(np.hypot(x[turn] - 4.0, y[turn] - 2.0), 1.0, atol=0.02)
+    # surfaced at the end; deepest at Eq. 45's 10.755 m less the DubinsLegs blend at the joint
+    assert z[-1] == 0.0 and z.max() == pytest.approx(10.755, abs=0.05)
+    assert tr.speeds_mps == [0.2]
+
+
+def test_wpl_round_trip_and_errors(tmp_path):
+    items = [MissionItem(0, 1, 0, 16, 0, 0, 0, 0, 36.07, 120.38, 0.0, 1),
+             MissionItem(1, 0, 3, 16, 0.5, 1.25, 0, NAN, 36.0700123, 120.3800456, -7.3, 1),
+             MissionItem(2, 0, 2, 178, 1, 0.3, -1, 0, 0, 0, 0, 1),
+             MissionItem(3, 0, 3, 21, 0, 0, 0, NAN, 36.07001, 120.38002, 0.0, 0)]
+    f = tmp_path / "m.waypoints"
+    write_wpl(f, items)
+    back = read_wpl(f)
+    assert len(back) == len(items)
+    for a, b in zip(items, back):
+        assert all(same(float(getattr(a, k)), float(getattr(b, k))) for k in a.__dataclass_fields__)
+    assert format_wpl(back) == f.read_text()
+    # spaces instead of tabs (old files) are read too
+    assert len(parse_wpl(f.read_text().replace("\t", "  "))) == 4
+    # .plan round trip through write_plan / parse_plan
+    write_plan(tmp_path / "m.plan", items, 0.3)
+    obj = json.loads((tmp_path / "m.plan").read_text())
+    assert obj["mission"]["items"][0]["params"][3] is None               # NaN -> null
+    again = parse_plan(obj)
+    assert all(same(float(getattr(a, k)), float(getattr(b, k)))
+               for a, b in zip(items[1:], again[1:]) for k in ("param4", "x", "y", "z"))
+    with pytest.raises(MissionFileError, match="header"):
+        parse_wpl("QGC WPL 999\n")
+    with pytest.raises(MissionFileError, match="line 2: 3 fields"):
+        parse_wpl("QGC WPL 110\n0\t1\t0\n")
+    with pytest.raises(MissionFileError, match="INDEX"):
+        parse_wpl("QGC WPL 110\n1\t0\t3\t16\t0\t0\t0\t0\t1\t2\t-3\t1\n")
+
+
+# ------------------------------------------------------------------------ rov-plot
+
+def _fake_run(path, n=400, thrusters=4, with_run=False):
+    path.mkdir()
+    t = np.arange(n) * 0.005
+    truth_cols = (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
+                   "vc_n", "vc_e", "vc_d", "X", "Y", "Z", "N"]
+                  + [f"f{i}" for i in range(thrusters)] + [f"cmd{i}" for i in range(thrusters)])
+    truth = np.zeros((n, len(truth_cols)))
+    truth[:, 0] = t
+    truth[:, 1], truth[:, 2], truth[:, 3] = np.sin(0.1 * t), np.cos(0.1 * t), 0.1 * t
+    truth[:, 4] = 0.1 * t
+    truth[:, 13] = 0.5
+    truth[:, 20:20 + thrusters] = np.sin(t)[:, None] * np.arange(1, thrusters + 1)
+    np.savez_compressed(path / "sitl.npz", data=truth, columns=np.array(truth_cols))
+    ap_cols = (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
+                "x_d", "y_d", "z_d", "psi_d", "X", "Y", "Z", "N", "Xa", "Ya", "Za", "Na",
+                "vch_n", "vch_e", "vch_d", "pos_sigma", "saturated", "iter_us"]
+               + [f"f{i}" for i in range(thrusters)])
+    ap = np.zeros((n, len(ap_cols)))
+    ap[:, 0] = t
+    ap[:, 1:5] = truth[:, 1:5] + 0.01
+    ap[:, 13:17] = truth[:, 1:5] + 0.02
+    ap[:, 25] = 0.45
+    # columns in another order than the SITL writes them: read by name
+    order = np.random.default_rng(0).permutation(len(ap_cols))
+    np.savez_compressed(path / "autopilot.npz", data=ap[:, order],
+                        columns=np.array(ap_cols)[order])
+    if with_run:
+        np.savez_compressed(path / "run.npz", t=t, truth=truth[:, 1:4], reference=ap[:, 13:16],
+                            estimate=ap[:, 1:4], current=truth[:, 13:15],
+                            current_estimate=ap[:, 25:27], tau=ap[:, 17:21])
+    return path
+
+
+def test_rov_plot_writes_png(tmp_path):
+    run = _fake_run(tmp_path / "run")
+    assert rov_plot.main([str(run), "--out", str(tmp_path / "a.png")]) == 0
+    assert (tmp_path / "a.png").read_bytes()[:8] == PNG
+    d = rov_plot.load_run(run)
+    assert np.allclose(d["ref"] - d["truth"], 0.02) and np.allclose(d["current_est"][:, 0], 0.45)
+    # run.npz alone
+    run2 = _fake_run(tmp_path / "run2", with_run=True)
+    (run2 / "sitl.npz").unlink()
+    assert rov_plot.main([str(run2)]) == 0
+    assert (run2 / "run.png").read_bytes()[:8] == PNG
+
+
+def test_rov_plot_clear_errors(tmp_path, capsys):
+    assert rov_plot.main([str(tmp_path / "nope")]) == 2
+    assert "no such run folder" in capsys.readouterr().err
+    run = _fake_run(tmp_path / "run")
+    (run / "autopilot.npz").unlink()
+    assert rov_plot.main([str(run)]) == 2
+    assert "missing autopilot.npz" in capsys.readouterr().err
+    np.savez_compressed(run / "autopilot.npz", data=np.zeros((3, 2)), columns=np.array(["t", "x"]))
+    assert rov_plot.main([str(run)]) == 2
+    assert "no column 'x_d'" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------ protocol client
+
+def _free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class FakeSub(threading.Thread):
+    """A minimal vehicle: HEARTBEAT (submarine) at 5 Hz; answers MISSION_COUNT / items (INT or
+    legacy requests), MISSION_REQUEST_LIST / MISSION_REQUEST_INT, MISSION_CLEAR_ALL and three
+    commands. ``drop_counts`` MISSION_COUNTs are ignored (to test the retry); ``refuse`` =
+    (seq, MAV_MISSION_RESULT) refuses that item."""
+
+    def __init__(self, port, legacy=False, drop_counts=0, refuse=None, mission=(),
+                 arm_reason=None, reach_period_s=0.02):
+        super().__init__(daemon=True)
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
+                                               source_component=1)
+        self.legacy, self.drop_counts, self.refuse = legacy, drop_counts, refuse
+        self.mission = list(mission)
+        self.arm_reason, self.reach_period_s = arm_reason, reach_period_s
+        self.stop_event = threading.Event()
+        self.counts, self.uploaded, self.acks, self.commands = [], None, [], []
+        self.armed, self.mode, self.running, self.next_reach = False, 19, False, 0.0
+        self.reached = 0
+        self._pending = {}
+
+    def run(self):
+        next_hb = 0.0
+        while not self.stop_event.is_set():
+            now = time.monotonic()
+            if now >= next_hb:
+                next_hb = now + 0.2
+                base = 1 | (128 if self.armed else 0)
+                self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_SUBMARINE,
+                                             mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
+                                             self.mode, 4)
+            if self.running and now >= self.next_reach:
+                self.next_reach = now + self.reach_period_s
+                self.reached += 1
+                self.conn.mav.mission_current_send(self.reached, len(self.mission) - 1, 3, 0)
+                self.conn.mav.mission_item_reached_send(self.reached)
+                if self.reached >= len(self.mission) - 1:
+                    self.running = False
+            m = self.conn.recv_match(blocking=True, timeout=0.01)
+            if m is not None:
+                self.handle(m)
+
+    def request(self, seq):
+        if self.legacy:
+            self.conn.mav.mission_request_send(255, 190, seq, 0)
+        else:
+            self.conn.mav.mission_request_int_send(255, 190, seq, 0)
+
+    def handle(self, m):
+        t, mav = m.get_type(), self.conn.mav
+        if t == "MISSION_COUNT":
+            self.counts.append(m.count)
+            if self.drop_counts > 0:
+                self.drop_counts -= 1
+                return
+            self.n, self._pending = m.count, {}
+            if m.count == 0:
+                mav.mission_ack_send(255, 190, 0, 0)
+            else:
+                self.request(0)
+        elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            assert (t == "MISSION_ITEM") == self.legacy
+            self._pending[m.seq] = m
+            if self.refuse and self.refuse[0] == m.seq:
+                mav.mission_ack_send(255, 190, self.refuse[1], 0)
+            elif m.seq == self.n - 1:
+                self.uploaded = [self._pending[i] for i in range(self.n)]
+                mav.mission_ack_send(255, 190, 0, 0)
+            else:
+                self.request(m.seq + 1)
+        elif t == "MISSION_REQUEST_LIST":
+            mav.mission_count_send(255, 190, len(self.mission), 0)
+        elif t == "MISSION_REQUEST_INT":
+            it = self.mission[m.seq]
+            frame = {0: 5, 3: 6}.get(it.frame, it.frame)       # INT twins, as stored
+            mav.mission_item_int_send(255, 190, m.seq, frame, it.command, it.current,
+                                      it.autocontinue, it.param1, it.param2, it.param3,
+                                      it.param4, round(it.x * 1e7), round(it.y * 1e7), it.z, 0)
+        elif t == "MISSION_ACK":
+            self.acks.append(m.type)
+        elif t == "MISSION_CLEAR_ALL":
+            self.mission = []
+            mav.mission_ack_send(255, 190, 0, 0)
+        elif t == "COMMAND_LONG":
+            self.commands.append((m.command, m.param1, m.param2))
+            result = mavlink.MAV_RESULT_ACCEPTED
+            if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                if self.arm_reason:
+                    mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL, self.arm_reason.encode())
+                    result = mavlink.MAV_RESULT_FAILED
+                else:
+                    self.armed = m.param1 == 1
+            elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
+                self.mode = int(m.param2)
+            elif m.command == mavlink.MAV_CMD_MISSION_START:
+                self.running, self.reached = True, 0
+            else:
+                result = mavlink.MAV_RESULT_UNSUPPORTED
+            mav.command_ack_send(m.command, result, 0, 0, 255, 190)
+
+
+@pytest.fixture
+def vehicle_link():
+    made = []
+
+    def make(connect=True, **kw):
+        """The vehicle, and our connection to it (None with connect=False: the CLI tests
+        open their own, and two sockets on one UDP port would share its datagrams)."""
+        port = _free_port()
+        sub = FakeSub(port, **kw)
+        sub.start()
+        url = f"udpin:127.0.0.1:{port}"
+        conn = mc.connect(url, timeout=3.0) if connect else None
+        made.append((sub, conn))
+        return sub, conn, url
+
+    yield make
+    for sub, conn in made:
+        sub.stop_event.set()
+        sub.join(1.0)
+        if conn is not None:
+            conn.close()
+        sub.conn.close()
+
+
+def _comb_items():
+    return sv.comb_preset().items()
+
+
+def test_connect_targets_the_submarine(vehicle_link):
+    sub, conn, _ = vehicle_link()
+    assert (conn.target_system, conn.target_component) == (1, 1)
+    assert mc.vehicle_state(conn) == (False, 19)
+
+
+def test_connect_times_out_clearly():
+    with pytest.raises(mc.ProtocolTimeout, match="no HEARTBEAT from a submarine"):
+        mc.connect(f"udpin:127.0.0.1:{_free_port()}", timeout=0.3)
+
+
+def test_upload_mission_item_int(vehicle_link):
+    sub, conn, _ = vehicle_link()
+    items = _comb_items()
+    seen = []
+    assert mc.upload(conn, items, progress=lambda k, n: seen.append((k, n))) \
+        == "MAV_MISSION_ACCEPTED"
+    assert seen[-1] == (len(items), len(items)) and len(seen) == len(items)
+    up = sub.uploaded
+    assert [m.seq for m in up] == list(range(len(items)))
+    for it, m in zip(items, up):
+        assert m.get_type() == "MISSION_ITEM_INT"
+        assert (m.frame, m.command, m.target_system, m.target_component) == (it.frame, it.command, 1, 1)
+        if it.frame in (0, 3):
+            assert (m.x, m.y) == (round(it.x * 1e7), round(it.y * 1e7))
+        assert m.z == pytest.approx(it.z, abs=1e-5)
+        assert same(float(np.float32(it.param4)), m.param4)
+    assert up[0].current == 1 and all(m.current == 0 for m in up[1:])
+
+
+def test_upload_legacy_request_gets_mission_item(vehicle_link):
+    sub, conn, _ = vehicle_link(legacy=True)
+    items = _comb_items()[:6]
+    assert mc.upload(conn, items) == "MAV_MISSION_ACCEPTED"
+    assert all(m.get_type() == "MISSION_ITEM" for m in sub.uploaded)
+    assert sub.uploaded[3].x == pytest.approx(items[3].x, abs=1e-5)      # float degrees
+
+
+def test_upload_retries_the_count(vehicle_link):
+    sub, conn, _ = vehicle_link(drop_counts=2)
+    assert mc.upload(conn, _comb_items()[:4], timeout_s=0.2) == "MAV_MISSION_ACCEPTED"
+    assert sub.counts == [4, 4, 4]
+
+
+def test_upload_gives_up_after_the_retries(vehicle_link):
+    sub, conn, _ = vehicle_link(drop_counts=100)
+    with pytest.raises(mc.ProtocolTimeout, match="MISSION_REQUEST for item 0.*2 retries"):
+        mc.upload(conn, _comb_items()[:4], timeout_s=0.1, retries=2)
+    assert sub.counts == [4, 4, 4]
+    time.sleep(0.05)
+    assert mavlink.MAV_MISSION_OPERATION_CANCELLED in sub.acks           # the cancel
+
+
+def test_upload_refusal_is_named(vehicle_link):
+    sub, conn, _ = vehicle_link(refuse=(3, mavlink.MAV_MISSION_INVALID_PARAM7))
+    with pytest.raises(mc.MissionRefused, match="MAV_MISSION_INVALID_PARAM7.*item 3") as e:
+        mc.upload(conn, _comb_items())
+    assert e.value.result == mavlink.MAV_MISSION_INVALID_PARAM7
+
+
+def test_download_and_clear(vehicle_link, tmp_path):
+    items = _comb_items()
+    sub, conn, _ = vehicle_link(mission=items)
+    got = mc.download(conn)
+    assert len(got) == len(items)
+    for a, b in zip(items, got):
+        assert (a.seq, a.frame, a.command) == (b.seq, b.frame, b.command)   # 6 -> 3, 5 -> 0
+        assert (a.x, a.y) == (b.x, b.y)                                     # exact at 1e-7 deg
+        assert b.z == pytest.approx(a.z, abs=1e-5)
+    time.sleep(0.05)
+    assert sub.acks[-1] == mavlink.MAV_MISSION_ACCEPTED
+    assert mc.clear(conn) == "MAV_MISSION_ACCEPTED" and sub.mission == []
+    assert mc.download(conn) == []
+
+
+def test_cli_download_writes_wpl_or_plan(vehicle_link, tmp_path):
+    items = _comb_items()
+    sub, _, url = vehicle_link(connect=False, mission=items)
+    for name in ("back.waypoints", "back.plan"):
+        out = tmp_path / name
+        assert cli.main(["download", str(out), "--connect", url, "--timeout", "3"]) == 0
+        back = read_mission(out)
+        assert len(back) == len(items) and back[5].x == items[5].x
+    assert json.loads((tmp_path / "back.plan").read_text())["fileType"] == "Plan"
+
+
+def test_cli_upload(vehicle_link, tmp_path, capsys):
+    sub, _, url = vehicle_link(connect=False)
+    f = tmp_path / "c.plan"
+    assert cli.main(["build", "--preset", "comb", "--plan", str(f)]) == 0
+    assert cli.main(["upload", str(f), "--connect", url, "--timeout", "3"]) == 0
+    err = capsys.readouterr().err
+    assert f"uploaded {len(sub.uploaded)}/{len(sub.uploaded)}" in err
+    assert "MAV_MISSION_ACCEPTED" in err
+
+
+def test_arm_refusal_carries_the_statustext(vehicle_link):
+    sub, conn, _ = vehicle_link(arm_reason="Arm: no position estimate")
+    with pytest.raises(mc.CommandRefused, match="MAV_RESULT_FAILED: Arm: no position estimate"):
+        mc.arm(conn)
+    assert sub.commands[-1] == (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0)
+
+
+def test_start_arms_sets_auto_and_follows(vehicle_link):
+    items = _comb_items()
+    sub, _, url = vehicle_link(connect=False, mission=items)
+    assert cli.main(["start", "--connect", url, "--timeout", "3", "--follow-timeout", "8"]) == 0
+    cmds = [c for c, _, _ in sub.commands]
+    assert cmds == [mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE,
+                    mavlink.MAV_CMD_MISSION_START]
+    assert sub.commands[1][1:] == (1.0, 3.0)                             # custom mode AUTO
+    assert sub.reached == len(items) - 1
