@@ -53,45 +53,43 @@ def fig4_track(logs: dict[str, RunLog], path: Path) -> Path:
     return _save(fig, path)
 
 
-def fig5_errors(logs: dict[str, RunLog], path: Path) -> Path:
-    """Per-axis tracking errors (paper Fig. 5)."""
+def _four_axes(logs: dict[str, RunLog], series, labels, title: str, path: Path,
+               style_axis, lw: float) -> Path:
+    """One panel per axis, the paper's three controllers overlaid: ``series(log)`` gives the
+    four curves of a run, ``style_axis(ax)`` scales a panel."""
     fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
     for name in PAPER:
-        if name not in logs:
-            continue
-        log = logs[name]
-        t = log["t"]
-        errs = [log["x_d"] - log["x"], log["y_d"] - log["y"], log["z_d"] - log["z"],
-                np.vectorize(ssa)(log["psi_d"] - log["psi"])]
-        for ax, err in zip(axes, errs):
-            ax.plot(t, err, color=STYLE[name], lw=0.8, label=name)
-    for ax, label in zip(axes, ("x error (m)", "y error (m)", "z error (m)", "psi error (rad)")):
+        if name in logs:
+            for ax, y in zip(axes, series(logs[name])):
+                ax.plot(logs[name]["t"], y, color=STYLE[name], lw=lw, label=name)
+    for ax, label in zip(axes, labels):
         ax.set_ylabel(label)
-        ax.set_ylim(-0.3, 0.3)
+        style_axis(ax)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, ncol=3)
     axes[-1].set_xlabel("t (s)")
-    fig.suptitle("Case 1: tracking errors (cf. paper Fig. 5); y range clipped to +-0.3")
+    fig.suptitle(title)
     return _save(fig, path)
+
+
+def fig5_errors(logs: dict[str, RunLog], path: Path) -> Path:
+    """Per-axis tracking errors (paper Fig. 5)."""
+    def errors(log):
+        return [log["x_d"] - log["x"], log["y_d"] - log["y"], log["z_d"] - log["z"],
+                np.vectorize(ssa)(log["psi_d"] - log["psi"])]
+    return _four_axes(logs, errors, ("x error (m)", "y error (m)", "z error (m)",
+                                     "psi error (rad)"),
+                      "Case 1: tracking errors (cf. paper Fig. 5); y range clipped to +-0.3",
+                      path, lambda ax: ax.set_ylim(-0.3, 0.3), 0.8)
 
 
 def fig6_thrust(logs: dict[str, RunLog], path: Path) -> Path:
     """Demanded force and moment on the four axes (paper Fig. 6)."""
-    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
-    for name in PAPER:
-        if name not in logs:
-            continue
-        log = logs[name]
-        for ax, col in zip(axes, ("X", "Y", "Z", "N")):
-            ax.plot(log["t"], log[col], color=STYLE[name], lw=0.5, label=name)
-    for ax, label in zip(axes, ("X (N)", "Y (N)", "Z (N)", "N (N m)")):
-        ax.set_ylabel(label)
-        ax.set_yscale("symlog", linthresh=100)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=3)
-    axes[-1].set_xlabel("t (s)")
-    fig.suptitle("Case 1: tau (cf. paper Fig. 6; symlog: paper gains chatter at 1 kHz, erratum 8.12)")
-    return _save(fig, path)
+    return _four_axes(logs, lambda log: [log[c] for c in ("X", "Y", "Z", "N")],
+                      ("X (N)", "Y (N)", "Z (N)", "N (N m)"),
+                      "Case 1: tau (cf. paper Fig. 6; symlog: paper gains chatter at 1 kHz, "
+                      "erratum 8.12)", path, lambda ax: ax.set_yscale("symlog", linthresh=100),
+                      0.5)
 
 
 def fig8_current(fig8: dict[float, RunLog], path: Path) -> Path:

@@ -27,6 +27,7 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
 
 def say(msg: str) -> None:
+    LINE.end()
     print(f"[rov-mission] {msg}", file=sys.stderr, flush=True)
 
 
@@ -122,9 +123,36 @@ def cmd_preview(a) -> int:
 
 # ------------------------------------------------------------------------ vehicle commands
 
+class _StatusLine:
+    """One rewritable stderr line for progress; other output first ends it."""
+
+    def __init__(self):
+        self.open = False
+
+    def show(self, text: str) -> None:
+        print(f"\r{text}", end="", file=sys.stderr, flush=True)
+        self.open = True
+
+    def end(self) -> None:
+        if self.open:
+            print(file=sys.stderr, flush=True)
+            self.open = False
+
+    def counter(self, prefix: str):
+        def show(done, total):
+            self.show(f"{prefix} {done}/{total}")
+            if done >= total:
+                self.end()
+        return show
+
+
+LINE = _StatusLine()
+
+
 def _show_text(severity: int, text: str) -> None:
+    LINE.end()
     name = mc.enum_name("MAV_SEVERITY", severity).removeprefix("MAV_SEVERITY_")
-    print(f"\n[vehicle {name}] {text}", file=sys.stderr, flush=True)
+    print(f"[vehicle {name}] {text}", file=sys.stderr, flush=True)
 
 
 class _connect:
@@ -152,7 +180,7 @@ def cmd_upload(a) -> int:
         say(str(e))
         return EXIT_USAGE
     with _connect(a) as conn:
-        result = mc.upload(conn, items, mc.stderr_progress("uploaded"), a.msg_timeout,
+        result = mc.upload(conn, items, LINE.counter("uploaded"), a.msg_timeout,
                            a.retries)
     say(f"{result}: {len(items)} items (home + {max(0, len(items) - 1)})")
     return EXIT_OK
@@ -160,7 +188,7 @@ def cmd_upload(a) -> int:
 
 def cmd_download(a) -> int:
     with _connect(a) as conn:
-        items = mc.download(conn, mc.stderr_progress("downloaded"), a.msg_timeout, a.retries)
+        items = mc.download(conn, LINE.counter("downloaded"), a.msg_timeout, a.retries)
     write_mission(a.file, items)
     say(f"wrote {a.file}: {len(items)} items")
     return EXIT_OK
@@ -189,8 +217,12 @@ def _start(a, conn) -> int:
         say("no mission on the vehicle: upload one first (rov-mission upload FILE)")
         return EXIT_FAIL
     last = len(items) - 1
+    if not a.resume:
+        # from the first item: a vehicle that resumes at its current item (ArduPilot does
+        # unless the mission had completed) would otherwise carry on where it stopped
+        mc.set_current(conn, 1, a.msg_timeout, a.retries)
     if not a.no_arm:
-        mc.arm(conn, a.force_arm, a.msg_timeout, a.retries)
+        mc.arm(conn, a.force_arm, a.msg_timeout, a.retries, wait_s=a.arm_wait)
         say("armed")
     mc.set_mode(conn, mc.AUTO, a.msg_timeout, a.retries)
     say("mode AUTO")
@@ -200,16 +232,13 @@ def _start(a, conn) -> int:
         return EXIT_OK
 
     def bar(current, reached, last_seq):
-        print("\r" + mc.progress_bar(current, reached, last_seq), end="", file=sys.stderr,
-              flush=True)
+        LINE.show(mc.progress_bar(current, reached, last_seq))
 
     try:
         res = mc.follow(conn, last, bar, a.follow_timeout)
     except KeyboardInterrupt:
-        print(file=sys.stderr)
         say("stopped following; the vehicle carries on with its mission")
         return 130
-    print(file=sys.stderr)
     say(f"{res.outcome}{': ' + res.detail if res.detail else ''} "
         f"(reached {max(res.reached, 0)}/{last})")
     return EXIT_OK if res.completed else EXIT_FAIL
@@ -288,7 +317,12 @@ def build_parser() -> argparse.ArgumentParser:
     sc.set_defaults(func=cmd_set_current)
     s = link(sub.add_parser("start", help="arm, AUTO, MISSION_START, follow the progress"))
     s.add_argument("--no-arm", action="store_true", help="do not arm (already armed)")
+    s.add_argument("--resume", action="store_true",
+                   help="carry on from the vehicle's current item (default: set item 1)")
     s.add_argument("--force-arm", action="store_true", help="arm skipping pre-arm checks")
+    s.add_argument("--arm-wait", type=float, default=30.0, metavar="S",
+                   help="retry arming while the vehicle answers TEMPORARILY_REJECTED "
+                        "(default 30)")
     s.add_argument("--no-follow", action="store_true", help="return once the mission starts")
     s.add_argument("--follow-timeout", type=float, default=None, metavar="S",
                    help="stop following after S seconds")
@@ -301,7 +335,6 @@ def main(argv=None) -> int:
     try:
         return a.func(a)
     except mc.MavlinkError as e:
-        print(file=sys.stderr)
         say(f"error: {e}")
         return EXIT_FAIL
     except KeyboardInterrupt:

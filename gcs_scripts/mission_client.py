@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 import sys
 import time
 from collections import deque
@@ -65,6 +66,7 @@ MAGIC_FORCE_ARM = 21196.0
 SUB_MODES = dict(mavutil.mode_mapping_sub)              # number -> name (ArduSub)
 SUB_MODE_NUMBERS = {v: k for k, v in SUB_MODES.items()}
 AUTO = SUB_MODE_NUMBERS["AUTO"]                         # 3
+END_OF_MISSION_MODES = (SUB_MODE_NUMBERS["SURFACE"], SUB_MODE_NUMBERS["POSHOLD"])
 
 
 class MavlinkError(RuntimeError):
@@ -271,6 +273,20 @@ def item_message(conn, it: MissionItem, seq: int, mission_type: int = MISSION_TY
         it.param3, it.param4, it.x, it.y, it.z, mission_type)
 
 
+def _f32(v: float) -> float:
+    """The shortest decimal that is the same float32 as ``v`` (0.2, not 0.20000000298...):
+    params and altitude travel as float32."""
+    v = float(v)
+    if not math.isfinite(v):
+        return v
+    packed = struct.pack("<f", v)
+    for digits in range(1, 10):
+        c = float(f"{v:.{digits}g}")
+        if struct.pack("<f", c) == packed:
+            return c
+    return v
+
+
 def item_from_message(m, normalise_frames: bool = True) -> MissionItem:
     """A MissionItem from a received MISSION_ITEM_INT or MISSION_ITEM."""
     frame = m.frame
@@ -283,8 +299,10 @@ def item_from_message(m, normalise_frames: bool = True) -> MissionItem:
         x, y = float(m.x), float(m.y)
     if normalise_frames:
         frame = INT_TO_FLOAT_FRAME.get(frame, frame)
-    return MissionItem(m.seq, m.current, frame, m.command, float(m.param1), float(m.param2),
-                       float(m.param3), float(m.param4), x, y, float(m.z), m.autocontinue)
+    if m.get_type() == "MISSION_ITEM":
+        x, y = _f32(x), _f32(y)
+    return MissionItem(m.seq, m.current, frame, m.command, _f32(m.param1), _f32(m.param2),
+                       _f32(m.param3), _f32(m.param4), x, y, _f32(m.z), m.autocontinue)
 
 
 def _cancel(conn, mission_type: int) -> None:
@@ -470,10 +488,21 @@ def command(conn, cmd: int, params=(), timeout_s: float = TIMEOUT_S,
                           f"{timeout_s:g} s, {retries} retries")
 
 
-def arm(conn, force: bool = False, timeout_s: float = TIMEOUT_S, retries: int = RETRIES) -> str:
-    """MAV_CMD_COMPONENT_ARM_DISARM(1); ``force`` skips the vehicle's pre-arm checks."""
-    return command(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
-                   (1, MAGIC_FORCE_ARM if force else 0), timeout_s, retries)
+def arm(conn, force: bool = False, timeout_s: float = TIMEOUT_S, retries: int = RETRIES,
+        wait_s: float = 0.0) -> str:
+    """MAV_CMD_COMPONENT_ARM_DISARM(1); ``force`` skips the vehicle's pre-arm checks. A
+    TEMPORARILY_REJECTED answer ("try later": e.g. no position estimate yet) is retried every
+    0.5 s for up to ``wait_s`` seconds."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            return command(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                           (1, MAGIC_FORCE_ARM if force else 0), timeout_s, retries)
+        except CommandRefused as e:
+            if e.result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED \
+                    or time.monotonic() >= deadline:
+                raise
+        _recv(conn, (), 0.5)                # keep the link (and our HEARTBEAT) alive
 
 
 def disarm(conn, timeout_s: float = TIMEOUT_S, retries: int = RETRIES) -> str:
@@ -539,8 +568,13 @@ def follow(conn, last_seq: int | None = None, progress=None, timeout_s: float | 
                 if mode == AUTO:
                     seen_auto = True
                 elif seen_auto:
-                    return done("left AUTO", f"now {SUB_MODES.get(mode, mode)}"
-                                + _reason(conn, since=t0))
+                    name = SUB_MODES.get(mode, mode)
+                    if last is not None and max(current, reached + 1) >= last \
+                            and mode in END_OF_MISSION_MODES:
+                        # the vehicle ended the mission itself on its last item: ArduSub
+                        # surfaces for NAV_LAND and holds position after the last waypoint
+                        return done("completed", f"the vehicle ended the mission in {name}")
+                    return done("left AUTO", f"now {name}" + _reason(conn, since=t0))
             elif t == "MISSION_CURRENT":
                 current = m.seq
                 total = getattr(m, "total", 0)

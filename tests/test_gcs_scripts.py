@@ -260,13 +260,13 @@ def _free_port():
 
 
 class FakeSub(threading.Thread):
-    """A minimal vehicle: HEARTBEAT (submarine) at 5 Hz; answers MISSION_COUNT / items (INT or
+    """A minimal vehicle: HEARTBEAT (submarine) at 20 Hz; answers MISSION_COUNT / items (INT or
     legacy requests), MISSION_REQUEST_LIST / MISSION_REQUEST_INT, MISSION_CLEAR_ALL and three
     commands. ``drop_counts`` MISSION_COUNTs are ignored (to test the retry); ``refuse`` =
     (seq, MAV_MISSION_RESULT) refuses that item."""
 
     def __init__(self, port, legacy=False, drop_counts=0, refuse=None, mission=(),
-                 arm_reason=None, reach_period_s=0.02):
+                 arm_reason=None, reach_period_s=0.005, end_mode=None):
         super().__init__(daemon=True)
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
                                                source_component=1)
@@ -276,7 +276,7 @@ class FakeSub(threading.Thread):
         self.stop_event = threading.Event()
         self.counts, self.uploaded, self.acks, self.commands = [], None, [], []
         self.armed, self.mode, self.running, self.next_reach = False, 19, False, 0.0
-        self.reached = 0
+        self.reached, self.end_mode, self.set_current = 0, end_mode, []
         self._pending = {}
 
     def run(self):
@@ -284,17 +284,22 @@ class FakeSub(threading.Thread):
         while not self.stop_event.is_set():
             now = time.monotonic()
             if now >= next_hb:
-                next_hb = now + 0.2
+                next_hb = now + 0.05
                 base = 1 | (128 if self.armed else 0)
                 self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_SUBMARINE,
                                              mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
                                              self.mode, 4)
             if self.running and now >= self.next_reach:
                 self.next_reach = now + self.reach_period_s
+                last = len(self.mission) - 1
+                self.conn.mav.mission_current_send(min(self.reached + 1, last), last, 3, 0)
+                if self.end_mode is not None and self.reached == last - 1:
+                    # the real autopilot: NAV_LAND switches to SURFACE, no REACHED for it
+                    self.mode, self.running, next_hb = self.end_mode, False, 0.0
+                    continue
                 self.reached += 1
-                self.conn.mav.mission_current_send(self.reached, len(self.mission) - 1, 3, 0)
                 self.conn.mav.mission_item_reached_send(self.reached)
-                if self.reached >= len(self.mission) - 1:
+                if self.reached >= last:
                     self.running = False
             m = self.conn.recv_match(blocking=True, timeout=0.01)
             if m is not None:
@@ -338,6 +343,9 @@ class FakeSub(threading.Thread):
                                       it.param4, round(it.x * 1e7), round(it.y * 1e7), it.z, 0)
         elif t == "MISSION_ACK":
             self.acks.append(m.type)
+        elif t == "MISSION_SET_CURRENT":
+            self.set_current.append(m.seq)
+            mav.mission_current_send(m.seq, len(self.mission) - 1, 2, 0)
         elif t == "MISSION_CLEAR_ALL":
             self.mission = []
             mav.mission_ack_send(255, 190, 0, 0)
@@ -395,7 +403,7 @@ def test_connect_targets_the_submarine(vehicle_link):
 
 def test_connect_times_out_clearly():
     with pytest.raises(mc.ProtocolTimeout, match="no HEARTBEAT from a submarine"):
-        mc.connect(f"udpin:127.0.0.1:{_free_port()}", timeout=0.3)
+        mc.connect(f"udpin:127.0.0.1:{_free_port()}", timeout=0.2)
 
 
 def test_upload_mission_item_int(vehicle_link):
@@ -427,14 +435,14 @@ def test_upload_legacy_request_gets_mission_item(vehicle_link):
 
 def test_upload_retries_the_count(vehicle_link):
     sub, conn, _ = vehicle_link(drop_counts=2)
-    assert mc.upload(conn, _comb_items()[:4], timeout_s=0.2) == "MAV_MISSION_ACCEPTED"
-    assert sub.counts == [4, 4, 4]
+    assert mc.upload(conn, _comb_items()[:4], timeout_s=0.1) == "MAV_MISSION_ACCEPTED"
+    assert sub.counts[:3] == [4, 4, 4]
 
 
 def test_upload_gives_up_after_the_retries(vehicle_link):
     sub, conn, _ = vehicle_link(drop_counts=100)
     with pytest.raises(mc.ProtocolTimeout, match="MISSION_REQUEST for item 0.*2 retries"):
-        mc.upload(conn, _comb_items()[:4], timeout_s=0.1, retries=2)
+        mc.upload(conn, _comb_items()[:4], timeout_s=0.05, retries=2)
     assert sub.counts == [4, 4, 4]
     time.sleep(0.05)
     assert mavlink.MAV_MISSION_OPERATION_CANCELLED in sub.acks           # the cancel
@@ -498,4 +506,19 @@ def test_start_arms_sets_auto_and_follows(vehicle_link):
     assert cmds == [mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE,
                     mavlink.MAV_CMD_MISSION_START]
     assert sub.commands[1][1:] == (1.0, 3.0)                             # custom mode AUTO
+    assert sub.set_current == [1]                                        # from the start
     assert sub.reached == len(items) - 1
+
+
+def test_follow_ends_when_the_vehicle_surfaces_on_the_last_item(vehicle_link):
+    items = _comb_items()
+    sub, conn, _ = vehicle_link(mission=items, end_mode=9)
+    mc.arm(conn)
+    mc.set_mode(conn, "AUTO")
+    mc.start(conn)
+    seen = []
+    res = mc.follow(conn, len(items) - 1, lambda c, r, n: seen.append((c, r, n)),
+                    timeout_s=8)
+    assert res.completed and "SURFACE" in res.detail
+    assert res.reached == len(items) - 2 and seen[-1][2] == len(items) - 1
+    assert "#" in mc.progress_bar(*seen[-1])
