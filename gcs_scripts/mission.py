@@ -11,6 +11,12 @@
 
 The vehicle commands talk MAVLink 2 to ``--connect`` (default udpin:127.0.0.1:14540: the
 autopilot sends there and answers whoever talks to it) through gcs_scripts/mission_client.py.
+``start`` downloads the mission (to know its last item), sets item 1 current (``--resume``
+keeps the vehicle's), arms (retrying while the vehicle answers TEMPORARILY_REJECTED, up to
+``--arm-wait``), sets AUTO, sends MISSION_START and follows MISSION_CURRENT /
+MISSION_ITEM_REACHED with a progress bar until the last item, a disarm or a mode change; it
+keeps sending a GCS HEARTBEAT meanwhile (the vehicle's GCS failsafe disarms 5 s after the
+last one, so the vehicle disarms a few seconds after ``start --no-follow`` exits).
 Exit status: 0 done, 1 refused / timed out / mission not completed, 2 bad arguments or files.
 """
 from __future__ import annotations
@@ -90,10 +96,13 @@ def cmd_build(a) -> int:
     items = s.items(a.origin)
     wps = s.waypoints()
     depths = [w[2] for w in wps]
-    say(f"{len(items)} items: home, {'speed ' + format(s.speed_mps, 'g') + ' m/s, ' if s.speed_mps else ''}"
-        f"{len(wps)} waypoints on {len(s.passes())} passes, depth {min(depths):.2f}.."
+    speed = f"speed {s.speed_mps:g} m/s, " if s.speed_mps else ""
+    say(f"{len(items)} items: home, {speed}{len(wps)} waypoints on {len(s.passes())} passes, depth {min(depths):.2f}.."
         f"{max(depths):.2f} m{', surface at the end' if s.surface_at_end else ''}")
     cruise = s.speed_mps or sv.DEFAULT_SPEED_MPS
+    if s.turn_radius_m != sv.DEFAULT_TURN_RADIUS_M:
+        say(f"turn radius {s.turn_radius_m:g} m: a mission item cannot carry it; set the "
+            f"vehicle's WP_RADIUS_M to {s.turn_radius_m:g} to fly the previewed path")
     if a.wpl:
         write_wpl(a.wpl, items)
         say(f"wrote {a.wpl}")

@@ -417,7 +417,8 @@ def test_upload_mission_item_int(vehicle_link):
     assert [m.seq for m in up] == list(range(len(items)))
     for it, m in zip(items, up):
         assert m.get_type() == "MISSION_ITEM_INT"
-        assert (m.frame, m.command, m.target_system, m.target_component) == (it.frame, it.command, 1, 1)
+        assert (m.frame, m.command) == (it.frame, it.command)
+        assert (m.target_system, m.target_component) == (1, 1)
         if it.frame in (0, 3):
             assert (m.x, m.y) == (round(it.x * 1e7), round(it.y * 1e7))
         assert m.z == pytest.approx(it.z, abs=1e-5)

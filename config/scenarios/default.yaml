@@ -1,5 +1,5 @@
 # What `rov-sitl` runs with no arguments: the vehicle disarmed at the surface at home, a
-# moderate current, realistic sensors (with the acoustic fix, so AUTO and GUIDED work at
+# moderate current (the paper's "conventional" 1 m/s, within the thrusters' reach), realistic sensors (with the acoustic fix, so AUTO and GUIDED work at
 # depth), paced to wall time, waiting for ground stations for as long as it runs. Arm it, pick
 # a mode and upload a mission from QGroundControl, MAVProxy, MAVSDK or rov-mission.
 vehicle: lingrui
@@ -16,7 +16,7 @@ initial:
   eta: [0.0, 0.0, 0.0, 0.0]
   nu_r: [0.0, 0.0, 0.0, 0.0]
 current:
-  speed_mps: 0.3
+  speed_mps: 1.0
   direction_deg: 45.0
   gauss_markov: {mu: 1.0, psd: 1.0e-5}
 disturbance:
