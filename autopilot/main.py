@@ -87,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     for warning in runtime.services.warnings:
         log(f"parameters: {warning}")
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
     if not link.connect(args.connect_timeout):
         log(f"no SITL at {args.sitl[0]}:{args.sitl[1]} after {args.connect_timeout:g} s")
         return 1

@@ -49,7 +49,8 @@ class World:
         self.scenario = scenario
         self.dt = scenario.dt_s
         self.plant = Plant(vehicle.scaled(scenario.mismatch) if scenario.mismatch else vehicle,
-                           scenario.dt_s, scenario.eta0, scenario.nu_r0, scenario.tau_limit)
+                           scenario.dt_s, scenario.eta0, scenario.nu_r0, scenario.tau_limit,
+                           surface=scenario.surface)
         self.current = OceanCurrent(scenario.current, scenario.seed)
         self.tau_d = scenario.disturbance
         self.thrusters = ThrusterArray(load_frame(scenario.frame))
@@ -276,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     duration = args.duration or scenario.duration_s
     loop = Lockstep(world, server, args.speedup, args.give_up, duration)
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
     wall0 = time.monotonic()
     code = 130
     try:

@@ -35,7 +35,7 @@ def _derivative(p: VehicleParams):
 class Plant:
     def __init__(self, params: VehicleParams, dt_s: float = 0.001,
                  eta0: Vec4 = (0.0, 0.0, 0.0, 0.0), nu_r0: Vec4 = (0.0, 0.0, 0.0, 0.0),
-                 tau_limit: Vec4 | None = None):
+                 tau_limit: Vec4 | None = None, surface: bool = False):
         if not dt_s > 0.0:
             raise ValueError(f"plant dt must be > 0, got {dt_s}")
         self.p = params
@@ -46,6 +46,9 @@ class Plant:
         self.tau_applied: Vec4 = (0.0, 0.0, 0.0, 0.0)
         self.saturated = False
         self._f = _derivative(params)
+        # The water surface: buoyancy falls with the part of the hull out of the water, so a
+        # positively buoyant vehicle floats with a small freeboard instead of rising forever.
+        self.hull_height_m = params.dimensions_m[2] if surface else None
         self.nu_r_dot: Vec4 = (0.0, 0.0, 0.0, 0.0)
 
     @property
@@ -72,11 +75,21 @@ class Plant:
         self.saturated = out != tuple(tau)
         return out  # type: ignore[return-value]
 
+    def _lost_buoyancy_n(self) -> float:
+        """Buoyancy missing while the hull breaks the surface (z is its centre's depth; the
+        submerged share grows linearly over the hull height), held over the step."""
+        h = self.hull_height_m
+        if h is None or self.x[2] >= 0.5 * h:
+            return 0.0
+        submerged = min(1.0, max(0.0, (self.x[2] + 0.5 * h) / h))
+        return self.p.buoyancy_n * (1.0 - submerged)
+
     def step(self, tau: Vec4, tau_d: Vec4, v_c_ned: tuple[float, float, float]) -> State8:
         """Advance one dt under thrust tau, unknown dynamics tau_d and current v_c (NED)."""
         tau = self._saturate(tau)
         self.tau_applied = tau
-        F = (tau[0] + tau_d[0], tau[1] + tau_d[1], tau[2] + tau_d[2], tau[3] + tau_d[3])
+        F = (tau[0] + tau_d[0], tau[1] + tau_d[1], tau[2] + tau_d[2] + self._lost_buoyancy_n(),
+             tau[3] + tau_d[3])
         cx, cy, cz = v_c_ned
         h = self.dt
         h2 = 0.5 * h

@@ -37,6 +37,7 @@ class Scenario:
     hold_eta: Vec4 | None = None      # the point a "hold" reference keeps
     sensor_overrides: dict = field(default_factory=dict)   # merged over config/sensors/<sensors>
     speedup: str = "max"              # rov-sitl's pace unless --speedup says otherwise
+    surface: bool = False             # model the water surface (the paper's runs do not)
 
     def with_current_step(self, index: int, speed_mps: float) -> "Scenario":
         """A copy whose ``index``-th scheduled current step has the given speed (sweeps)."""
@@ -104,6 +105,7 @@ def load_scenario(name: str) -> Scenario:
         hold_eta=cfg.vector("hold", 4) if cfg.has("hold") else None,  # type: ignore[arg-type]
         sensor_overrides=dict(cfg.section("sensor_overrides", {}).data),
         speedup=str(cfg.raw("speedup", "max")),
+        surface=bool(cfg.raw("surface", False)),
     )
     if scenario.reference == "hold" and scenario.hold_eta is None:
         raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")

@@ -62,3 +62,14 @@ def test_saturation_clips_and_reports(vehicle):
 def test_rejects_bad_step(vehicle):
     with pytest.raises(ValueError):
         Plant(vehicle, 0.0)
+
+
+def test_surface_model_floats_with_a_small_freeboard(vehicle):
+    plant = Plant(vehicle, 0.001, eta0=(0.0, 0.0, 2.0, 0.0), surface=True)
+    for _ in range(30000):
+        plant.step((0.0,) * 4, (0.0,) * 4, (0.0, 0.0, 0.0))
+    h = vehicle.dimensions_m[2]
+    # Submerged share W / B: the hull's top sits just above the water, and it stays there.
+    expected = vehicle.weight_n / vehicle.buoyancy_n * h - 0.5 * h
+    assert plant.eta[2] == pytest.approx(expected, abs=1e-3)
+    assert abs(plant.nu_r[2]) < 1e-3

@@ -9,6 +9,7 @@ control_rate_hz: 200
 dt_s: 0.001
 duration_s: 86400.0
 speedup: 1
+surface: true                 # floats at the surface when disarmed (2 cm freeboard)
 seed: 1
 reference: none
 start_armed: false
