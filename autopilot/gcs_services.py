@@ -40,7 +40,10 @@ class GcsServices:
         self.vehicle = Vehicle(lambda: VehicleSettings.from_params(self.params.get),
                                has_mission=self.has_mission)
         self.missions = MissionStore(self.home)
-        self.mission = MissionProtocol(mav, self.missions, on_new_mission=self._new_mission)
+        # 10 re-requests per item (the spec leaves the count open): a lossy acoustic or tether
+        # link at 20% loss each way still completes long uploads.
+        self.mission = MissionProtocol(mav, self.missions, max_retries=10,
+                                       on_new_mission=self._new_mission)
         self.telemetry = Telemetry(mav)
         hooks = CommandHooks(has_mission=self.has_mission, mission_start=self.mission_start,
                              set_mission_current=self._set_current, set_home=self._set_home,

@@ -137,3 +137,147 @@ def test_spec_only_gcs_flies_a_mission(vehicle):
     # At the end of the mission the vehicle holds position (ArduSub POSHOLD = 16).
     _wait(conn, "HEARTBEAT", 20, lambda m: m.get_srcSystem() == 1 and m.custom_mode == 16,
           beat)
+
+
+# ------------------------------------------------------------------------------------------
+# A lossy link and hostile input, against the running autopilot.
+
+import random  # noqa: E402
+import threading  # noqa: E402
+
+from gcs_scripts import mission_client  # noqa: E402  (pymavlink-only client)
+from gcs_scripts.mission_files import MissionItem  # noqa: E402
+
+
+class LossyProxy(threading.Thread):
+    """UDP relay between the autopilot and a client, dropping ``loss`` of the datagrams in
+    each direction (seeded)."""
+
+    def __init__(self, client_port: int, loss: float, seed: int = 7):
+        super().__init__(daemon=True)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.client = ("127.0.0.1", client_port)
+        self.vehicle = None
+        self.loss, self.rng = loss, random.Random(seed)
+        self.dropped = self.passed = 0
+        self.running = True
+
+    def run(self):
+        while self.running:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            if addr != self.client:
+                self.vehicle = addr
+            if self.rng.random() < self.loss:
+                self.dropped += 1
+                continue
+            self.passed += 1
+            target = self.client if addr != self.client else self.vehicle
+            if target is not None:
+                self.sock.sendto(data, target)
+
+
+def _survey(n: int):
+    items = [MissionItem(0, 0, 0, 16, x=HOME[0], y=HOME[1], z=0.0)]
+    for k in range(1, n):
+        north, east = 2.0 * (k % 10), 2.0 * (k // 10)
+        items.append(MissionItem(k, 0, 3, 16, param4=float("nan"),
+                                 x=round(HOME[0] + north / M_PER_DEG_LAT, 7),
+                                 y=round(HOME[1] + east / (M_PER_DEG_LAT * 0.80853), 7),
+                                 z=-2.0 - 0.01 * k))
+    return items
+
+
+def _same_items(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a[1:], b[1:]):           # item 0 is the vehicle's home
+        assert (x.command, x.frame % 3 if x.frame else 0) == (y.command, y.frame % 3 if y.frame
+                                                               else 0)
+        assert (x.x, x.y) == pytest.approx((y.x, y.y), abs=2e-7)
+        assert x.z == pytest.approx(y.z, abs=1e-4)
+
+
+@pytest.fixture()
+def lossy_vehicle(tmp_path):
+    client_port = _free_udp_port()
+    proxy = LossyProxy(client_port, 0.2)
+    proxy.start()
+    proc = subprocess.Popen([sys.executable, "-m", "sitl.launcher", "--scenario", "default",
+                             "--speedup", "4", "--duration", "600", "--log", str(tmp_path),
+                             "--gcs-peer", f"127.0.0.1:{proxy.port}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    conn = None
+    try:
+        # Through the proxy: we listen on client_port; our replies go back to the proxy.
+        conn = mission_client.connect(f"udpin:127.0.0.1:{client_port}", timeout=60)
+        yield conn, proxy
+    finally:
+        proxy.running = False
+        os.killpg(proc.pid, 2)
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+        if conn is not None:
+            conn.close()
+
+
+def test_200_item_mission_survives_20_percent_loss_both_ways(lossy_vehicle):
+    conn, proxy = lossy_vehicle
+    items = _survey(200)
+    assert mission_client.upload(conn, items, timeout_s=0.3, retries=12) == \
+        "MAV_MISSION_ACCEPTED"
+    back = mission_client.download(conn, timeout_s=0.2, retries=12)
+    _same_items(items, back)
+    assert proxy.dropped > 50        # the loss really happened
+
+
+def test_hostile_input_leaves_mission_and_parameters_intact(vehicle):
+    conn, beat = vehicle
+    _wait(conn, "HEARTBEAT", 60, lambda m: m.get_srcSystem() == 1, beat)
+    conn.target_system, conn.target_component = 1, 1
+    items = _survey(5)
+    assert mission_client.upload(conn, items) == "MAV_MISSION_ACCEPTED"
+    conn.mav.param_set_send(1, 1, b"WPNAV_SPEED", 55.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    _wait(conn, "PARAM_VALUE", 10, lambda m: m.param_id == "WPNAV_SPEED", beat)
+
+    rng = random.Random(3)
+    nan = float("nan")
+    for _ in range(300):                                  # random bytes
+        conn.write(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))))
+    hostile = [
+        conn.mav.mission_count_encode(1, 1, 65535, 0),    # more than any vehicle holds
+        conn.mav.mission_item_int_encode(1, 1, 7, 6, 16, 0, 1, nan, nan, nan, nan,
+                                         0, 0, nan, 0),   # wrong sequence, NaN everywhere
+        conn.mav.mission_request_int_encode(1, 1, 4000, 0),
+        conn.mav.param_set_encode(1, 1, b"NO_SUCH_PARAM", 1.0, 9),
+        conn.mav.param_set_encode(1, 1, b"WPNAV_SPEED", nan, 9),
+        conn.mav.param_set_encode(1, 1, b"WPNAV_SPEED", 1e9, 9),
+        conn.mav.param_request_read_encode(1, 1, b"", 30000),
+        conn.mav.command_long_encode(1, 1, 400, 0, nan, nan, nan, nan, nan, nan, nan),
+        conn.mav.command_long_encode(1, 1, 176, 0, 1, 12345, 0, 0, 0, 0, 0),
+        conn.mav.command_long_encode(1, 1, 9999, 0, 0, 0, 0, 0, 0, 0, 0),
+        conn.mav.manual_control_encode(1, 32767, -32768, 32767, -32768, 0),
+        conn.mav.set_position_target_local_ned_encode(0, 1, 1, 1, 0, nan, nan, nan, 0, 0, 0,
+                                                      0, 0, 0, nan, 0),
+        conn.mav.mission_set_current_encode(1, 1, 999),
+    ]
+    for msg in hostile * 3:
+        conn.mav.send(msg)
+        beat()
+    # Still alive, still the same mission and parameter.
+    _wait(conn, "HEARTBEAT", 20, lambda m: m.get_srcSystem() == 1, beat)
+    back = mission_client.download(conn)
+    _same_items(items, back)
+    conn.mav.param_request_read_send(1, 1, b"WPNAV_SPEED", -1)
+    pv = _wait(conn, "PARAM_VALUE", 10, lambda m: m.param_id == "WPNAV_SPEED", beat)
+    assert pv.param_value == pytest.approx(55.0)
