@@ -35,6 +35,16 @@ def _wait(conn, kind, timeout_s, cond=lambda m: True, beat=None):
     raise AssertionError(f"no {kind} within {timeout_s} s")
 
 
+def _stop(proc: subprocess.Popen) -> None:
+    """Ctrl-C the launcher's process group; kill it if it does not go."""
+    os.killpg(proc.pid, 2)
+    try:
+        proc.wait(20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, 9)
+        proc.wait()
+
+
 @pytest.fixture()
 def vehicle(tmp_path):
     port = _free_udp_port()
@@ -55,12 +65,7 @@ def vehicle(tmp_path):
     try:
         yield conn, beat
     finally:
-        os.killpg(proc.pid, 2)
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, 9)
-            proc.wait()
+        _stop(proc)
         conn.close()
 
 
@@ -221,12 +226,7 @@ def lossy_vehicle(tmp_path):
         yield conn, proxy
     finally:
         proxy.running = False
-        os.killpg(proc.pid, 2)
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, 9)
-            proc.wait()
+        _stop(proc)
         if conn is not None:
             conn.close()
 

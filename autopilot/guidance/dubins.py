@@ -80,34 +80,32 @@ def _wrap(a: float) -> float:
 # to the start->end bearing, end at (d, 0) with relative heading beta). Each returns the three
 # normalised segment lengths (t, p, q) or None. Comments give the textbook word each is.
 
-def _rsr(d, a, b, sa, sb, ca, cb, cab):           # textbook LSL
-    # same-direction words: p is the distance between the two turn centres, computed with
-    # hypot (accurate near 0, unlike sqrt of the textbook p^2); when the circles (nearly)
-    # coincide the split between the arcs is arbitrary and may wrap into a spurious loop, so
-    # put the whole turn in one arc (endpoint error <= 1e-12 rho)
-    x, y = d + sa - sb, cb - ca
+def _same_side(x: float, y: float, t_raw: float, q_raw: float, turn: float):
+    """t, p, q of a same-direction word from the tangent vector (x, y); ``t_raw``/``q_raw``
+    are the arcs before wrapping and ``turn`` the whole heading change (one arc's worth).
+    hypot (accurate near 0, unlike sqrt of the textbook p^2); when the circles (nearly)
+    coincide the split between the arcs is arbitrary and may wrap into a spurious loop, so
+    put the whole turn in one arc (endpoint error <= 1e-12 rho)."""
     p = math.hypot(x, y)
-    tmp = math.atan2(y, x)
     p = p if p > 1e-12 else 0.0
-    t, q = _mod2pi(tmp - a), _mod2pi(b - tmp)
+    t, q = _mod2pi(t_raw), _mod2pi(q_raw)
     if (_TWO_PI - t) * p < 1e-12:
-        t, q = 0.0, _mod2pi(b - a)
+        t, q = 0.0, _mod2pi(turn)
     elif (_TWO_PI - q) * p < 1e-12:
-        t, q = _mod2pi(b - a), 0.0
+        t, q = _mod2pi(turn), 0.0
     return t, p, q
+
+
+def _rsr(d, a, b, sa, sb, ca, cb, cab):           # textbook LSL
+    x, y = d + sa - sb, cb - ca
+    tmp = math.atan2(y, x)
+    return _same_side(x, y, tmp - a, b - tmp, b - a)
 
 
 def _lsl(d, a, b, sa, sb, ca, cb, cab):           # textbook RSR
     x, y = d - sa + sb, ca - cb
-    p = math.hypot(x, y)
     tmp = math.atan2(y, x)
-    p = p if p > 1e-12 else 0.0
-    t, q = _mod2pi(a - tmp), _mod2pi(tmp - b)
-    if (_TWO_PI - t) * p < 1e-12:
-        t, q = 0.0, _mod2pi(a - b)
-    elif (_TWO_PI - q) * p < 1e-12:
-        t, q = _mod2pi(a - b), 0.0
-    return t, p, q
+    return _same_side(x, y, a - tmp, tmp - b, a - b)
 
 
 def _rsl(d, a, b, sa, sb, ca, cb, cab):           # textbook LSR
