@@ -91,7 +91,11 @@ def main(argv: list[str] | None = None) -> int:
     if not link.connect(args.connect_timeout):
         log(f"no SITL at {args.sitl[0]}:{args.sitl[1]} after {args.connect_timeout:g} s")
         return 1
-    log(f"flying '{args.scenario}' with {settings.controller}, estimator {settings.estimator}")
+    if settings.start_armed:
+        log(f"flying '{args.scenario}' with {settings.controller}, estimator {settings.estimator}")
+    else:
+        log(f"ready: '{args.scenario}' with {settings.controller}, estimator "
+            f"{settings.estimator}; disarmed, waiting for a ground station")
     try:
         runtime.run(spin_s=args.spin_ms / 1000.0)
     except KeyboardInterrupt:
