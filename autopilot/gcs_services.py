@@ -29,6 +29,7 @@ class GcsServices:
         self.mav = mav
         self.pipeline = pipeline
         self.home = HomeFrame(settings.home_lat_deg, settings.home_lon_deg)
+        self.home_lat_lon = (settings.home_lat_deg, settings.home_lon_deg)   # HOME_POSITION
         self.base_gains = load_gains(settings.gains)
         overrides = {"CTRL_TYPE": CTRL_TYPES.get(settings.controller.upper(), 2),
                      "FRAME_CONFIG": FRAME_CONFIGS.get(settings.frame, 7)}
@@ -204,7 +205,7 @@ class GcsServices:
 
     def telemetry_due(self, t: float, commands, saturated: bool) -> list:
         est = self.pipeline.estimate
-        lat, lon = getattr(self, "home_lat_lon", (self.home.lat0, self.home.lon0))
+        lat, lon = self.home_lat_lon
         snap = Snapshot(time_s=t, estimate=est, vehicle=self.vehicle, commands=commands,
                         home_lat_deg=lat, home_lon_deg=lon,
                         current_ned=getattr(self.pipeline.controller, "current_estimate", None),

@@ -3,7 +3,7 @@ allocation -> output. It owns all I/O; the stages are pure.
 
 Time is the sensor time: one iteration runs on each HIL_SENSOR (the IMU sample that closes a
 lockstep tick), after the fixes and DVL samples that came with it. The wall clock is read only
-to measure the iteration's cost.
+to measure the iteration's cost and for the ground-station protocols' timeouts.
 """
 from __future__ import annotations
 
@@ -92,7 +92,7 @@ class Pipeline:
                         zip(guidance.pilot_tau, guidance.pilot_axes, tau))
         if not thrust_allowed:
             tau = (0.0, 0.0, 0.0, 0.0)
-        self.ref, self.tau = ref or self.ref, tau
+        self.ref, self.tau = ref, tau     # None in MANUAL: logged as no reference
         self.allocation = self.allocator.allocate(tau)
         self.controller.limited(self.allocation.tau_achieved)
         return self.allocation
@@ -193,9 +193,10 @@ class Runtime:
         self.iterations += 1
         self.log.add(t, p, cost_us)
         if self.gcs is not None:
-            self._report(t, wall, alloc, events)
+            self._report(t, alloc, events)
 
-    def _report(self, t: float, wall: float, alloc, events: list) -> None:
+    def _report(self, t: float, alloc, events: list) -> None:
+        """Events and telemetry of this tick (protocol polling is in _serve_gcs, once a loop)."""
         out = list(events)
         if alloc.saturated != self.saturated_last:
             self.saturated_last = alloc.saturated
@@ -203,7 +204,6 @@ class Runtime:
                 "Thrust saturated: demand beyond thruster limits" if alloc.saturated
                 else "Thrust back within limits")
         out += self.services.telemetry_due(t, alloc.commands, alloc.saturated)
-        out += self.services.poll(wall)
         for msg in out:
             self.gcs.send(msg, t)
 

@@ -122,9 +122,7 @@ def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[by
     imu = None
     pressure = None
     for s in samples:
-        if isinstance(s, ImuSample):
-            if imu is not None and imu.mag_gauss is not None and s.mag_gauss is None:
-                s = ImuSample(s.time_s, s.gyro_radps, s.accel_mps2, imu.mag_gauss)
+        if isinstance(s, ImuSample):       # one per tick: World runs the IMU at the tick rate
             imu = s
         elif isinstance(s, PressureSample):
             pressure = s

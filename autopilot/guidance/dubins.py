@@ -509,15 +509,7 @@ class DubinsLegs:
         return min(s0 + (v0 + 0.5 * a * tau) * tau, self.length_m), v, a
 
     def __call__(self, t: float) -> Reference:
-        if t <= 0.0:
-            t = 0.0
-        i = bisect_right(self._t0, t) - 1
-        t0, s0, v0, a = self._tp[i]
-        tau = t - t0
-        v = v0 + a * tau
-        s = s0 + (v0 + 0.5 * a * tau) * tau
-        if s > self.length_m:
-            s = self.length_m
+        s, v, a = self.progress(t)
         gs = self._gs
         j = bisect_right(gs, s) - 1
         if j < 0:

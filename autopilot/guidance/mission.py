@@ -45,7 +45,6 @@ class Segment:
     t0: float
     t1: float                       # math.inf for a hold without end
     reference: object               # callable: t since the segment start -> Reference
-    item_ends: list                 # (time since mission start, seq) of items completed in it
 
 
 class _Hold:
@@ -80,7 +79,7 @@ class MissionPlan:
         self.item_ends: list[tuple[float, int]] = []
         self.ends_at_surface = False
         self._build([it for it in items if it.seq > 0], tuple(start_eta))
-        self.duration_s = self.segments[-1].t1 if self.segments else 0.0
+        self.duration_s = self._t_end
         self._starts = [s.t0 for s in self.segments]
         self.first_seq = items[1].seq if len(items) > 1 else 0
 
@@ -88,12 +87,15 @@ class MissionPlan:
         north, east, _ = self.home.to_ned(item.x * 1e-7, item.y * 1e-7)
         return north, east, -item.z
 
-    def _append(self, ref, duration: float, seqs: list[int]) -> None:
-        t0 = self.segments[-1].t1 if self.segments else 0.0
-        t1 = t0 + duration
-        ends = [(t1, s) for s in seqs]
-        self.segments.append(Segment(t0, t1, ref, ends))
-        self.item_ends.extend(ends)
+    @property
+    def _t_end(self) -> float:
+        return self.segments[-1].t1 if self.segments else 0.0
+
+    def _append(self, ref, duration: float, ends: list[tuple[float, int]]) -> None:
+        """A segment after the last; ``ends``: (time into it, seq) of the items it completes."""
+        t0 = self._t_end
+        self.segments.append(Segment(t0, t0 + duration, ref))
+        self.item_ends.extend((t0 + dt, seq) for dt, seq in ends)
 
     def _flush(self, pose, run: list, speed: float):
         """Fly the pending waypoint run from ``pose``; return the pose at its end."""
@@ -102,12 +104,8 @@ class MissionPlan:
         s = self.settings
         waypoints = [(pose[0], pose[1], pose[2], pose[3])] + [w for w, _ in run]
         legs = DubinsLegs(waypoints, s.turn_radius_m, speed, s.vertical_rate_mps, s.accel_mps2)
-        t_start = self.segments[-1].t1 if self.segments else 0.0
-        self._append(legs, legs.duration_s, [])
-        seg = self.segments[-1]
-        seg.item_ends = [(t_start + t_end, seq) for t_end, (_, seq) in
-                         zip(legs.leg_end_times_s, run) if seq is not None]
-        self.item_ends.extend(seg.item_ends)
+        self._append(legs, legs.duration_s, [(t_end, seq) for t_end, (_, seq) in
+                                             zip(legs.leg_end_times_s, run) if seq is not None])
         end = legs(legs.duration_s).eta_d
         run.clear()
         return end
@@ -128,25 +126,26 @@ class MissionPlan:
                 next_yaw = None
                 pose = self._flush(pose, run, speed)
                 forever = cmd == NAV_LOITER_UNLIM
-                self._append(_Hold(pose), math.inf if forever else max(0.0, it.param1),
-                             [] if forever else [it.seq])
+                hold = math.inf if forever else max(0.0, it.param1)
+                self._append(_Hold(pose), hold, [] if forever else [(hold, it.seq)])
                 if forever:
                     return
             elif cmd == CONDITION_DELAY:
                 pose = self._flush(pose, run, speed)
-                self._append(_Hold(pose), max(0.0, it.param1), [it.seq])
+                delay = max(0.0, it.param1)
+                self._append(_Hold(pose), delay, [(delay, it.seq)])
             elif cmd == CONDITION_YAW:
                 next_yaw = math.radians(it.param1)
-                self.item_ends.append((self.segments[-1].t1 if self.segments else 0.0, it.seq))
+                self.item_ends.append((self._t_end, it.seq))
             elif cmd == DO_CHANGE_SPEED:
                 pose = self._flush(pose, run, speed)
                 if math.isfinite(it.param2) and it.param2 > 0:
                     speed = it.param2
-                self.item_ends.append((self.segments[-1].t1 if self.segments else 0.0, it.seq))
+                self.item_ends.append((self._t_end, it.seq))
             elif cmd in SURFACE_COMMANDS:
                 pose = self._flush(pose, run, speed)
                 up = _Surface(pose, self.settings.vertical_rate_mps)
-                self._append(up, up.duration_s, [it.seq])
+                self._append(up, up.duration_s, [(up.duration_s, it.seq)])
                 self.ends_at_surface = True
                 return
         self._flush(pose, run, speed)
