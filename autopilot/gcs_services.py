@@ -203,14 +203,19 @@ class GcsServices:
             else:
                 self.guidance.enter(mode, t, est.state.eta)
 
-    def telemetry_due(self, t: float, commands, saturated: bool) -> list:
+    def telemetry_due(self, t: float, commands, saturated: bool, escs=None,
+                      esc_healthy=None, esc_bus: str = "can", esc_timeout_s: float = 0.5) -> list:
+        """``escs``: the output's ThrusterReports (None: no ESC feedback, HIL)."""
         est = self.pipeline.estimate
         lat, lon = self.home_lat_lon
         snap = Snapshot(time_s=t, estimate=est, vehicle=self.vehicle, commands=commands,
                         home_lat_deg=lat, home_lon_deg=lon,
                         current_ned=getattr(self.pipeline.controller, "current_estimate", None),
                         nav=self._nav(), mission_current=self.mission.mission_current,
-                        motors_healthy=not saturated)
+                        motors_healthy=not saturated, escs=escs,
+                        esc_healthy=esc_healthy if escs is not None else None,
+                        esc_bus=esc_bus, esc_timeout_s=esc_timeout_s,
+                        battery_voltage_v=_battery_voltage(escs))
         return self.telemetry.due(t, snap)
 
     def _nav(self) -> NavOutput:
@@ -224,3 +229,9 @@ class GcsServices:
                              wp_dist_m=math.hypot(dn, de), alt_error_m=z - zd,
                              xtrack_error_m=math.hypot(dn, de))
         return self.nav
+
+
+def _battery_voltage(escs) -> float | None:
+    """The supply voltage the ESCs measure (the highest: a silent ESC reports nothing)."""
+    volts = [r.voltage_v for r in escs or () if r.last_seen_s is not None and r.voltage_v > 0]
+    return max(volts) if volts else None

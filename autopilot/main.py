@@ -1,23 +1,37 @@
 """The autopilot process.
 
     rov-autopilot --scenario helix [--sitl 127.0.0.1:4560] [--controller OSMC] [--log DIR]
+                  [--thrusters hil|can|serial]
+    rov-autopilot --vehicle-config /etc/osmc-rov/autopilot.yaml        (on the vehicle)
 
-Connects to the SITL's lockstep link, serves ground stations on UDP 14550/14540, and flies the
-scenario's reference with the chosen controller. SIGINT or SIGTERM: zero thrust, logs written,
-exit 0.
+With a scenario it connects to the SITL's lockstep link, serves ground stations on UDP
+14550/14540 and flies the scenario's reference with the chosen controller, its thrusters
+driven through HIL_ACTUATOR_CONTROLS or through its real CAN / serial output against the SITL's
+stand-ins. With a vehicle config (docs/deploy_pi.md) its sensors come from the sensor board's
+UART and its thrusters are real. SIGINT or SIGTERM: zero thrust, logs written, exit 0. Exit 2 is
+a configuration error, 1 a link or bus that cannot be opened.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import signal
 import sys
 from pathlib import Path
 
+import can
+
 from autopilot.control import CONTROLLERS
 from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
+from autopilot.mavlink.serial_sensor_link import SerialSensorLink
 from autopilot.mavlink.sim_link import SimLink
-from autopilot.outputs.hil import HilOutput
+from autopilot.model import load_frame
+from autopilot.outputs.can import CanConfig
+from autopilot.outputs.config import OUTPUT_TYPES, HilConfig, SerialConfig, load_output_config
+from autopilot.outputs.hil import EchoedOutput, HilOutput
+from autopilot.outputs.serial_link import SerialOutput, open_port
 from autopilot.runtime import Runtime, Settings, log
+from autopilot.vehicle_config import load_vehicle_config
 from config.loader import ConfigError, open_config
 
 
@@ -45,13 +59,86 @@ def _address(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", int(port)
 
 
+def output_config(args, n_thrusters: int):
+    """The thruster output: config/outputs/<--output-config or --thrusters>.yaml, with the
+    bus address the launcher passes (``--can-port``, ``--serial-device``) applied."""
+    cfg = load_output_config(args.output_config or args.thrusters, n_thrusters)
+    if isinstance(cfg, CanConfig) and args.can_port is not None:
+        cfg = dataclasses.replace(cfg, port=args.can_port)
+    if isinstance(cfg, SerialConfig) and args.serial_device is not None:
+        cfg = dataclasses.replace(cfg, device=args.serial_device)
+    return cfg
+
+
+class OpenedOutput:
+    """The output driver and what it holds open (a CAN bus, a serial port), closed after the
+    driver's final zero command."""
+
+    def __init__(self, cfg, link, n_thrusters: int):
+        self.closer = None
+        if isinstance(cfg, HilConfig):
+            self.driver = HilOutput(link, n_thrusters)
+            return
+        if isinstance(cfg, CanConfig):
+            bus = cfg.open_bus()
+            self.closer = bus.shutdown
+            self.driver = EchoedOutput(cfg.make_output(bus), link)
+        else:
+            port = open_port(cfg.device, cfg.baudrate)
+            self.closer = port.close
+            self.driver = EchoedOutput(SerialOutput(port, n_thrusters), link)
+
+    def close(self) -> None:
+        if self.closer is not None:
+            try:
+                self.closer()
+            except (OSError, ValueError):
+                pass
+
+
 def _interrupt(*_args) -> None:
     raise KeyboardInterrupt
 
 
-def main(argv: list[str] | None = None) -> int:
+@dataclasses.dataclass
+class Plan:
+    """What this run flies and where its links are: from a scenario (SITL) or the vehicle's
+    own config file (the Pi)."""
+
+    name: str
+    settings: Settings
+    link: object                   # SimLink (lockstep TCP) or SerialSensorLink (sensor board)
+    where: str                     # the link's address, for messages
+    output: object                 # HilConfig | CanConfig | SerialConfig
+    gcs_peers: list
+    gcs_bind: tuple = ("127.0.0.1", 0)
+    state_dir: Path | None = None
+    log_dir: Path | None = None
+
+
+def plan_from_args(args) -> Plan:
+    """Raises ConfigError (or ValueError) on a bad scenario, vehicle or output config."""
+    peers = args.gcs_peer or DEFAULT_PEERS
+    if args.vehicle_config is not None:
+        vc = load_vehicle_config(args.vehicle_config)
+        return Plan(str(vc.path), vc.settings,
+                    SerialSensorLink(vc.sensor_device, vc.sensor_baudrate),
+                    f"sensor board {vc.sensor_device}", vc.output,
+                    args.gcs_peer or vc.gcs_peers, vc.gcs_bind,
+                    args.state or vc.state_dir, args.log or vc.log_dir)
+    settings = settings_from_scenario(args.scenario, args.controller)
+    n_thrusters = len(load_frame(settings.frame).thrusters)
+    return Plan(args.scenario, settings, SimLink(*args.sitl),
+                f"SITL {args.sitl[0]}:{args.sitl[1]}", output_config(args, n_thrusters), peers,
+                state_dir=args.state, log_dir=args.log)
+
+
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description="osmc-rov autopilot")
     ap.add_argument("--scenario", default="helix")
+    ap.add_argument("--vehicle-config", type=Path, default=None,
+                    help="the vehicle's config (config/pi/autopilot.yaml): sensor board, "
+                         "thrusters and ground station instead of a SITL scenario")
     ap.add_argument("--sitl", type=_address, default=("127.0.0.1", 4560),
                     help="SITL lockstep address host:port")
     ap.add_argument("--controller", default=None, help="SMC, DSMC, OSMC or PID")
@@ -62,39 +149,61 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--state", type=Path, default=None,
                     help="folder where parameters persist across runs (params-<gains>.json)")
     ap.add_argument("--connect-timeout", type=float, default=30.0)
+    ap.add_argument("--thrusters", choices=OUTPUT_TYPES, default="hil",
+                    help="thruster output: hil (HIL_ACTUATOR_CONTROLS to the SITL), can "
+                         "(DroneCAN ESCs), serial (thruster board); config/outputs/NAME.yaml")
+    ap.add_argument("--output-config", default=None,
+                    help="config/outputs/NAME.yaml or a YAML path (default: --thrusters')")
+    ap.add_argument("--can-port", type=int, default=None, help="socketcand port override")
+    ap.add_argument("--serial-device", default=None, help="thruster board device override")
     ap.add_argument("--spin-ms", type=float, default=0.0,
                     help="poll the SITL link this long before sleeping (faster-than-real-time "
                          "SITL; 0 on the vehicle)")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     try:
-        settings = settings_from_scenario(args.scenario, args.controller)
+        plan = plan_from_args(args)
     except (ConfigError, ValueError) as exc:
         log(f"configuration error: {exc}")
         return 2
-    if args.log is not None:
-        args.log.mkdir(parents=True, exist_ok=True)
-    link = SimLink(*args.sitl)
-    gcs = None if args.no_gcs else GcsLink(peers=args.gcs_peer or DEFAULT_PEERS,
-                                           tlog=args.log / "gcs.tlog" if args.log else None)
-    if args.state is not None:
-        args.state.mkdir(parents=True, exist_ok=True)
+    for folder in (plan.log_dir, plan.state_dir):
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+    settings, link, out_cfg = plan.settings, plan.link, plan.output
+    n_thrusters = len(load_frame(settings.frame).thrusters)
     try:
-        runtime = Runtime(settings, link, None, gcs, args.state)
+        output = OpenedOutput(out_cfg, link, n_thrusters)
+    except (OSError, ValueError, can.CanError) as exc:
+        log(f"cannot open the thruster output ({type(out_cfg).__name__}): {exc}")
+        return 1
+    gcs = None if args.no_gcs else GcsLink(
+        peers=plan.gcs_peers, bind=plan.gcs_bind,
+        tlog=plan.log_dir / "gcs.tlog" if plan.log_dir else None)
+    try:
+        runtime = Runtime(settings, link, output.driver, gcs, plan.state_dir,
+                          out_cfg.status_timeout_s,
+                          "serial" if isinstance(out_cfg, SerialConfig) else "can",
+                          keep_log=plan.log_dir is not None)
     except (ConfigError, ValueError) as exc:
         log(f"configuration error: {exc}")
+        output.close()
         return 2
-    runtime.output = HilOutput(link, len(runtime.pipeline.frame.thrusters))
     for warning in runtime.services.warnings:
         log(f"parameters: {warning}")
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
     if not link.connect(args.connect_timeout):
-        log(f"no SITL at {args.sitl[0]}:{args.sitl[1]} after {args.connect_timeout:g} s")
+        log(f"no {plan.where} after {args.connect_timeout:g} s")
+        runtime.shutdown()
+        output.close()
         return 1
     if settings.start_armed:
-        log(f"flying '{args.scenario}' with {settings.controller}, estimator {settings.estimator}")
+        log(f"flying '{plan.name}' with {settings.controller}, estimator {settings.estimator}")
     else:
-        log(f"ready: '{args.scenario}' with {settings.controller}, estimator "
+        log(f"ready: '{plan.name}' with {settings.controller}, estimator "
             f"{settings.estimator}; disarmed, waiting for a ground station")
     try:
         runtime.run(spin_s=args.spin_ms / 1000.0)
@@ -102,8 +211,9 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         runtime.shutdown()
-        if args.log is not None and runtime.log.rows:
-            runtime.log.save(args.log / "autopilot.npz", len(runtime.pipeline.frame.thrusters))
+        output.close()
+        if plan.log_dir is not None and runtime.log.rows:
+            runtime.log.save(plan.log_dir / "autopilot.npz", n_thrusters)
         if gcs is not None:
             gcs.close()
         link.close()

@@ -84,3 +84,21 @@ class Estimate:
     position_sigma_m: float           # 1-sigma horizontal position uncertainty
     heading_sigma_rad: float
     position_valid: bool              # False once dead reckoning has drifted past its limit
+
+
+# ---------------------------------------------------------------- thruster feedback (DESIGN 4.6)
+
+@dataclass(slots=True)
+class ThrusterReport:
+    """What an output driver last heard from one thruster's ESC (CAN esc.Status, or the serial
+    board's STATUS), in the thruster order of the frame file. ``last_seen_s`` is on the
+    autopilot's clock (the sensor time); None: never heard."""
+
+    thruster: int
+    last_seen_s: float | None
+    faulted: bool = False             # the ESC reports a fault (error count rising, fault bits)
+    rpm: float = 0.0
+    voltage_v: float = 0.0
+    current_a: float = 0.0
+    temperature_c: float | None = None
+    error_count: int = 0

@@ -24,6 +24,7 @@ from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
 from autopilot.model import load_frame, load_vehicle
 from autopilot.gcs_services import GcsServices
 from autopilot.sensor_input import SensorDecoder
+from autopilot.thruster_health import ThrusterHealth
 
 
 def log(msg: str) -> None:
@@ -132,7 +133,8 @@ def _poll(fds: list, spin_s: float) -> list:
 
 
 class Runtime:
-    def __init__(self, settings: Settings, sim_link, output, gcs=None, state_dir=None):
+    def __init__(self, settings: Settings, sim_link, output, gcs=None, state_dir=None,
+                 status_timeout_s: float = 0.5, esc_bus: str = "can", keep_log: bool = True):
         self.pipeline = Pipeline(settings)
         self.settings = settings
         self.decoder = SensorDecoder(settings.home_lat_deg, settings.home_lon_deg)
@@ -143,11 +145,18 @@ class Runtime:
         self.services = GcsServices(mav, self.pipeline, settings, state_dir)
         self.pending: list = []
         self.log = RunLog()
+        self.keep_log = keep_log               # off on a vehicle without a log folder: the rows
+                                               # would grow by ~1 GB an hour at 200 Hz
         self.iterations = 0
         self.saturated_last = False
         self.last_tick_s: float | None = None
         self.last_commands: tuple = ()
         self.start_pending = settings.start_armed
+        names = [t.name for t in self.pipeline.frame.thrusters]
+        self.health = ThrusterHealth(len(names), status_timeout_s, names)
+        self.esc_reports = None
+        self.esc_bus = esc_bus                 # "can" | "serial": ESC_INFO's connection type
+        self.was_armed = False
 
     @property
     def vehicle(self):
@@ -185,15 +194,35 @@ class Runtime:
         if self.start_pending:
             self._auto_start(t)
             self.services.sync_mode(t, est)
+        events += self._thruster_health(t)
         guidance = self.services.guidance.guidance(t, est.state.eta, self.services.pilot)
         alloc = p.control_step(t, guidance, self.vehicle.thrust_allowed)
         cost_us = (time.perf_counter() - start) * 1e6
         self.last_tick_s, self.last_commands = t, alloc.commands
         self.output.send(t, alloc.commands, self.vehicle.armed)
         self.iterations += 1
-        self.log.add(t, p, cost_us)
+        if self.keep_log:
+            self.log.add(t, p, cost_us)
         if self.gcs is not None:
             self._report(t, alloc, events)
+
+    def _thruster_health(self, t: float) -> list:
+        """Read the ESCs' feedback; allocate over the thrusters that remain when one goes
+        silent or faults (and back when it returns). Returns the STATUSTEXTs to send."""
+        self.output.poll(t)
+        self.esc_reports = self.output.reports(t)
+        armed = self.vehicle.armed
+        if self.was_armed and not armed:       # disarmed: faulted ESCs may be tried again
+            self.health.reset()
+            self.output.reset_faults()
+        self.was_armed = armed
+        out = []
+        for ev in self.health.update(t, self.esc_reports):
+            log(ev.text)
+            out += self.services.telemetry.statustext(ev.text, ev.severity)
+        if self.health.healthy != self.pipeline.allocator.healthy:
+            self.pipeline.allocator.set_healthy(self.health.healthy)
+        return out
 
     def _report(self, t: float, alloc, events: list) -> None:
         """Events and telemetry of this tick (protocol polling is in _serve_gcs, once a loop)."""
@@ -203,7 +232,9 @@ class Runtime:
             out += self.services.telemetry.statustext(
                 "Thrust saturated: demand beyond thruster limits" if alloc.saturated
                 else "Thrust back within limits")
-        out += self.services.telemetry_due(t, alloc.commands, alloc.saturated)
+        out += self.services.telemetry_due(t, alloc.commands, alloc.saturated,
+                                           self.esc_reports, self.health.healthy, self.esc_bus,
+                                           self.health.timeout_s)
         for msg in out:
             self.gcs.send(msg, t)
 
@@ -221,15 +252,20 @@ class Runtime:
 
         ``spin_s`` > 0 polls the link that long before sleeping in select (a faster-than-real-
         time SITL; see sitl.link.LockstepServer.receive). Leave it 0 on the vehicle."""
+        lost = False
         while True:
             if not self.link.connected:
-                log("SITL link lost: reconnecting")
-                self.output_stop_safe()
-                if not self.link.connect(reconnect_s):
-                    if self.gcs is not None:
+                if not lost:
+                    log("sensor link lost: zero thrust, reconnecting")
+                    self.output_stop_safe()
+                    lost = True
+                if not self.link.connect(0.0 if self.gcs is not None else reconnect_s):
+                    if self.gcs is not None:      # keep the ground station served meanwhile
+                        select.select([self.gcs], [], [], 0.1)
                         self._serve_gcs()
                     continue
-                log("SITL link up")
+                log("sensor link up")
+                lost = False
             fds = [self.link] + ([self.gcs] if self.gcs is not None else [])
             ready = _poll(fds, spin_s) or select.select(fds, [], [], 0.2)[0]
             if self.gcs is not None:

@@ -1,7 +1,7 @@
 """``rov-sitl``: the simulator and the autopilot as two processes in MAVLink lockstep, one command.
 
     rov-sitl [--scenario helix] [--duration S] [--speedup X|max] [--controller OSMC]
-             [--log DIR] [--json]
+             [--thrusters hil|can|serial] [--log DIR] [--json]
 
 Starts ``sitl.main`` (listening on TCP 127.0.0.1, a free port) and ``autopilot.main`` (connecting
 to it, serving ground stations on UDP 14550), forwards Ctrl-C to both and leaves no process
@@ -87,6 +87,21 @@ def _stop(proc: subprocess.Popen, sig=signal.SIGINT, wait_s: float = 5.0) -> Non
             proc.wait()
 
 
+def _sitl_port_line(line: str) -> tuple[int, str, str]:
+    """``SITL_PORT <lockstep port> <hil|can|serial> <bus address or ->``."""
+    words = line.split()
+    return int(words[1]), words[2], words[3]
+
+
+def _bus_args(thrusters: str, bus: str) -> list[str]:
+    """The autopilot's flags that point its thruster output at the SITL's stand-ins."""
+    if thrusters == "can":
+        return ["--can-port", bus.rpartition(":")[2]]
+    if thrusters == "serial":
+        return ["--serial-device", bus]
+    return []
+
+
 def launch(args) -> dict:
     scenario = load_scenario(args.scenario)
     log_dir = args.log or Path(tempfile.mkdtemp(prefix="rov-sitl-"))
@@ -94,7 +109,8 @@ def launch(args) -> dict:
     py = sys.executable
     speedup = args.speedup or scenario.speedup
     sim_cmd = [py, "-m", "sitl.main", "--scenario", args.scenario, "--port", str(args.port),
-               "--speedup", speedup, "--log", str(log_dir), "--give-up", str(args.give_up)]
+               "--speedup", speedup, "--log", str(log_dir), "--give-up", str(args.give_up),
+               "--thrusters", args.thrusters]
     if args.duration:
         sim_cmd += ["--duration", str(args.duration)]
     sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, text=True, start_new_session=True)
@@ -111,9 +127,10 @@ def launch(args) -> dict:
         line = sim.stdout.readline()
         if not line.startswith("SITL_PORT"):
             raise RuntimeError("the simulator did not start (see its messages above)")
-        port = int(line.split()[1])
+        port, thrusters, bus = _sitl_port_line(line)
         ap_cmd = [py, "-m", "autopilot.main", "--scenario", args.scenario,
-                  "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir)]
+                  "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir),
+                  "--thrusters", thrusters] + _bus_args(thrusters, bus)
         if args.controller:
             ap_cmd += ["--controller", args.controller]
         if speedup == "max":
@@ -145,7 +162,7 @@ def launch(args) -> dict:
             signal.signal(s, handler)
     if interrupted:
         raise KeyboardInterrupt
-    result = {"scenario": args.scenario,
+    result = {"scenario": args.scenario, "thrusters": args.thrusters,
               "controller": args.controller or scenario.controller,
               "control_rate_hz": scenario.control_rate_hz, "sitl_exit": sim.returncode,
               "autopilot_exit": procs[-1].returncode, "log_dir": str(log_dir)}
@@ -184,6 +201,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="keep sitl.npz, autopilot.npz, run.npz and gcs.tlog here")
     ap.add_argument("--json", action="store_true", help="print the run's figures as JSON")
     ap.add_argument("--port", type=int, default=0, help="lockstep TCP port (0: a free one)")
+    ap.add_argument("--thrusters", choices=("hil", "can", "serial"), default="hil",
+                    help="how the autopilot drives the simulated thrusters: hil "
+                         "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "
+                         "127.0.0.1), serial (a thruster board on a pty)")
     ap.add_argument("--give-up", type=float, default=30.0,
                     help="the SITL exits after this long without an autopilot")
     args = ap.parse_args(argv)

@@ -110,13 +110,16 @@ class SensorEncoder:
         return msg.pack(self.mav)
 
 
-def _wait_readable(sock: socket.socket, timeout_s: float, spin_s: float) -> bool:
+def _wait_readable(sock: socket.socket, timeout_s: float, spin_s: float, also=()) -> bool:
+    """Wait until ``sock`` or one of ``also`` is readable; whether ``sock`` is."""
+    fds = [sock, *also]
     if spin_s > 0.0:
         deadline = time.perf_counter() + spin_s
         while time.perf_counter() < deadline:
-            if select.select([sock], [], [], 0.0)[0]:
-                return True
-    return bool(select.select([sock], [], [], timeout_s)[0])
+            ready = select.select(fds, [], [], 0.0)[0]
+            if ready:
+                return sock in ready
+    return sock in select.select(fds, [], [], timeout_s)[0]
 
 
 class LockstepServer:
@@ -169,16 +172,17 @@ class LockstepServer:
             self.drop()
             return False
 
-    def receive(self, timeout_s: float, spin_s: float = 0.0) -> list | None:
+    def receive(self, timeout_s: float, spin_s: float = 0.0, also=()) -> list | None:
         """Messages that arrived within timeout_s ([] on timeout); None if the link dropped.
         Bytes that do not parse (bad CRC, garbage) are dropped by the parser, not raised.
 
         ``spin_s``: poll without sleeping for that long first. A blocked process takes tens of
         microseconds to be woken, twice per lockstep tick; spinning (one core per process)
-        is what lets ``--speedup max`` run at many times real time."""
+        is what lets ``--speedup max`` run at many times real time. ``also``: other files
+        whose input ends the wait early (the thruster bus), returning []."""
         if self.conn is None:
             return None
-        if not _wait_readable(self.conn, timeout_s, spin_s):
+        if not _wait_readable(self.conn, timeout_s, spin_s, also):
             return []
         try:
             data = self.conn.recv(65536)

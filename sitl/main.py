@@ -28,7 +28,10 @@ from sitl.plant import Plant
 from sitl.scenario import Scenario, load_scenario, merged
 from sitl.sensors import PressureSample, SensorSuite, Truth, depth_from_pressure
 from sitl.thrusters import ThrusterArray
+from sitl.thruster_ports import THRUSTER_TYPES, CanPort, HilPort, SerialPort, echo_sequence
 from autopilot.messages import DvlVelocity, ImuSample, PositionFix
+from autopilot.outputs.can import CanConfig
+from autopilot.outputs.config import load_output_config
 from config.loader import ConfigError, Section, open_config
 
 TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
@@ -141,9 +144,13 @@ def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[by
 
 class Lockstep:
     def __init__(self, world: World, server: LockstepServer, speedup: float | None,
-                 give_up_s: float, duration_s: float):
+                 give_up_s: float, duration_s: float, port=None):
         self.world = world
         self.server = server
+        self.port = port if port is not None else HilPort()
+        self.faults = list(world.scenario.thruster_faults)
+        self.round_trip_s: list[float] = []      # bundle sent -> the tick's command in hand
+        self.wrong_echoes = 0
         self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
                                  world.scenario.home_lon_deg)
         self.speedup = speedup
@@ -159,7 +166,9 @@ class Lockstep:
         """Block until an autopilot connects; False if it gave up."""
         log(f"waiting for the autopilot on tcp 127.0.0.1:{self.server.port} "
             f"(t = {self.world.time_s:.3f} s)")
-        while not self.server.accept(1.0):
+        while not self.server.accept(0.05 if self.port.external else 1.0):
+            if self.port.external:      # the autopilot opens its thruster bus first
+                self.port.service(self.world.time_s)
             if self.give_up_s > 0 and time.monotonic() - since > self.give_up_s:
                 log(f"no autopilot for {self.give_up_s:g} s: giving up")
                 return False
@@ -168,7 +177,8 @@ class Lockstep:
         return True
 
     def _exchange(self, bundle: bytes, t_us: int):
-        """Send the tick's bundle and wait for the matching actuator reply; None: give up."""
+        """Send the tick's bundle and wait for the matching HIL_ACTUATOR_CONTROLS; None: give
+        up. The thruster bus (CAN, serial) is served meanwhile."""
         silent_since = time.monotonic()
         said = False
         resent = 0
@@ -180,15 +190,17 @@ class Lockstep:
             if not self.server.send(bundle):
                 continue
             while self.server.connected:
-                msgs = self.server.receive(1.0, self.spin_s)
+                msgs = self.server.receive(1.0, self.spin_s, self.port.fds())
                 if msgs is None:
                     log("autopilot disconnected")
                     break
+                if self.port.external:
+                    self.port.service(t_us * 1e-6)
                 for m in msgs:
                     if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
                         if said:
                             log("autopilot answering again")
-                        return m.controls
+                        return m
                 if not msgs:
                     waited = time.monotonic() - silent_since
                     if waited > RESEND_S * (resent + 1):
@@ -203,6 +215,43 @@ class Lockstep:
                     if self.give_up_s > 0 and waited > self.give_up_s:
                         log(f"autopilot silent for {self.give_up_s:g} s: giving up")
                         return None
+
+    def _commands(self, reply, t: float, n: int) -> list[float]:
+        """The tick's thruster commands: the echo's values (HIL), or what the ESCs / board
+        drive once the command the echo names has reached them."""
+        port = self.port
+        if not port.external:
+            return port.commands(reply.controls[:n])
+        seq = echo_sequence(reply.flags)
+        if seq is None:
+            self.wrong_echoes += 1
+            if self.wrong_echoes == 1:
+                log("the autopilot sends its commands in HIL_ACTUATOR_CONTROLS, but the "
+                    "thrusters are on the bus (run it with the same --thrusters): they stay "
+                    "at zero")
+        elif not port.wait_for(seq, t, self.spin_s) and port.unmatched == 1:
+            log(f"thruster command {seq} not seen on the bus at t = {t:.3f} s: the ESCs "
+                "keep their last command (250 ms watchdog)")
+        return port.commands(t)
+
+    def link_figures(self) -> dict:
+        """Wall-time figures of the lockstep exchange (us): bundle sent -> the tick's command
+        in hand, and for a thruster bus the wait from the echo to the command on the bus."""
+        out = {"round_trip_us_median": _percentile_us(self.round_trip_s, 50),
+               "round_trip_us_p99": _percentile_us(self.round_trip_s, 99),
+               "wrong_echoes": self.wrong_echoes}
+        if self.port.external:
+            out.update({"bus_wait_us_median": _percentile_us(self.port.late_s, 50),
+                        "bus_wait_us_p99": _percentile_us(self.port.late_s, 99),
+                        "unmatched_ticks": self.port.unmatched,
+                        "battery_v": self.port.battery.voltage_v})
+        return out
+
+    def _apply_faults(self, t: float) -> None:
+        while self.faults and self.faults[0].at_s <= t + 1e-9:
+            f = self.faults.pop(0)
+            self.port.fail(f.thruster, f.kind)
+            log(f"t = {t:.3f} s: thruster {f.thruster} ESC {f.kind}")
 
     def run(self) -> int:
         world = self.world
@@ -220,23 +269,32 @@ class Lockstep:
                 bundle = self.enc.truth(t, x[0:4], world.plant.nu(world.current.velocity_ned)) + bundle
                 next_truth += 1.0 / TRUTH_RATE_HZ
             t_us = int(round(imu.time_s * 1e6))
+            self._apply_faults(t)
             stalled = time.monotonic()
-            controls = self._exchange(bundle, t_us)
-            if controls is None:
+            sent = time.perf_counter()
+            reply = self._exchange(bundle, t_us)
+            if reply is None:
                 return GIVE_UP_EXIT
+            commands = self._commands(reply, t, n)
+            self.round_trip_s.append(time.perf_counter() - sent)
             if self.first_reply is None:
                 self.first_reply = time.monotonic()
             if time.monotonic() - stalled > 1.0:      # do not race to catch up after a stall
                 wall0, sim0 = time.monotonic(), t
-            commands = [c if math.isfinite(c) else 0.0 for c in controls[:n]]
             self.log.add(world, commands)
             samples = world.advance(commands)
+            if self.port.external:
+                self.port.after_tick(world.time_s, world.time_s - t)
             self.ticks += 1
             if self.speedup is not None:
                 ahead = (world.time_s - sim0) / self.speedup - (time.monotonic() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
         return 0
+
+
+def _percentile_us(samples_s: list[float], q: float) -> float | None:
+    return float(np.percentile(samples_s, q) * 1e6) if samples_s else None
 
 
 def _interrupt(*_args) -> None:
@@ -262,18 +320,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--log", type=Path, default=None, help="folder for sitl.npz")
     ap.add_argument("--give-up", type=float, default=30.0,
                     help="exit after this many seconds without an autopilot (0: wait forever)")
+    ap.add_argument("--thrusters", choices=THRUSTER_TYPES, default="hil",
+                    help="hil: commands in HIL_ACTUATOR_CONTROLS; can: DroneCAN ESCs on a "
+                         "socketcand bus on 127.0.0.1; serial: a thruster board on a pty")
+    ap.add_argument("--can-config", default="can", help="config/outputs/NAME.yaml (ESC wiring)")
+    ap.add_argument("--can-port", type=int, default=0,
+                    help="TCP port of the CAN bus (0: a free one)")
     args = ap.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)
         rate = args.rate or scenario.control_rate_hz
         world = World(scenario, rate)
-    except (ConfigError, ValueError) as exc:
+        port = make_port(args, world)
+    except (ConfigError, ValueError, OSError) as exc:
         log(f"configuration error: {exc}")
         return 2
     server = LockstepServer(port=args.port)
-    print(f"SITL_PORT {server.port}", flush=True)     # the launcher reads this line
+    # the launcher reads this line: the lockstep port, then where the thrusters listen
+    print(f"SITL_PORT {server.port} {args.thrusters} {getattr(port, 'address', '-')}",
+          flush=True)
     duration = args.duration or scenario.duration_s
-    loop = Lockstep(world, server, args.speedup, args.give_up, duration)
+    loop = Lockstep(world, server, args.speedup, args.give_up, duration, port)
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
     wall0 = time.monotonic()
@@ -284,17 +351,34 @@ def main(argv: list[str] | None = None) -> int:
         log("interrupted")
     finally:
         server.close()
+        port.close()
         wall = time.monotonic() - (loop.first_reply or wall0)
         if args.log is not None and loop.log.rows:
             args.log.mkdir(parents=True, exist_ok=True)
             loop.log.save(args.log / "sitl.npz")
         log(f"{loop.ticks} ticks, {world.time_s:.2f} s simulated in {wall:.2f} s wall "
             f"(x{world.time_s / max(wall, 1e-9):.1f})")
-        print("SITL_DONE " + json.dumps({"ticks": loop.ticks, "sim_time_s": world.time_s,
-                                         "loop_wall_s": wall, "stalls": loop.stalls,
-                                         "connections": server.connections, "exit": code}),
-              flush=True)
+        done = {"ticks": loop.ticks, "sim_time_s": world.time_s, "loop_wall_s": wall,
+                "stalls": loop.stalls, "connections": server.connections, "exit": code,
+                "thrusters": args.thrusters, **loop.link_figures()}
+        print("SITL_DONE " + json.dumps(done), flush=True)
     return code
+
+
+def make_port(args, world: World):
+    """The thrusters' command source for ``--thrusters``."""
+    for f in world.scenario.thruster_faults:
+        if f.thruster >= world.thrusters.count:
+            raise ConfigError(f"thruster_faults: thruster {f.thruster} is not in the frame "
+                              f"({world.thrusters.count} thrusters)")
+    if args.thrusters == "can":
+        config = load_output_config(args.can_config, world.thrusters.count)
+        if not isinstance(config, CanConfig):
+            raise ConfigError(f"--can-config {args.can_config}: not a CAN output config")
+        return CanPort(world.thrusters, config, args.can_port, world.scenario.battery)
+    if args.thrusters == "serial":
+        return SerialPort(world.thrusters, world.scenario.battery)
+    return HilPort()
 
 
 if __name__ == "__main__":

@@ -6,9 +6,22 @@ from dataclasses import dataclass, field
 
 from autopilot.model import COEFFICIENTS, Vec4
 from config.loader import ConfigError, Section, open_config
+from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance
 
 REFERENCES = ("helix", "comb", "hold", "none")
+FAULT_KINDS = ("silent", "fault")
+
+
+@dataclass(frozen=True)
+class ThrusterFault:
+    """At ``at_s`` thruster ``thruster`` (frame order) fails: ``silent`` (its ESC dies: no thrust,
+    no status) or ``fault`` (its ESC stops driving and reports errors). Needs CAN or serial
+    thrusters: HIL has no ESC to fail."""
+
+    thruster: int
+    at_s: float
+    kind: str
 
 
 @dataclass(frozen=True)
@@ -38,6 +51,8 @@ class Scenario:
     sensor_overrides: dict = field(default_factory=dict)   # merged over config/sensors/<sensors>
     speedup: str = "max"              # rov-sitl's pace unless --speedup says otherwise
     surface: bool = False             # model the water surface (the paper's runs do not)
+    thruster_faults: tuple[ThrusterFault, ...] = ()
+    battery: BatteryConfig = field(default_factory=BatteryConfig)   # CAN / serial feedback
 
     def with_current_step(self, index: int, speed_mps: float) -> "Scenario":
         """A copy whose ``index``-th scheduled current step has the given speed (sweeps)."""
@@ -60,6 +75,21 @@ def _mismatch(sec: Section) -> dict:
             raise sec.fail(key, f"is not a model coefficient ({', '.join(sorted(allowed))})")
         factors[key] = sec.number(key, positive=True)
     return factors
+
+
+def _faults(cfg: Section) -> tuple[ThrusterFault, ...]:
+    items = cfg.raw("thruster_faults", [])
+    if not isinstance(items, list):
+        raise cfg.fail("thruster_faults", "must be a list of {thruster, at_s, kind}")
+    out = []
+    for i, item in enumerate(items):
+        if not isinstance(item, dict):
+            raise cfg.fail(f"thruster_faults[{i}]", "must be a mapping {thruster, at_s, kind}")
+        sec = Section(item, cfg.path, f"thruster_faults[{i}].")
+        out.append(ThrusterFault(sec.integer("thruster", minimum=0),
+                                 sec.number("at_s", minimum=0.0),
+                                 sec.string("kind", choices=FAULT_KINDS)))
+    return tuple(sorted(out, key=lambda f: f.at_s))
 
 
 def merged(base: dict, overrides: dict) -> dict:
@@ -106,6 +136,8 @@ def load_scenario(name: str) -> Scenario:
         sensor_overrides=dict(cfg.section("sensor_overrides", {}).data),
         speedup=str(cfg.raw("speedup", "max")),
         surface=bool(cfg.raw("surface", False)),
+        thruster_faults=_faults(cfg),
+        battery=BatteryConfig.from_section(cfg.section("battery", {})),
     )
     if scenario.reference == "hold" and scenario.hold_eta is None:
         raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")

@@ -12,18 +12,6 @@ from autopilot.outputs import dronecan_codec as codec
 from autopilot.outputs.can import CanConfig, CanOutput
 from config.loader import ConfigError, Section
 
-_channels = itertools.count()
-
-
-@pytest.fixture
-def buses():
-    """Two Bus objects on one fresh virtual channel: (autopilot side, ESC side)."""
-    channel = f"test_can_output_{next(_channels)}"
-    a = can.Bus(interface="virtual", channel=channel)
-    b = can.Bus(interface="virtual", channel=channel)
-    yield a, b
-    a.shutdown()
-    b.shutdown()
 
 
 def drain(bus) -> list[can.Message]:

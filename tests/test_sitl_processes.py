@@ -29,15 +29,6 @@ MAV_TYPE_SUBMARINE = 12
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 
 
-@pytest.fixture
-def procs(tmp_path):
-    p = Procs(tmp_path)
-    try:
-        yield p
-    finally:
-        p.cleanup()
-
-
 def npz_data(path):
     with np.load(path) as f:
         return f["data"].copy(), [str(c) for c in f["columns"]]

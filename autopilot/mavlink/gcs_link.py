@@ -32,9 +32,11 @@ class TlogWriter:
 
 class GcsLink:
     def __init__(self, peers=DEFAULT_PEERS, tlog: Path | None = None, sysid: int = 1,
-                 compid: int = 1):
+                 compid: int = 1, bind: tuple[str, int] = ("127.0.0.1", 0)):
+        """``bind``: the local address; on the vehicle ("0.0.0.0", 14555) so that a ground
+        station on the tether can also reach it first (config/pi/autopilot.yaml)."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
+        self.sock.bind(bind)
         self.sock.setblocking(False)
         self.peers = list(peers)
         self.mav = mavlink.MAVLink(None, sysid, compid)

@@ -15,6 +15,20 @@ stream tables; ArduSub adds NAMED_VALUE_FLOAT to EXTENDED_STATUS):
     BATTERY_STATUS 1                                           EXTRA3
     SCALED_PRESSURE 2                                          RAW_SENSORS
     SERVO_OUTPUT_RAW 4                                         RC_CHANNELS
+    ESC_STATUS 10, ESC_INFO 1                                  EXTRA3
+
+ESC_STATUS (291) and ESC_INFO (290) are common.xml's ESC messages, as PX4 streams them (at the
+~10 Hz and 1 Hz the definitions recommend) and QGroundControl reads them (its ESC status fact
+group); ArduPilot sends its own ESC_TELEMETRY_1_TO_4 (ardupilotmega.xml only) instead, in
+EXTRA3, so they sit in EXTRA3 here too: a stream request for that group (QGC's ArduSub plugin
+asks for 3 Hz) sets both, as it sets ArduSub's ESC telemetry; SET_MESSAGE_INTERVAL tunes each.
+One message per group of four ESCs (``index`` = first ESC of the group), built only when the
+snapshot has ESC reports (``Snapshot.escs``; HIL has none, so nothing is sent). ESC_INFO:
+``info`` bit k set when ESC index+k was heard within ``Snapshot.esc_timeout_s``, failure flag
+GENERIC when its report says faulted (a silent ESC: no flag, offline). The pymavlink common
+dialect in use (2.4.50: its bundled common.xml leaves both messages out) has neither, so their
+classes are defined below from mavlink's common.xml (wire order, CRC_EXTRA 251 and 10) and
+registered with the dialect so that its parser decodes them.
 
 BATTERY_STATUS (all fields "unknown" unless the snapshot has a voltage) is there because
 QGroundControl's APM plugin re-sends its stream requests every time it has not seen
@@ -34,6 +48,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import struct
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -41,7 +56,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
-from autopilot.messages import Estimate  # noqa: E402
+from autopilot.messages import Estimate, ThrusterReport  # noqa: E402
 from autopilot.vehicle import DEPTH_CONTROL, POSITION_CONTROL, Mode  # noqa: E402
 
 MAV_TYPE_SUBMARINE = 12
@@ -78,6 +93,108 @@ HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
 EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
 
+# ESC_INFO / ESC_STATUS (common.xml; not in this pymavlink: see the module docstring)
+ESC_INFO = 290
+ESC_STATUS = 291
+ESC_CONNECTION_TYPE_SERIAL = 1
+ESC_CONNECTION_TYPE_CAN = 4
+ESC_FAILURE_NONE = 0
+ESC_FAILURE_GENERIC = 64
+ESCS_PER_MESSAGE = 4
+MAX_ESCS = 64                   # ESC_INFO.index: 0..60 in steps of 4
+INT16_MAX = 32767               # ESC_INFO.temperature: not supplied
+
+
+class MAVLink_esc_info_message(mavlink.MAVLink_message):
+    """ESC_INFO (290), the class mavgen makes from common.xml: slow-changing data of 4 ESCs."""
+
+    id = ESC_INFO
+    msgname = "ESC_INFO"
+    fieldnames = ["index", "time_usec", "counter", "count", "connection_type", "info",
+                  "failure_flags", "error_count", "temperature"]
+    ordered_fieldnames = ["time_usec", "error_count", "counter", "failure_flags", "temperature",
+                          "index", "count", "connection_type", "info"]
+    fieldtypes = ["uint8_t", "uint64_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t", "uint16_t",
+                  "uint32_t", "int16_t"]
+    fielddisplays_by_name = {"info": "bitmask", "failure_flags": "bitmask"}
+    fieldenums_by_name = {"connection_type": "ESC_CONNECTION_TYPE",
+                          "failure_flags": "ESC_FAILURE_FLAGS"}
+    fieldunits_by_name = {"time_usec": "us", "temperature": "cdegC"}
+    native_format = bytearray(b"<QIHHhBBBB")
+    orders = [5, 0, 2, 6, 7, 8, 3, 1, 4]
+    lengths = [1, 4, 1, 4, 4, 1, 1, 1, 1]
+    array_lengths = [0, 4, 0, 4, 4, 0, 0, 0, 0]
+    crc_extra = 251
+    unpacker = struct.Struct("<Q4IH4H4hBBBB")
+    instance_field = "index"
+    instance_offset = 42
+
+    def __init__(self, index: int, time_usec: int, counter: int, count: int,
+                 connection_type: int, info: int, failure_flags: Sequence[int],
+                 error_count: Sequence[int], temperature: Sequence[int]):
+        super().__init__(self.id, self.msgname)
+        self._fieldnames = self.fieldnames
+        self._instance_field = self.instance_field
+        self._instance_offset = self.instance_offset
+        self.index = index
+        self.time_usec = time_usec
+        self.counter = counter
+        self.count = count
+        self.connection_type = connection_type
+        self.info = info
+        self.failure_flags = failure_flags
+        self.error_count = error_count
+        self.temperature = temperature
+
+    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
+        payload = self.unpacker.pack(self.time_usec, *self.error_count, self.counter,
+                                     *self.failure_flags, *self.temperature, self.index,
+                                     self.count, self.connection_type, self.info)
+        return self._pack(mav, self.crc_extra, payload, force_mavlink1=force_mavlink1)
+
+
+class MAVLink_esc_status_message(mavlink.MAVLink_message):
+    """ESC_STATUS (291), the class mavgen makes from common.xml: rpm, V, A of 4 ESCs."""
+
+    id = ESC_STATUS
+    msgname = "ESC_STATUS"
+    fieldnames = ["index", "time_usec", "rpm", "voltage", "current"]
+    ordered_fieldnames = ["time_usec", "rpm", "voltage", "current", "index"]
+    fieldtypes = ["uint8_t", "uint64_t", "int32_t", "float", "float"]
+    fielddisplays_by_name: dict[str, str] = {}
+    fieldenums_by_name: dict[str, str] = {}
+    fieldunits_by_name = {"time_usec": "us", "rpm": "rpm", "voltage": "V", "current": "A"}
+    native_format = bytearray(b"<QiffB")
+    orders = [4, 0, 1, 2, 3]
+    lengths = [1, 4, 4, 4, 1]
+    array_lengths = [0, 4, 4, 4, 0]
+    crc_extra = 10
+    unpacker = struct.Struct("<Q4i4f4fB")
+    instance_field = "index"
+    instance_offset = 56
+
+    def __init__(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float],
+                 current: Sequence[float]):
+        super().__init__(self.id, self.msgname)
+        self._fieldnames = self.fieldnames
+        self._instance_field = self.instance_field
+        self._instance_offset = self.instance_offset
+        self.index = index
+        self.time_usec = time_usec
+        self.rpm = rpm
+        self.voltage = voltage
+        self.current = current
+
+    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
+        payload = self.unpacker.pack(self.time_usec, *self.rpm, *self.voltage, *self.current,
+                                     self.index)
+        return self._pack(mav, self.crc_extra, payload, force_mavlink1=force_mavlink1)
+
+
+# the dialect's parser decodes by this table; a pymavlink that has the messages keeps its own
+mavlink.mavlink_map.setdefault(ESC_INFO, MAVLink_esc_info_message)
+mavlink.mavlink_map.setdefault(ESC_STATUS, MAVLink_esc_status_message)
+
 # message id -> (default rate Hz or None for off, REQUEST_DATA_STREAM group or None)
 STREAMS: dict[int, tuple[float | None, int | None]] = {
     HEARTBEAT: (1.0, None),
@@ -94,6 +211,8 @@ STREAMS: dict[int, tuple[float | None, int | None]] = {
     BATTERY_STATUS: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
     HOME_POSITION: (0.2, None),
     EXTENDED_SYS_STATE: (None, None),
+    ESC_STATUS: (10.0, mavlink.MAV_DATA_STREAM_EXTRA3),
+    ESC_INFO: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
 }
 DATA_STREAM_GROUPS = (mavlink.MAV_DATA_STREAM_RAW_SENSORS, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
                       mavlink.MAV_DATA_STREAM_RC_CHANNELS, mavlink.MAV_DATA_STREAM_RAW_CONTROLLER,
@@ -157,6 +276,11 @@ class Snapshot:
     throttle_pct: float | None = None          # VFR_HUD throttle; else peak |command|
     load: float = 0.0                          # main-loop load, 0..1 (SYS_STATUS.load)
     battery_voltage_v: float | None = None
+    escs: Sequence[ThrusterReport] | None = None   # ESC k = escs[k]; None: no ESC feedback
+    esc_healthy: Sequence[bool] | None = None  # ThrusterHealth.healthy; a False clears the
+                                               # SYS_STATUS motor-outputs health
+    esc_bus: str = "can"                       # the output type: "can", else SERIAL
+    esc_timeout_s: float = 0.5                 # heard within this (s): online in ESC_INFO
 
 
 def _finite(x) -> bool:
@@ -168,6 +292,29 @@ def _i(x, lo: int, hi: int, default: int = 0) -> int:
     if not _finite(x):
         return default
     return max(lo, min(hi, int(round(x))))
+
+
+def _cdegc(temperature_c: float | None) -> int:
+    """ESC_INFO.temperature (cdegC); INT16_MAX when not supplied (None, NaN)."""
+    if temperature_c is None:
+        return INT16_MAX
+    return _i(temperature_c * 100.0, -32768, INT16_MAX - 1, INT16_MAX)
+
+
+def _esc_groups(escs: Sequence[ThrusterReport]) -> list[tuple[int, list[ThrusterReport | None]]]:
+    """(index of the first ESC, its four reports padded with None), one per ESC message."""
+    out = []
+    for first in range(0, min(len(escs), MAX_ESCS), ESCS_PER_MESSAGE):
+        group: list[ThrusterReport | None] = list(escs[first:first + ESCS_PER_MESSAGE])
+        out.append((first, group + [None] * (ESCS_PER_MESSAGE - len(group))))
+    return out
+
+
+def _esc_online(snap: Snapshot, report: ThrusterReport | None) -> bool:
+    """Heard within ``snap.esc_timeout_s``; never heard, or a NaN time: offline."""
+    if report is None or report.last_seen_s is None:
+        return False
+    return snap.time_s - report.last_seen_s <= snap.esc_timeout_s
 
 
 def statustext(mav, text: str, severity: int = mavlink.MAV_SEVERITY_INFO,
@@ -227,6 +374,7 @@ class Telemetry:
         self._home: HomeFrame | None = None
         self.last_snapshot: Snapshot | None = None
         self._statustext_id = 0
+        self._esc_info_counter = 0
 
     # ------------------------------------------------------------------ rates
     def interval_s(self, msg_id: int) -> float | None:
@@ -464,7 +612,8 @@ class Telemetry:
             health |= mavlink.MAV_SYS_STATUS_AHRS
             if e.position_valid:
                 health |= mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-        if snap.motors_healthy:
+        escs_ok = snap.esc_healthy is None or all(snap.esc_healthy)
+        if snap.motors_healthy and escs_ok:
             health |= mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
         if v.armed or v.arming_checks().ok:
             health |= mavlink.MAV_SYS_STATUS_PREARM_CHECK    # QGC's "Ready to dive"
@@ -531,6 +680,40 @@ class Telemetry:
                                               mavlink.MAV_BATTERY_TYPE_UNKNOWN, 32767, volts,
                                               -1, -1, -1, -1)
 
+    @staticmethod
+    def _time_us(snap: Snapshot) -> int:
+        """time_usec (us since boot): 0 for a NaN or negative time."""
+        return int(max(0.0, snap.time_s) * 1e6) if _finite(snap.time_s) else 0
+
+    def _esc_status(self, snap):
+        if snap.escs is None:
+            return None
+        t_us = self._time_us(snap)
+        out = []
+        for first, group in _esc_groups(snap.escs):
+            rpm = [_i(r.rpm, -2 ** 31, 2 ** 31 - 1) if r else 0 for r in group]
+            volts = [float(r.voltage_v) if r else 0.0 for r in group]
+            amps = [float(r.current_a) if r else 0.0 for r in group]
+            out.append(MAVLink_esc_status_message(first, t_us, rpm, volts, amps))
+        return out
+
+    def _esc_info(self, snap):
+        if snap.escs is None:
+            return None
+        t_us = self._time_us(snap)
+        count = min(len(snap.escs), MAX_ESCS)
+        bus = ESC_CONNECTION_TYPE_CAN if snap.esc_bus == "can" else ESC_CONNECTION_TYPE_SERIAL
+        out = []
+        for first, group in _esc_groups(snap.escs):
+            online = sum(1 << k for k, r in enumerate(group) if _esc_online(snap, r))
+            flags = [ESC_FAILURE_GENERIC if r and r.faulted else ESC_FAILURE_NONE for r in group]
+            errors = [_i(r.error_count, 0, 2 ** 32 - 1) if r else 0 for r in group]
+            temps = [_cdegc(r.temperature_c) if r else INT16_MAX for r in group]
+            out.append(MAVLink_esc_info_message(first, t_us, self._esc_info_counter, count, bus,
+                                                online, flags, errors, temps))
+            self._esc_info_counter = (self._esc_info_counter + 1) & 0xFFFF
+        return out
+
     def _extended_sys_state(self, snap):
         return self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED,
                                                   mavlink.MAV_LANDED_STATE_UNDEFINED)
@@ -541,7 +724,7 @@ class Telemetry:
         VFR_HUD: _vfr_hud, SCALED_PRESSURE: _scaled_pressure, SERVO_OUTPUT_RAW: _servo_output,
         MISSION_CURRENT: _mission_current, NAV_CONTROLLER_OUTPUT: _nav_output,
         HOME_POSITION: _home_position, NAMED_VALUE_FLOAT: _current, BATTERY_STATUS: _battery,
-        EXTENDED_SYS_STATE: _extended_sys_state,
+        EXTENDED_SYS_STATE: _extended_sys_state, ESC_STATUS: _esc_status, ESC_INFO: _esc_info,
     }
 
 

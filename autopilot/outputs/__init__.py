@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from typing import Protocol, Sequence
 
+from autopilot.messages import ThrusterReport
+
 
 class ThrusterOutput(Protocol):
     def send(self, time_s: float, commands: Sequence[float], armed: bool) -> None:
@@ -11,4 +13,16 @@ class ThrusterOutput(Protocol):
 
     def stop(self) -> None:
         """Command zero thrust on every thruster (disarm, exit)."""
+        ...
+
+    def poll(self, now_s: float) -> None:
+        """Read the feedback waiting (ESC status), never blocking."""
+        ...
+
+    def reports(self, now_s: float) -> Sequence[ThrusterReport] | None:
+        """Per thruster, what its ESC last said; None when the path has no feedback (HIL)."""
+        ...
+
+    def reset_faults(self) -> None:
+        """Accept faulted ESCs back (the runtime calls it on disarm)."""
         ...

@@ -11,12 +11,14 @@ Thruster i is ESC ``esc_map[i]``, commanded ``direction[i] * scale[i] * commands
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import can
 
+from autopilot.messages import ThrusterReport
 from autopilot.outputs import dronecan_codec as codec
 from config.loader import Section
 
@@ -114,6 +116,26 @@ class CanOutput:
     def stop(self) -> None:
         self.send(self.last_time_s, [0.0] * self.n, armed=False)
 
+    @property
+    def last_sequence(self) -> int:
+        """Transfer id of the last RawCommand sent (what a lockstep echo names)."""
+        return (self.raw_tid - 1) & 0x1F
+
+    def reports(self, now_s: float) -> list[ThrusterReport]:
+        """Per thruster (frame order): what its ESC's Status last said, in the thruster's sense."""
+        faulted = set(self.faulted_escs())
+        out = []
+        for i, esc in enumerate(self.esc_map):
+            st = self.escs.get(esc)
+            if st is None:
+                out.append(ThrusterReport(i, None))
+                continue
+            out.append(ThrusterReport(i, st.last_seen_s, esc in faulted, self.direction[i] * st.rpm,
+                                      st.voltage, st.current,
+                                      st.temperature_k - 273.15 if st.temperature_k > 0 else None,
+                                      st.error_count))
+        return out
+
     def send_node_status(self, time_s: float) -> None:
         uptime = time_s - (self.t0_s if self.t0_s is not None else time_s)
         self._transmit(codec.encode_node_status(uptime, self.health, codec.MODE_OPERATIONAL,
@@ -188,6 +210,12 @@ class CanOutput:
                 out.append(esc)
         return out
 
+    def reset_faults(self) -> None:
+        """Take every ESC's error count as the new baseline (on disarm: a pilot who re-arms
+        after a fault accepts that ESC back until its count rises again)."""
+        for st in self.escs.values():
+            st.first_error_count = st.error_count
+
     # -- internals ----------------------------------------------------------------------------
     def _clock(self, time_s: float) -> None:
         if self.t0_s is None:
@@ -221,12 +249,17 @@ class CanConfig:
     esc_map: tuple[int, ...] = ()
     direction: tuple[int, ...] = ()
     scale: tuple[float, ...] = ()
+    host: str = "127.0.0.1"          # socketcand only
+    port: int = 29536                # socketcand only
+    status_timeout_s: float = 0.5
+    max_new_errors: int = 1
 
     @classmethod
     def from_section(cls, section: Section, n_thrusters: int | None = None) -> "CanConfig":
         """Keys: interface, channel, bitrate, node_id, esc_map (required unless ``n_thrusters``
         is given: then 0..n-1), direction (+1/-1 each, default all +1), scale (> 0 each or one
-        number for all, default 1)."""
+        number for all, default 1); host and port (socketcand), status_timeout_s,
+        max_new_errors."""
         interface = section.string("interface", "socketcan", choices=_INTERFACES)
         channel = section.raw("channel", "can0")
         if isinstance(channel, bool) or not isinstance(channel, (str, int)):
@@ -256,12 +289,30 @@ class CanConfig:
             if d not in (1.0, -1.0):
                 raise section.fail(f"direction[{i}]", f"must be 1 or -1, got {d!r}")
         scale = section.vector("scale", n, [1.0] * n, positive=True)
+        host = section.string("host", "127.0.0.1")
+        port = section.integer("port", 29536, minimum=0)
+        if port > 65535:
+            raise section.fail("port", f"must be <= 65535, got {port}")
         return cls(interface, str(channel), bitrate, node_id, tuple(esc_map),
-                   tuple(int(d) for d in direction), tuple(scale))
+                   tuple(int(d) for d in direction), tuple(scale), host, port,
+                   section.number("status_timeout_s", 0.5, positive=True),
+                   section.integer("max_new_errors", 1, minimum=1))
 
     def open_bus(self) -> can.BusABC:
-        kwargs = {} if self.interface == "virtual" else {"bitrate": self.bitrate}
-        return can.Bus(interface=self.interface, channel=self.channel, **kwargs)
+        """The configured python-can bus (raises can.CanError / OSError if it cannot open)."""
+        if self.interface == "virtual":
+            return can.Bus(interface="virtual", channel=self.channel)
+        if self.interface == "socketcand":
+            # python-can's client warns on every TCP read that ends mid-message, which is
+            # ordinary stream behaviour; keep its errors only
+            logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+            # tcp_tune: TCP_NODELAY, else Nagle holds each small frame for the previous ACK
+            return can.Bus(interface="socketcand", channel=self.channel, host=self.host,
+                           port=self.port, tcp_tune=True)
+        if self.interface == "socketcan":
+            return can.Bus(interface="socketcan", channel=self.channel)   # bitrate: ip link
+        return can.Bus(interface=self.interface, channel=self.channel, bitrate=self.bitrate)
 
     def make_output(self, bus: can.BusABC, **kwargs) -> CanOutput:
+        kwargs.setdefault("max_new_errors", self.max_new_errors)
         return CanOutput(bus, self.node_id, self.esc_map, self.direction, self.scale, **kwargs)

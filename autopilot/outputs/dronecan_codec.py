@@ -109,6 +109,7 @@ class Decoded(NamedTuple):
     name: str               # e.g. "uavcan.equipment.esc.Status"
     source_node_id: int
     payload: Any            # the dronecan CompoundValue (fields as attributes)
+    transfer_id: int = 0    # the 5-bit transfer id of the tail bytes
 
 
 @dataclass
@@ -215,4 +216,5 @@ class Reassembler:
             self.stats.decode_errors += 1
             return None
         self.stats.transfers += 1
-        return Decoded(type_name(transfer.payload), transfer.source_node_id, transfer.payload)
+        return Decoded(type_name(transfer.payload), transfer.source_node_id, transfer.payload,
+                       transfer.transfer_id)

@@ -1,10 +1,15 @@
-"""HIL output: HIL_ACTUATOR_CONTROLS back to the SITL, echoing the sensor time (lockstep)."""
+"""HIL output: HIL_ACTUATOR_CONTROLS back to the SITL, echoing the sensor time (lockstep); and
+the echo that goes with a thruster bus (CAN, serial) when the SITL stands in for the ESCs."""
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 MODE_ARMED = 128          # MAV_MODE_FLAG_SAFETY_ARMED, as PX4 sets it
 FLAG_LOCKSTEP = 1         # HIL_ACTUATOR_CONTROLS.flags bit 0: the simulation runs in lockstep
+FLAG_EXTERNAL = 2         # bit 1 (ours, docs/sitl_protocol.md): the commands are on the bus,
+                          # bits 8-15 the bus sequence number of this tick's command
+NAN16 = [math.nan] * 16
 
 
 class HilOutput:
@@ -23,3 +28,40 @@ class HilOutput:
 
     def stop(self) -> None:
         self.send(self.last_time_s, [0.0] * self.n, armed=False)
+
+    def poll(self, now_s: float) -> None:
+        """Nothing comes back on this path."""
+
+    def reports(self, now_s: float) -> None:
+        return None
+
+    def reset_faults(self) -> None:
+        pass
+
+
+class EchoedOutput:
+    """A bus output (CAN, serial) plus, per tick, the lockstep echo naming the command's bus
+    sequence number, without the values: the SITL takes those from its simulated ESCs. On a
+    vehicle the sensor link's ``send_actuators`` writes nothing, so this is the bus alone."""
+
+    def __init__(self, output, link):
+        self.output = output
+        self.link = link
+
+    def send(self, time_s: float, commands: Sequence[float], armed: bool) -> None:
+        self.output.send(time_s, commands, armed)
+        flags = FLAG_LOCKSTEP | FLAG_EXTERNAL | (self.output.last_sequence & 0xFF) << 8
+        self.link.send_actuators(int(round(time_s * 1e6)), NAN16, MODE_ARMED if armed else 0,
+                                 flags)
+
+    def stop(self) -> None:
+        self.output.stop()
+
+    def poll(self, now_s: float) -> None:
+        self.output.poll(now_s)
+
+    def reports(self, now_s: float):
+        return self.output.reports(now_s)
+
+    def reset_faults(self) -> None:
+        self.output.reset_faults()

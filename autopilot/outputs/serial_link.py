@@ -14,6 +14,8 @@ import time
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
+from autopilot.messages import ThrusterReport
+
 START = 0xA5
 HEADER_LEN = 4            # start, length, sequence, type
 CRC_LEN = 2
@@ -354,7 +356,7 @@ class FrameParser:
 # ---------------------------------------------------------------------------------- output
 
 @dataclass
-class ThrusterReport:
+class BoardReport:
     """The latest STATUS for one thruster, with the time it arrived (``poll``'s clock)."""
     status: ThrusterStatus
     last_seen_s: float
@@ -367,7 +369,7 @@ class SerialOutput:
     with :func:`open_port`; it should be non-blocking: ``timeout=0``). ``send`` writes one
     COMMAND per call (zeros and flags 0 when disarmed); ``stop`` writes a disarmed all-zero
     COMMAND. ``poll`` reads what is waiting and files each STATUS into ``thrusters`` (index ->
-    :class:`ThrusterReport`). I/O errors on write are counted (``write_errors``, ``last_error``)
+    :class:`BoardReport`). I/O errors on write are counted (``write_errors``, ``last_error``)
     rather than raised: the control loop keeps running and the board's 250 ms watchdog stops the
     thrusters if the commands stop arriving.
     """
@@ -451,7 +453,30 @@ class SerialOutput:
         if f.watchdog_tripped:
             self.watchdog_trips += 1
         for i, t in enumerate(f.thrusters):
-            self.thrusters[i] = ThrusterReport(t, now)
+            self.thrusters[i] = BoardReport(t, now)
+
+    @property
+    def last_sequence(self) -> int:
+        """Sequence number of the last COMMAND written (what a lockstep echo names)."""
+        return (self.seq - 1) & 0xFF
+
+    def reports(self, now_s: float) -> list[ThrusterReport]:
+        """Per thruster: the board's last STATUS for it. A thruster whose ESC the board reports
+        not responding counts as never heard (silent); any other fault bit as faulted."""
+        out = []
+        for i in range(self.n or 0):
+            r = self.thrusters.get(i)
+            if r is None or r.status.faults & FAULT_ESC_NO_RESPONSE:
+                out.append(ThrusterReport(i, None))
+                continue
+            t = r.status
+            out.append(ThrusterReport(i, r.last_seen_s, bool(t.faults), float(t.rpm),
+                                      t.voltage_mV / 1000.0, t.current_mA / 1000.0,
+                                      float(t.temperature_C)))
+        return out
+
+    def reset_faults(self) -> None:
+        """Nothing to unlatch: the board's fault bits say what holds now."""
 
     def silent(self, now_s: float, timeout_s: float = 2 * WATCHDOG_S) -> bool:
         """True when no STATUS has arrived in the last ``timeout_s`` (or none ever)."""

@@ -1,0 +1,1 @@
+"""Command-line tools for the bench and the vehicle."""

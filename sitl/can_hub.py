@@ -1,0 +1,233 @@
+"""A CAN bus across processes on 127.0.0.1: a small socketcand server (``rov-can-hub``).
+
+This machine's kernel has no ``vcan`` module, so SocketCAN cannot carry frames between the
+autopilot and the simulated ESCs. socketcand (github.com/linux-can/socketcand) is the
+standard way to serve a CAN bus over TCP, and python-can ships its client
+(``interface="socketcand"``), so the autopilot opens this bus exactly as it would open a real
+socketcand daemon in front of a vehicle's ``can0``. Chosen over python-can's ``serial``
+interface on ``socket://`` (point to point, one peer) and python-can-remote (another package
+and a websocket stack); ``udp_multicast`` is never used (it leaves the loopback).
+
+What is written here by hand is the server side of the protocol's raw mode, which no package
+provides in Python (doc/protocol.md of socketcand):
+
+    server: < hi >                  client: < open can0 >      server: < ok >
+    client: < rawmode >             server: < ok >
+    client: < send 1A2B3C4D 8 1 2 3 4 5 6 7 8 >     (id hex, length, bytes hex)
+    server: < frame 1A2B3C4D 1702000000.123456 0102030405060708 >
+
+A frame one client sends reaches every other raw-mode client (SocketCAN does not loop a
+socket's own frames back to it) and the hub's ``local`` python-can bus: a ``virtual`` bus
+on which in-process nodes (the SITL's ESC stand-ins) sit; their frames reach every client.
+Nothing here runs in a thread: the owner calls ``service`` from its loop (the SITL does it
+while it waits for the autopilot), or ``serve_forever`` for a stand-alone hub.
+"""
+from __future__ import annotations
+
+import argparse
+import select
+import socket
+import sys
+import time
+import uuid
+
+import can
+
+DEFAULT_PORT = 29536          # socketcand's port
+RAW_GRACE_S = 0.02            # after "< ok >" to rawmode, before frames: python-can's client
+                              # reads that "< ok >" with one recv and fails if a frame is glued on
+MAX_LINE = 200                # longest legal message is ~60 characters
+
+
+def frame_text(msg: can.Message, timestamp_s: float) -> bytes:
+    """``< frame ID SEC.USEC DATA >`` as socketcand sends it (11-bit ids as 3 hex digits)."""
+    ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id else f"{msg.arbitration_id:03X}"
+    return f"< frame {ident} {timestamp_s:.6f} {bytes(msg.data).hex().upper()} >".encode()
+
+
+def parse_send(text: str) -> can.Message | None:
+    """``< send ID LEN B0 .. >`` -> a frame; None if malformed (ignored, as socketcand does)."""
+    parts = text[1:-1].split()
+    if len(parts) < 3 or parts[0] != "send":
+        return None
+    try:
+        ident, length = int(parts[1], 16), int(parts[2], 16)
+        data = bytes(int(b, 16) for b in parts[3:])
+    except ValueError:
+        return None
+    extended = len(parts[1]) > 3
+    if length != len(data) or length > 8 or ident > (0x1FFFFFFF if extended else 0x7FF):
+        return None
+    return can.Message(arbitration_id=ident, data=data, is_extended_id=extended)
+
+
+class _Client:
+    def __init__(self, sock: socket.socket):
+        self.sock = sock
+        self.buffer = b""
+        self.opened = False
+        self.raw_since: float | None = None      # wall time rawmode was acknowledged
+
+
+class SocketcandHub:
+    """Serves one bus named ``channel`` on ``host:port`` (0: a free port, see ``port``)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, channel: str = "can0",
+                 local_channel: str | None = None):
+        self.channel = channel
+        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.listener.bind((host, port))
+        self.listener.listen(8)
+        self.port = self.listener.getsockname()[1]
+        self.local_channel = local_channel or f"hub-{uuid.uuid4().hex}"
+        self.local = can.Bus(interface="virtual", channel=self.local_channel)
+        self.clients: list[_Client] = []
+        self.frames_in = 0            # from TCP clients
+        self.frames_local = 0         # from the in-process nodes
+        self.malformed = 0
+
+    def attach(self) -> can.BusABC:
+        """A python-can bus for an in-process node: sees every frame on the hub."""
+        return can.Bus(interface="virtual", channel=self.local_channel)
+
+    def fds(self) -> list:
+        return [self.listener] + [c.sock for c in self.clients]
+
+    def service(self, timeout_s: float = 0.0) -> int:
+        """Accept, read and forward what is waiting (up to ``timeout_s`` for it); the frames
+        forwarded from TCP clients."""
+        before = self.frames_in
+        ready = select.select(self.fds(), [], [], timeout_s)[0]
+        for sock in ready:
+            if sock is self.listener:
+                self._accept()
+            else:
+                client = next((c for c in self.clients if c.sock is sock), None)
+                if client is not None:
+                    self._read(client)
+        self.pump()
+        return self.frames_in - before
+
+    def pump(self) -> int:
+        """Forward the in-process nodes' frames to the TCP clients; how many."""
+        n = 0
+        while True:
+            msg = self.local.recv(timeout=0)
+            if msg is None:
+                return n
+            self._broadcast(msg, None)
+            self.frames_local += 1
+            n += 1
+
+    def serve_forever(self) -> None:
+        while True:
+            self.service(0.5)
+
+    def close(self) -> None:
+        for c in self.clients:
+            c.sock.close()
+        self.clients.clear()
+        self.listener.close()
+        self.local.shutdown()
+
+    # -- internals ---------------------------------------------------------------------------
+    def _accept(self) -> None:
+        sock, _ = self.listener.accept()
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.setblocking(False)
+        client = _Client(sock)
+        self.clients.append(client)
+        self._write(client, b"< hi >")
+
+    def _drop(self, client: _Client) -> None:
+        client.sock.close()
+        if client in self.clients:
+            self.clients.remove(client)
+
+    def _read(self, client: _Client) -> None:
+        try:
+            data = client.sock.recv(65536)
+        except BlockingIOError:
+            return
+        except OSError:
+            data = b""
+        if not data:
+            self._drop(client)
+            return
+        client.buffer += data
+        while True:
+            start = client.buffer.find(b"<")
+            end = client.buffer.find(b">", start + 1)
+            if start < 0 or end < 0:
+                if len(client.buffer) > MAX_LINE:       # no message can be this long: noise
+                    self.malformed += 1
+                    client.buffer = b""
+                return
+            text = client.buffer[start:end + 1].decode("ascii", "replace")
+            client.buffer = client.buffer[end + 1:]
+            self._command(client, text)
+
+    def _command(self, client: _Client, text: str) -> None:
+        words = text[1:-1].split()
+        verb = words[0] if words else ""
+        if verb == "send" and client.raw_since is not None:
+            msg = parse_send(text)
+            if msg is None:
+                self.malformed += 1
+                return
+            self.frames_in += 1
+            self.local.send(msg)
+            self._broadcast(msg, client)
+        elif verb == "open":
+            if len(words) == 2 and words[1] == self.channel:
+                client.opened = True
+                self._write(client, b"< ok >")
+            else:
+                self._write(client, f"< error no bus {' '.join(words[1:])} >".encode())
+        elif verb == "rawmode" and client.opened:
+            self._write(client, b"< ok >")
+            client.raw_since = time.monotonic()
+        elif verb == "echo":
+            self._write(client, b"< echo >")
+        else:
+            self.malformed += 1
+            self._write(client, b"< error unsupported >")
+
+    def _broadcast(self, msg: can.Message, sender: _Client | None) -> None:
+        text = frame_text(msg, time.time())
+        now = time.monotonic()
+        for c in list(self.clients):
+            if c is not sender and c.raw_since is not None and now - c.raw_since >= RAW_GRACE_S:
+                self._write(c, text)
+
+    def _write(self, client: _Client, data: bytes) -> None:
+        try:
+            client.sock.sendall(data)
+        except (BlockingIOError, OSError):
+            # a client that stopped reading (its buffer full) or went away loses its place:
+            # the bus must not stall for one slow listener
+            self._drop(client)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="a CAN bus for processes on 127.0.0.1 "
+                                             "(socketcand protocol, raw mode)")
+    ap.add_argument("--port", type=int, default=DEFAULT_PORT)
+    ap.add_argument("--channel", default="can0", help="bus name clients open")
+    args = ap.parse_args(argv)
+    hub = SocketcandHub("127.0.0.1", args.port, args.channel)
+    print(f"CAN_HUB_PORT {hub.port}", flush=True)
+    try:
+        hub.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        hub.close()
+        print(f"[can-hub] {hub.frames_in} frames from clients, {hub.malformed} malformed",
+              file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

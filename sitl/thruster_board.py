@@ -1,0 +1,197 @@
+"""Simulated serial thruster board (the MK66 of the paper) on the master side of a pty.
+
+The autopilot opens the pty's slave as its serial port (``SerialOutput`` over pyserial) and
+talks docs/serial_protocol.md to :class:`SimThrusterBoard`, which holds the master: it applies
+each COMMAND (zeros unless armed), NACKs a COMMAND whose thruster count is not its own, runs
+the 250 ms watchdog and sends STATUS at its own rate with the per-thruster fault bits of the
+failures injected by ``fail``.
+
+No clock of its own: every call takes ``now_s``, the simulation time. The file descriptor is
+non-blocking and I/O never raises for the conditions of a pty nobody is reading (EAGAIN) or
+nobody holds open (EIO): reads find nothing, writes are counted in ``write_errors``.
+"""
+from __future__ import annotations
+
+import errno
+import os
+import tty
+from typing import Sequence
+
+from autopilot.outputs import serial_link as sl
+from sitl.esc_nodes import Periodic, check_failure
+
+_READ_CHUNK = 4096
+_NOTHING_TO_READ = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EIO)
+FAULTS_OF = {"silent": sl.FAULT_ESC_NO_RESPONSE,
+             "fault": sl.FAULT_STALL | sl.FAULT_OVERCURRENT,
+             None: 0}
+
+# master fd -> slave fd of the ptys open_pty made. The slave stays open here so that the master
+# never reads EIO (no slave holder) while the autopilot closes and reopens the slave path.
+_slave_fds: dict[int, int] = {}
+
+
+def open_pty() -> tuple[int, str]:
+    """A new pty: (master fd, non-blocking; slave path, raw mode). The slave fd is kept open in
+    this module until :func:`close_pty` (or :meth:`SimThrusterBoard.close`)."""
+    master, slave = os.openpty()
+    tty.setraw(slave)                 # no echo, no line discipline: bytes pass as they are
+    os.set_blocking(master, False)
+    _slave_fds[master] = slave
+    return master, os.ttyname(slave)
+
+
+def close_pty(master_fd: int) -> None:
+    """Close a pty from :func:`open_pty`, both ends; closing twice is harmless."""
+    for fd in (_slave_fds.pop(master_fd, None), master_fd):
+        if fd is None:
+            continue
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+
+
+class SimThrusterBoard:
+    """The board on file descriptor ``fd`` (a pty master) driving ``n_thrusters`` ESCs."""
+
+    def __init__(self, fd: int, n_thrusters: int, watchdog_s: float = sl.WATCHDOG_S,
+                 status_rate_hz: float = 50.0):
+        if not 1 <= n_thrusters <= sl.MAX_STATUS_THRUSTERS:
+            raise ValueError(f"n_thrusters must be 1..{sl.MAX_STATUS_THRUSTERS}, got {n_thrusters}")
+        if not status_rate_hz > 0.0:
+            raise ValueError(f"status_rate_hz must be > 0, got {status_rate_hz}")
+        self.fd = fd
+        self.n = n_thrusters
+        self.watchdog_s = watchdog_s
+        self.parser = sl.FrameParser()
+        self.failures: list[str | None] = [None] * n_thrusters
+        self.last_command_seq: int | None = None
+        self.commands_applied = 0
+        self.nacks_sent = 0
+        self.status_sent = 0
+        self.watchdog_trips = 0
+        self.write_errors = 0
+        self.seq = 0                       # the board's own frame counter (STATUS and NACK)
+        self._status_due = Periodic(1.0 / status_rate_hz)
+        self._values = [0.0] * n_thrusters
+        self._armed = False
+        self._command_s: float | None = None
+        self._tripped = False              # the watchdog holds the thrusters at zero
+        self._trip_unreported = False      # a trip no STATUS has carried yet
+
+    # -- reception ----------------------------------------------------------------------------
+    def service(self, now_s: float) -> int:
+        """Read every byte waiting, apply the COMMANDs at ``now_s`` (s); returns how many."""
+        applied = 0
+        for frame in self.parser.feed(self._read_all()):
+            if isinstance(frame, sl.CommandFrame):
+                applied += self._on_command(frame, now_s)
+        return applied
+
+    def _read_all(self) -> bytes:
+        chunks = []
+        while True:
+            try:
+                data = os.read(self.fd, _READ_CHUNK)
+            except OSError as exc:
+                if exc.errno in _NOTHING_TO_READ:
+                    break
+                raise
+            if not data:
+                break
+            chunks.append(data)
+        return b"".join(chunks)
+
+    def _on_command(self, frame: sl.CommandFrame, now_s: float) -> int:
+        if len(frame.commands) != self.n:
+            self._write(sl.encode_nack(self.seq, frame.seq, sl.MSG_COMMAND, sl.NACK_BAD_COUNT))
+            self.nacks_sent += 1
+            return 0
+        self._values = list(frame.commands)
+        self._armed = frame.armed
+        self._command_s = now_s
+        self._tripped = False
+        self.last_command_seq = frame.seq
+        self.commands_applied += 1
+        return 1
+
+    # -- outputs ------------------------------------------------------------------------------
+    def _update_watchdog(self, now_s: float) -> None:
+        # no trip before the first COMMAND: the watchdog guards a command stream, not the boot
+        if self._command_s is None or self._tripped or now_s - self._command_s <= self.watchdog_s:
+            return
+        self._tripped = True
+        self._trip_unreported = True
+        self.watchdog_trips += 1
+
+    @property
+    def watchdog_tripped(self) -> bool:
+        """Whether the watchdog holds the thrusters at zero (as of the last update)."""
+        return self._tripped
+
+    def commands(self, now_s: float) -> list[float]:
+        """What each thruster is driven with at ``now_s`` (-1..1): zeros when disarmed, never
+        commanded or after ``watchdog_s`` without a valid COMMAND; 0 for a failed thruster."""
+        self._update_watchdog(now_s)
+        if not self._armed or self._tripped or self._command_s is None:
+            return [0.0] * self.n
+        return [0.0 if fail is not None else v for v, fail in zip(self._values, self.failures)]
+
+    def fail(self, index: int, kind: str | None) -> None:
+        """Fail thruster ``index``: "silent" (its ESC does not answer: FAULT_ESC_NO_RESPONSE,
+        no telemetry), "fault" (FAULT_STALL | FAULT_OVERCURRENT), None (healthy); failed
+        thrusters are driven with 0."""
+        check_failure(kind)
+        if not 0 <= index < self.n:
+            raise ValueError(f"thruster index must be 0..{self.n - 1}, got {index}")
+        self.failures[index] = kind
+
+    # -- transmission -------------------------------------------------------------------------
+    def publish_status(self, now_s: float, rpm: Sequence[float], current_a: Sequence[float],
+                       voltage_v: float, temperature_c: float = 20.0) -> bool:
+        """Write a STATUS if one is due at ``now_s`` (s); returns whether it was (attempted).
+
+        ``rpm`` and ``current_a`` (A) hold one value per thruster; ``voltage_v`` (V) is the
+        supply, ``temperature_c`` (deg C) every ESC's. A silent thruster reports only its fault
+        bit (the board cannot measure what its ESC does not tell). Board flag bit 0 is set while
+        the watchdog holds, and in the first STATUS after a trip that cleared in between.
+        """
+        if len(rpm) < self.n or len(current_a) < self.n:
+            raise ValueError(f"need {self.n} rpm and current values, got {len(rpm)} and "
+                             f"{len(current_a)}")
+        self._update_watchdog(now_s)
+        if not self._status_due.due(now_s):
+            return False
+        thrusters = [self._thruster_status(f, r, i, voltage_v, temperature_c)
+                     for f, r, i in zip(self.failures, rpm, current_a)]
+        flags = sl.BOARD_FLAG_WATCHDOG if self._tripped or self._trip_unreported else 0
+        self._write(sl.encode_status(self.seq, thrusters, flags))
+        self._trip_unreported = False
+        self.status_sent += 1
+        return True
+
+    @staticmethod
+    def _thruster_status(failure: str | None, rpm: float, current_a: float, voltage_v: float,
+                         temperature_c: float) -> sl.ThrusterStatus:
+        faults = FAULTS_OF[failure]
+        if failure == "silent":
+            return sl.ThrusterStatus(faults=faults)
+        return sl.ThrusterStatus(rpm=int(round(rpm)), voltage_mV=int(round(1000 * voltage_v)),
+                                 current_mA=int(round(1000 * current_a)),
+                                 temperature_C=int(round(temperature_c)), faults=faults)
+
+    def _write(self, frame: bytes) -> None:
+        # the board's sequence counts every frame it sends (docs/serial_protocol.md)
+        self.seq = (self.seq + 1) & 0xFF
+        try:
+            written = os.write(self.fd, frame)
+        except OSError:               # EAGAIN: nobody reads and the pty is full; EIO: no slave
+            self.write_errors += 1
+            return
+        if written < len(frame):      # the tail is lost: the autopilot's parser resynchronises
+            self.write_errors += 1
+
+    def close(self) -> None:
+        """Close the pty (both ends if it came from :func:`open_pty`)."""
+        close_pty(self.fd)

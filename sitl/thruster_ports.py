@@ -1,0 +1,182 @@
+"""Where the SITL's thrusters take their commands from (``rov-sitl --thrusters hil|can|serial``).
+
+- ``hil``: the values in the autopilot's HIL_ACTUATOR_CONTROLS (the default).
+- ``can``: simulated DroneCAN ESCs (sitl/esc_nodes.py) on a bus the SITL serves as a socketcand
+  hub (sitl/can_hub.py) on 127.0.0.1; the autopilot's CAN output connects to it.
+- ``serial``: the simulated thruster board (sitl/thruster_board.py) on a pty whose slave the
+  autopilot opens with pyserial.
+
+Matching a command to its lockstep tick (docs/sitl_protocol.md): the autopilot still answers
+each tick with HIL_ACTUATOR_CONTROLS echoing the tick's time, but with ``flags`` bit 1 set
+(the commands travel on the thruster bus) and bits 8-15 holding the sequence number of that
+tick's command on the bus: the RawCommand transfer id (0..31) or the serial COMMAND sequence
+(0..255). The SITL advances only once its ESCs (or board) have taken the command with that
+number, or after ``MATCH_TIMEOUT_S`` of wall time without it: then they drive what they hold,
+and their 250 ms watchdog, on simulated time, zeroes the thrusters if the bus stays silent.
+"""
+from __future__ import annotations
+
+import math
+import select
+import time
+from typing import Sequence
+
+from autopilot.outputs.can import CanConfig
+from sitl.battery import Battery, BatteryConfig, thruster_current_a
+from sitl.can_hub import SocketcandHub
+from sitl.esc_nodes import EscBus
+from sitl.thruster_board import SimThrusterBoard, open_pty
+
+FLAG_EXTERNAL = 2                # HIL_ACTUATOR_CONTROLS.flags bit 1: commands on the thruster bus
+MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
+THRUSTER_TYPES = ("hil", "can", "serial")
+
+
+def echo_sequence(flags: int) -> int | None:
+    """The bus sequence number an echo names (None: a plain HIL echo carrying the values)."""
+    return (int(flags) >> 8) & 0xFF if int(flags) & FLAG_EXTERNAL else None
+
+
+class HilPort:
+    """Commands in the echo itself: nothing to wait for, no feedback. A failed thruster just
+    stops (the autopilot cannot tell: there is no ESC status on this path)."""
+
+    external = False
+
+    def __init__(self):
+        self.dead: set[int] = set()
+
+    def fds(self) -> list:
+        return []
+
+    def commands(self, controls: Sequence[float]) -> list[float]:
+        return [0.0 if i in self.dead else c for i, c in enumerate(finite(controls))]
+
+    def fail(self, thruster: int, kind: str | None) -> None:
+        if kind is None:
+            self.dead.discard(thruster)
+        else:
+            self.dead.add(thruster)
+
+    def close(self) -> None:
+        pass
+
+
+class _BusPort:
+    """What the CAN and serial stand-ins share: the battery, the wait for a tick's command and
+    the electrical feedback from the simulated thrusters."""
+
+    external = True
+
+    def __init__(self, thrusters, battery: BatteryConfig | None = None):
+        self.thrusters = thrusters                      # sitl.thrusters.ThrusterArray
+        self.battery = Battery(battery or BatteryConfig())
+        self._limits = [(t.curve.max_forward_n, t.curve.max_reverse_n)
+                        for t in thrusters.frame.thrusters]
+        self.unmatched = 0                              # ticks advanced without their command
+        self.late_s: list[float] = []                   # echo -> command, per tick (wall)
+
+    def wait_for(self, seq: int, now_s: float, spin_s: float) -> bool:
+        """Service the bus until the command numbered ``seq`` has arrived (True) or the match
+        timeout passed (False)."""
+        start = time.perf_counter()
+        while True:
+            self.service(now_s)
+            if self.has(seq):
+                self.late_s.append(time.perf_counter() - start)
+                return True
+            waited = time.perf_counter() - start
+            if waited > MATCH_TIMEOUT_S:
+                self.unmatched += 1
+                return False
+            if waited > spin_s:
+                select.select(self.fds(), [], [], 0.002)
+
+    def currents_a(self) -> list[float]:
+        v = self.battery.voltage_v
+        return [thruster_current_a(f, fwd, rev, v)
+                for f, (fwd, rev) in zip(self.thrusters.thrust_n, self._limits)]
+
+    def after_tick(self, now_s: float, dt_s: float) -> None:
+        """Draw the tick's current from the battery and send the feedback that is due."""
+        currents = self.currents_a()
+        self.battery.step(sum(currents), dt_s)
+        self.publish(now_s, self.thrusters.rpm, currents)
+
+
+class CanPort(_BusPort):
+    """DroneCAN ESC stand-ins behind a socketcand hub on 127.0.0.1 (``port`` 0: a free one)."""
+
+    def __init__(self, thrusters, config: CanConfig, port: int = 0,
+                 battery: BatteryConfig | None = None):
+        super().__init__(thrusters, battery)
+        if len(config.esc_map) != thrusters.count:
+            raise ValueError(f"CAN config maps {len(config.esc_map)} ESCs, the frame has "
+                             f"{thrusters.count} thrusters")
+        self.config = config
+        self.hub = SocketcandHub("127.0.0.1", port, config.channel)
+        self.escs = EscBus(self.hub.attach(), config.esc_map,
+                           autopilot_node_id=config.node_id)
+
+    @property
+    def address(self) -> str:
+        return f"127.0.0.1:{self.hub.port}"
+
+    def fds(self) -> list:
+        return self.hub.fds()
+
+    def service(self, now_s: float) -> None:
+        self.hub.service(0.0)
+        self.escs.service(now_s)
+
+    def has(self, seq: int) -> bool:
+        return self.escs.last_command_tid == (seq & 0x1F)
+
+    def commands(self, now_s: float) -> list[float]:
+        """Thruster i turns as ESC esc_map[i] drives it, reversed if wired so."""
+        return [d * c for d, c in zip(self.config.direction, self.escs.outputs(now_s))]
+
+    def publish(self, now_s: float, rpm: Sequence[float], currents: Sequence[float]) -> None:
+        self.escs.publish_status(now_s, rpm, currents, self.battery.voltage_v)
+        self.hub.pump()
+
+    def fail(self, thruster: int, kind: str | None) -> None:
+        self.escs.fail(self.config.esc_map[thruster], kind)
+
+    def close(self) -> None:
+        self.escs.bus.shutdown()
+        self.hub.close()
+
+
+class SerialPort(_BusPort):
+    """The thruster board stand-in on a pty (``address``: the slave device to open)."""
+
+    def __init__(self, thrusters, battery: BatteryConfig | None = None):
+        super().__init__(thrusters, battery)
+        self.fd, self.address = open_pty()
+        self.board = SimThrusterBoard(self.fd, thrusters.count)
+
+    def fds(self) -> list:
+        return [self.fd]
+
+    def service(self, now_s: float) -> None:
+        self.board.service(now_s)
+
+    def has(self, seq: int) -> bool:
+        return self.board.last_command_seq == (seq & 0xFF)
+
+    def commands(self, now_s: float) -> list[float]:
+        return self.board.commands(now_s)
+
+    def publish(self, now_s: float, rpm: Sequence[float], currents: Sequence[float]) -> None:
+        self.board.publish_status(now_s, rpm, currents, self.battery.voltage_v)
+
+    def fail(self, thruster: int, kind: str | None) -> None:
+        self.board.fail(thruster, kind)
+
+    def close(self) -> None:
+        self.board.close()
+
+
+def finite(commands) -> list[float]:
+    return [c if math.isfinite(c) else 0.0 for c in commands]
