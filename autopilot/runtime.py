@@ -21,10 +21,14 @@ from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
+from autopilot.mavlink.telemetry import HEARTBEAT, Snapshot
 from autopilot.model import load_frame, load_vehicle
 from autopilot.gcs_services import GcsServices
 from autopilot.sensor_input import SensorDecoder
 from autopilot.thruster_health import ThrusterHealth
+
+
+SENSOR_SILENT_S = 1.0     # wall time without a tick before the sensor link is called silent
 
 
 def log(msg: str) -> None:
@@ -157,6 +161,9 @@ class Runtime:
         self.esc_reports = None
         self.esc_bus = esc_bus                 # "can" | "serial": ESC_INFO's connection type
         self.was_armed = False
+        self.last_tick_wall: float | None = None
+        self.sensors_silent = False
+        self.last_idle_heartbeat = 0.0
 
     @property
     def vehicle(self):
@@ -186,6 +193,10 @@ class Runtime:
     def _tick(self, imu: ImuSample) -> None:
         t = imu.time_s
         wall = time.monotonic()
+        self.last_tick_wall = wall
+        if self.sensors_silent:
+            self.sensors_silent = False
+            self._say("Sensor data back", 5)      # MAV_SEVERITY_NOTICE
         start = time.perf_counter()
         p = self.pipeline
         est = p.estimate_step(imu, self.pending)
@@ -263,6 +274,7 @@ class Runtime:
                     if self.gcs is not None:      # keep the ground station served meanwhile
                         select.select([self.gcs], [], [], 0.1)
                         self._serve_gcs()
+                        self._idle_heartbeat()
                     continue
                 log("sensor link up")
                 lost = False
@@ -274,6 +286,37 @@ class Runtime:
                 msgs = self.link.read()
                 for m in msgs or []:
                     self.handle(m)
+            self._watch_sensors()
+            if self.gcs is not None:
+                self._idle_heartbeat()
+
+    def _idle_heartbeat(self) -> None:
+        """Telemetry rides on the ticks; without them (sensor link down or silent) keep a 1 Hz
+        HEARTBEAT going on the wall clock, so the ground station still sees the vehicle."""
+        wall = time.monotonic()
+        ticking = self.last_tick_wall is not None and wall - self.last_tick_wall < SENSOR_SILENT_S
+        if ticking or wall - self.last_idle_heartbeat < 1.0:
+            return
+        self.last_idle_heartbeat = wall
+        t = self.last_tick_s or 0.0
+        snap = Snapshot(time_s=t, estimate=self.pipeline.estimate, vehicle=self.vehicle)
+        self.gcs.send(self.services.telemetry.build(HEARTBEAT, snap), t)
+
+    def _watch_sensors(self) -> None:
+        """A link that stays up but stops delivering (a hung sensor board): no tick runs, so
+        nothing is commanded; say so once and command zero (the ESCs' watchdog would too)."""
+        if self.last_tick_wall is None or self.sensors_silent:
+            return
+        if time.monotonic() - self.last_tick_wall > SENSOR_SILENT_S:
+            self.sensors_silent = True
+            self.output_stop_safe()
+            self._say("No sensor data: thrusters stopped", 2)   # MAV_SEVERITY_CRITICAL
+
+    def _say(self, text: str, severity: int) -> None:
+        log(text)
+        if self.gcs is not None:
+            for msg in self.services.telemetry.statustext(text, severity):
+                self.gcs.send(msg, self.last_tick_s or 0.0)
 
     def output_stop_safe(self) -> None:
         try:

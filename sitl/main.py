@@ -1,6 +1,7 @@
 """The simulator process: plant + current + disturbance + thrusters + sensors, in lockstep.
 
     rov-sitl-sim --scenario helix [--port 4560] [--speedup max|X] [--log DIR]
+                 [--thrusters hil|can|serial] [--can-port N]
 
 Each tick (1 / control rate) the SITL sends the sensor samples that came due, then HIL_SENSOR
 stamped with the tick time, and waits for the autopilot's HIL_ACTUATOR_CONTROLS echoing that
@@ -8,6 +9,9 @@ time; only then does it integrate the physics over the tick (DESIGN 1). A run is
 deterministic for a seed, as fast as the two processes allow (``--speedup max``) or paced to
 the wall clock. A silent autopilot is waited for (and reported); a new connection re-syncs at
 the current tick; after ``--give-up`` seconds without an autopilot the SITL exits (code 3).
+With ``--thrusters can`` or ``serial`` the commands come from simulated ESCs on a CAN bus or a
+thruster board on a pty, matched to the tick by the sequence number the echo names
+(sitl/thruster_ports.py, docs/sitl_protocol.md).
 """
 from __future__ import annotations
 

@@ -210,7 +210,9 @@ def test_autopilot_zeroes_the_escs_when_it_stops(procs, tmp_path):
     commands = []
 
     def drain():
-        while (msg := listener.recv(0.01)) is not None:
+        """What has arrived (the bus never falls quiet while the autopilot runs)."""
+        deadline = time.monotonic() + 0.05
+        while time.monotonic() < deadline and (msg := listener.recv(0.01)) is not None:
             d = reassembler.push(msg)
             if d is not None and d.name == codec.RAW_COMMAND and d.source_node_id == 10:
                 commands.append(list(d.payload.cmd))
@@ -219,8 +221,8 @@ def test_autopilot_zeroes_the_escs_when_it_stops(procs, tmp_path):
         assert _until(lambda: any(any(c) for c in drain()), 30.0), ap.stderr()
         ap.popen.send_signal(signal.SIGINT)
         assert ap.wait(15) == 0
-        drain()
-        assert commands[-1] == [0] * 6, commands[-3:]
+        # the SITL serves its bus between ticks and while it waits: give the last frames time
+        assert _until(lambda: drain()[-1] == [0] * 6, 10.0), commands[-3:]
     finally:
         listener.shutdown()
         sim.popen.send_signal(signal.SIGINT)

@@ -29,6 +29,11 @@ class SimLink:
         while True:
             try:
                 sock = socket.create_connection(self.addr, timeout=1.0)
+                if sock.getsockname() == sock.getpeername():
+                    # TCP self-connect: retrying a closed port in the ephemeral range can
+                    # pick that very port as the source and connect the socket to itself
+                    sock.close()
+                    raise ConnectionRefusedError("connected to itself")
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 sock.settimeout(None)
                 self.sock = sock
