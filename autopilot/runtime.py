@@ -233,6 +233,10 @@ class Runtime:
             out += self.services.telemetry.statustext(ev.text, ev.severity)
         if self.health.healthy != self.pipeline.allocator.healthy:
             self.pipeline.allocator.set_healthy(self.health.healthy)
+            names = self.health.names
+            self.vehicle.thrusters_out = ", ".join(
+                f"{i} ({names[i]}) {state}" for i, state in enumerate(self.health.states)
+                if state != "ok")
         return out
 
     def _report(self, t: float, alloc, events: list) -> None:

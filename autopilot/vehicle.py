@@ -163,6 +163,7 @@ class Vehicle:
         self.failsafe_depth = False
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
+        self.thrusters_out = ""        # e.g. "0 (front_right) silent": set by the ESC monitor
 
     # ------------------------------------------------------------------ settings, state
     @property
@@ -237,6 +238,8 @@ class Vehicle:
             return Outcome(False, f"Arm: {m.name} needs a position estimate", "temporary")
         if m is Mode.AUTO and not self._mission_ok():
             return Outcome(False, "Arm: AUTO needs a mission", "failed")
+        if self.thrusters_out:
+            return Outcome(False, f"Arm: thruster {self.thrusters_out}"[:50], "temporary")
         return Outcome(True)
 
     # ------------------------------------------------------------------ commands
