@@ -3,7 +3,10 @@ allocation -> output. It owns all I/O; the stages are pure.
 
 Time is the sensor time: one iteration runs on each HIL_SENSOR (the IMU sample that closes a
 lockstep tick), after the fixes and DVL samples that came with it. The wall clock is read only
-to measure the iteration's cost and for the ground-station protocols' timeouts.
+to measure the iteration's cost, for the ground-station protocols' timeouts, and to notice
+that no sensor data comes at all (then: zero thrust, and a HEARTBEAT kept going without ticks).
+Each tick also reads the thruster output's ESC feedback and re-allocates around a thruster that
+went silent or faulted.
 """
 from __future__ import annotations
 
