@@ -24,6 +24,9 @@ CTRL_TYPES = {"SMC": 0, "DSMC": 1, "OSMC": 2, "PID": 3}
 FRAME_CONFIGS = {"vectored6": 1, "direct4": 7}
 
 
+MAX_MOTOR_PARAMS = 8         # ArduSub's MOT_1_DIRECTION .. MOT_8_DIRECTION
+
+
 class GcsServices:
     def __init__(self, mav, pipeline, settings, state_dir: Path | None = None):
         self.mav = mav
@@ -59,6 +62,7 @@ class GcsServices:
         self.mission_prev_t = 0.0
         self.nav = NavOutput()
         self._restart_mission = False
+        self.motor_direction = self._motor_directions()
 
     # ------------------------------------------------------------------ parameters
     def _guidance_settings(self) -> GuidanceSettings:
@@ -82,10 +86,18 @@ class GcsServices:
             p.controller = make_controller(name, p.vehicle_params, gains)
         apply_gains(p.controller, gains)
 
+    def _motor_directions(self) -> tuple[float, ...]:
+        """MOT_n_DIRECTION (n = 1..8) per thruster; a frame beyond eight keeps +1."""
+        n = len(self.pipeline.frame.thrusters)
+        return tuple(float(self.params.get(f"MOT_{i + 1}_DIRECTION")) if i < MAX_MOTOR_PARAMS
+                     else 1.0 for i in range(n))
+
     def _param_changed(self, name: str, _value: float) -> None:
         self._apply_all_gains()
         if name.startswith("WP"):
             self.guidance.s = self._guidance_settings()
+        if name.startswith("MOT_"):
+            self.motor_direction = self._motor_directions()
 
     # ------------------------------------------------------------------ mission hooks
     def has_mission(self) -> bool:

@@ -211,9 +211,10 @@ class Runtime:
         events += self._thruster_health(t)
         guidance = self.services.guidance.guidance(t, est.state.eta, self.services.pilot)
         alloc = p.control_step(t, guidance, self.vehicle.thrust_allowed)
+        commands = tuple(d * c for d, c in zip(self.services.motor_direction, alloc.commands))
         cost_us = (time.perf_counter() - start) * 1e6
-        self.last_tick_s, self.last_commands = t, alloc.commands
-        self.output.send(t, alloc.commands, self.vehicle.armed)
+        self.last_tick_s, self.last_commands = t, commands
+        self.output.send(t, commands, self.vehicle.armed)
         self.iterations += 1
         if self.keep_log:
             self.log.add(t, p, cost_us)
@@ -250,7 +251,7 @@ class Runtime:
             out += self.services.telemetry.statustext(
                 "Thrust saturated: demand beyond thruster limits" if alloc.saturated
                 else "Thrust back within limits")
-        out += self.services.telemetry_due(t, alloc.commands, alloc.saturated,
+        out += self.services.telemetry_due(t, self.last_commands, alloc.saturated,
                                            self.esc_reports, self.health.healthy, self.esc_bus,
                                            self.health.timeout_s)
         for msg in out:

@@ -21,6 +21,62 @@ settings:
     values: [1, 7]
     description: "Thruster frame, ArduSub's numbering: 1 Vectored (config/frames/vectored6), 7 Custom (config/frames/direct4, the paper's ideal actuation)"
     reboot_required: true
+  MOT_1_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 1 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
+  MOT_2_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 2 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
+  MOT_3_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 3 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
+  MOT_4_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 4 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
+  MOT_5_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 5 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
+  MOT_6_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 6 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
+  MOT_7_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 7 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
+  MOT_8_DIRECTION:
+    type: INT32
+    default: 1
+    min: -1
+    max: 1
+    values: [-1, 1]
+    description: "Thruster 8 (frame order, 1-based as ArduSub) direction: 1 normal, -1 reversed (ArduSub's motor reversal, QGC's Motors page)"
   CTRL_TYPE:
     type: INT32
     default: 2

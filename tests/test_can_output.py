@@ -240,7 +240,16 @@ def test_config_from_section():
     ({"esc_map": [0], "node_id": 200}, "can.node_id"),
     ({"esc_map": [0], "interface": "bogus"}, "can.interface"),
     ({"esc_map": [0], "bitrate": "fast"}, "can.bitrate"),
+    ({"esc_map": [0], "require_status": "yes"}, "can.require_status"),
 ])
 def test_config_errors_name_the_key(data, key):
     with pytest.raises(ConfigError, match=re.escape(f"key '{key}'")):
         CanConfig.from_section(section(**data))
+
+
+def test_status_not_required_gives_no_reports(buses):
+    a, _ = buses
+    out = CanOutput(a, esc_map=[0, 1], require_status=False)
+    out.send(0.0, [0.5, 0.5], armed=True)
+    assert out.reports(10.0) is None          # never heard, yet nothing is declared silent
+    assert CanOutput(a, esc_map=[0, 1]).reports(10.0)[0].last_seen_s is None

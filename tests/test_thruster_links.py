@@ -3,6 +3,7 @@ SITL's simulated DroneCAN ESCs and thruster board, and the autopilot's CAN and s
 (docs/sitl_protocol.md, "Thrusters on a bus"). No assertion is on the wall clock."""
 from __future__ import annotations
 
+import json
 import signal
 import time
 
@@ -228,3 +229,26 @@ def test_autopilot_zeroes_the_escs_when_it_stops(procs, tmp_path):
         sim.popen.send_signal(signal.SIGINT)
         sim.wait(15)
     assert sim.sitl_done()["thrusters"] == "can"
+
+
+def test_reversed_motor_parameter_flips_that_thruster_only(procs, tmp_path):
+    """MOT_1_DIRECTION = -1 (ArduSub's reversal, persisted as a GCS would have set it): the
+    first thruster's command leaves the autopilot with the sign opposite to its allocated
+    thrust, the others unchanged."""
+    from autopilot.mavlink.params import PERSIST_FORMAT, PERSIST_VERSION
+    state = tmp_path / "state"
+    state.mkdir()
+    (state / "params-sitl.json").write_text(json.dumps(
+        {"format": PERSIST_FORMAT, "version": PERSIST_VERSION,
+         "params": {"MOT_1_DIRECTION": -1}}))
+    log_dir = tmp_path / "rev"
+    run_launcher(procs, log_dir, "--scenario", "helix", "--duration", "3", "--state", state)
+    with np.load(log_dir / "autopilot.npz") as f:
+        ap = {str(c): f["data"][:, i] for i, c in enumerate(f["columns"])}
+    with np.load(log_dir / "sitl.npz") as f:
+        sim = {str(c): f["data"][:, i] for i, c in enumerate(f["columns"])}
+    pushed = np.abs(ap["f0"]) > 1.0
+    assert pushed.sum() > 50
+    assert np.all(np.sign(sim["cmd0"][pushed]) == -np.sign(ap["f0"][pushed]))
+    pushed1 = np.abs(ap["f1"]) > 1.0
+    assert np.all(np.sign(sim["cmd1"][pushed1]) == np.sign(ap["f1"][pushed1]))

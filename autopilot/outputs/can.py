@@ -53,7 +53,8 @@ class CanOutput:
     def __init__(self, bus: can.BusABC, node_id: int = 10, esc_map: Sequence[int] | None = None,
                  direction: Sequence[int] | None = None, scale: Sequence[float] | None = None,
                  *, n_thrusters: int | None = None, max_new_errors: int = 1,
-                 error_limit: int | None = None, send_timeout_s: float = 0.005):
+                 error_limit: int | None = None, send_timeout_s: float = 0.005,
+                 require_status: bool = True):
         if esc_map is None:
             if n_thrusters is None:
                 raise ValueError("give esc_map or n_thrusters")
@@ -79,6 +80,7 @@ class CanOutput:
         self.max_new_errors = max_new_errors
         self.error_limit = error_limit
         self.send_timeout_s = send_timeout_s
+        self.require_status = require_status
 
         self.raw_tid = 0
         self.status_tid = 0
@@ -121,8 +123,11 @@ class CanOutput:
         """Transfer id of the last RawCommand sent (what a lockstep echo names)."""
         return (self.raw_tid - 1) & 0x1F
 
-    def reports(self, now_s: float) -> list[ThrusterReport]:
-        """Per thruster (frame order): what its ESC's Status last said, in the thruster's sense."""
+    def reports(self, now_s: float) -> list[ThrusterReport] | None:
+        """Per thruster (frame order): what its ESC's Status last said, in the thruster's sense;
+        None when the Status is not required (no health verdicts, no ESC telemetry)."""
+        if not self.require_status:
+            return None
         faulted = set(self.faulted_escs())
         out = []
         for i, esc in enumerate(self.esc_map):
@@ -234,6 +239,13 @@ class CanOutput:
                 return
 
 
+def _boolean(section: Section, key: str, default: bool) -> bool:
+    value = section.raw(key, default)
+    if not isinstance(value, bool):
+        raise section.fail(key, f"must be true or false, got {value!r}")
+    return value
+
+
 # python-can backends a vehicle or a bench uses (udp_multicast is left out on purpose: it
 # sends to a multicast group, off this machine's loopback).
 _INTERFACES = ("socketcan", "virtual", "slcan", "pcan", "kvaser", "vector", "gs_usb", "serial",
@@ -253,13 +265,15 @@ class CanConfig:
     port: int = 29536                # socketcand only
     status_timeout_s: float = 0.5
     max_new_errors: int = 1
+    require_status: bool = True      # False: ESCs without telemetry (or none, on a bench bus)
 
     @classmethod
     def from_section(cls, section: Section, n_thrusters: int | None = None) -> "CanConfig":
         """Keys: interface, channel, bitrate, node_id, esc_map (required unless ``n_thrusters``
         is given: then 0..n-1), direction (+1/-1 each, default all +1), scale (> 0 each or one
         number for all, default 1); host and port (socketcand), status_timeout_s,
-        max_new_errors."""
+        max_new_errors, require_status (false: the ESCs' Status is not used, so no thruster is
+        ever taken out and no ESC telemetry is sent: ESCs without telemetry, a bench bus)."""
         interface = section.string("interface", "socketcan", choices=_INTERFACES)
         channel = section.raw("channel", "can0")
         if isinstance(channel, bool) or not isinstance(channel, (str, int)):
@@ -296,7 +310,8 @@ class CanConfig:
         return cls(interface, str(channel), bitrate, node_id, tuple(esc_map),
                    tuple(int(d) for d in direction), tuple(scale), host, port,
                    section.number("status_timeout_s", 0.5, positive=True),
-                   section.integer("max_new_errors", 1, minimum=1))
+                   section.integer("max_new_errors", 1, minimum=1),
+                   _boolean(section, "require_status", True))
 
     def open_bus(self) -> can.BusABC:
         """The configured python-can bus (raises can.CanError / OSError if it cannot open)."""
@@ -315,4 +330,5 @@ class CanConfig:
 
     def make_output(self, bus: can.BusABC, **kwargs) -> CanOutput:
         kwargs.setdefault("max_new_errors", self.max_new_errors)
+        kwargs.setdefault("require_status", self.require_status)
         return CanOutput(bus, self.node_id, self.esc_map, self.direction, self.scale, **kwargs)

@@ -22,8 +22,9 @@ output:
   esc_map: [0, 1, 2, 3, 4, 5]
   direction: [1, 1, 1, 1, 1, 1]
   scale: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
-  status_timeout_s: 0.5       # no ESC answers on vcan0: expect "silent" warnings
+  status_timeout_s: 0.5
   max_new_errors: 1
+  require_status: false       # no ESC answers on vcan0: do not take the thrusters out
 gcs:
   bind: 0.0.0.0:14555
   peers: [192.168.2.1:14550]

@@ -14,3 +14,4 @@ direction: [1, 1, 1, 1, 1, 1]
 scale: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # < 1 limits a thruster's command
 status_timeout_s: 0.5         # an ESC with no esc.Status for this long is declared silent
 max_new_errors: 1             # an ESC whose error_count rises by this much is declared faulted
+require_status: true          # false for ESCs that send no esc.Status: they are never taken out
