@@ -239,7 +239,7 @@ class Runtime:
             self.pipeline.allocator.set_healthy(self.health.healthy)
             names = self.health.names
             self.vehicle.thrusters_out = ", ".join(
-                f"{i} ({names[i]}) {state}" for i, state in enumerate(self.health.states)
+                f"{i + 1} ({names[i]}) {state}" for i, state in enumerate(self.health.states)
                 if state != "ok")
         return out
 

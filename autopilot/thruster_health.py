@@ -56,8 +56,10 @@ class HealthEvent:
 
 
 def event_text(thruster: int, name: str | None, what: str) -> str:
-    """``"Thruster 3 (rear_left) <what>"``, the name shortened (or dropped) to fit 50 bytes."""
-    label = f"Thruster {thruster}"
+    """``"Thruster 4 (rear_left) <what>"`` for index 3: numbered from 1 as ArduSub's motors
+    (MOT_4_DIRECTION) and QGroundControl's Motors page; the name shortened (or dropped) to
+    fit 50 bytes."""
+    label = f"Thruster {thruster + 1}"
     plain = f"{label} {what}"
     if not name:
         return plain

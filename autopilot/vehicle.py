@@ -163,7 +163,7 @@ class Vehicle:
         self.failsafe_depth = False
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
-        self.thrusters_out = ""        # e.g. "0 (front_right) silent": set by the ESC monitor
+        self.thrusters_out = ""        # e.g. "1 (front_right) silent": set by the ESC monitor
 
     # ------------------------------------------------------------------ settings, state
     @property

@@ -255,7 +255,8 @@ class Lockstep:
         while self.faults and self.faults[0].at_s <= t + 1e-9:
             f = self.faults.pop(0)
             self.port.fail(f.thruster, f.kind)
-            log(f"t = {t:.3f} s: thruster {f.thruster} ESC {f.kind}")
+            name = self.world.thrusters.frame.thrusters[f.thruster].name
+            log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) ESC {f.kind}")
 
     def run(self) -> int:
         world = self.world

@@ -43,13 +43,13 @@ def test_no_feedback_stays_healthy(health):
 def test_silent_then_back(health):
     health.update(0.0, reports(0.0))
     events = health.update(1.0, reports(1.0, silent={3}))
-    assert events == [HealthEvent(3, SILENT, "Thruster 3 (rear_left) ESC silent: re-allocating",
+    assert events == [HealthEvent(3, SILENT, "Thruster 4 (rear_left) ESC silent: re-allocating",
                                   MAV_SEVERITY_CRITICAL)]
     assert health.changed and health.healthy == (True, True, True, False, True, True)
     assert health.update(1.1, reports(1.1, silent={3})) == [] and not health.changed
     events = health.update(1.2, reports(1.2))
     assert [(e.thruster, e.state, e.text, e.severity) for e in events] == [
-        (3, OK, "Thruster 3 (rear_left) ESC back", MAV_SEVERITY_NOTICE)]
+        (3, OK, "Thruster 4 (rear_left) ESC back", MAV_SEVERITY_NOTICE)]
     assert health.changed and health.all_healthy
 
 
@@ -73,7 +73,7 @@ def test_never_heard_counts_from_the_first_update(health):
 def test_fault_latches_until_reset(health):
     health.update(0.0, reports(0.0))
     events = health.update(0.1, reports(0.1, faulted={1}))
-    assert events == [HealthEvent(1, FAULTED, "Thruster 1 (front_left) ESC fault",
+    assert events == [HealthEvent(1, FAULTED, "Thruster 2 (front_left) ESC fault",
                                   MAV_SEVERITY_CRITICAL)]
     assert health.changed and not health.healthy[1]
     for t in (0.2, 5.0, 60.0):                               # report clear: still out
@@ -122,10 +122,10 @@ def test_texts_fit_a_statustext():
     events += long.update(1.0, [ThrusterReport(0, 1.0, faulted=True), ThrusterReport(1, None)])
     texts = [e.text for e in events]
     assert len(texts) == 2 and all(len(t.encode()) <= 50 for t in texts)
-    assert texts[0].startswith("Thruster 0 (aaa") and texts[0].endswith(") ESC fault")
+    assert texts[0].startswith("Thruster 1 (aaa") and texts[0].endswith(") ESC fault")
     assert texts[1].endswith("ESC silent: re-allocating")
-    assert event_text(7, None, "ESC back") == "Thruster 7 ESC back"
-    assert event_text(7, "x" * 100, "y" * 45) == "Thruster 7 " + "y" * 45   # no room: no name
+    assert event_text(7, None, "ESC back") == "Thruster 8 ESC back"
+    assert event_text(7, "x" * 100, "y" * 45) == "Thruster 8 " + "y" * 45   # no room: no name
     unnamed = ThrusterHealth(1)
     unnamed.update(0.0, [ThrusterReport(0, 0.0, faulted=True)])
     assert unnamed.update(0.0, []) == []
@@ -150,7 +150,7 @@ def test_allocator_takes_the_mask():
     alloc = Allocator(frame)
     health.update(0.0, reports(0.0))
     events = health.update(1.0, reports(1.0, silent={names.index("rear_left")}))
-    assert health.changed and events[0].text.startswith("Thruster 3 (rear_left)")
+    assert health.changed and events[0].text.startswith("Thruster 4 (rear_left)")
     alloc.set_healthy(health.healthy)
     out = alloc.allocate((40.0, 0.0, 0.0, 0.0))
     assert not out.saturated

@@ -178,7 +178,7 @@ def test_esc_loss_is_reported_and_allocated_around(procs, tmp_path):
     log_dir = tmp_path / "loss"
     _, res, proc = run_launcher(procs, log_dir, "--scenario", "helix_esc_loss", "--duration",
                                 "35", "--thrusters", "can", timeout=180)
-    assert "Thruster 0 (front_right) ESC silent" in proc.stderr()
+    assert "Thruster 1 (front_right) ESC silent" in proc.stderr()
     with np.load(log_dir / "autopilot.npz") as f:
         cols = [str(c) for c in f["columns"]]
         data = f["data"]

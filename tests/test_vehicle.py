@@ -51,9 +51,9 @@ def test_arming_needs_position_for_auto_but_not_for_manual():
 def test_arming_refused_while_a_thruster_is_out():
     v = Vehicle()
     v.update(0.0, est(), None)
-    v.thrusters_out = "0 (front_right) silent"
+    v.thrusters_out = "1 (front_right) silent"
     ok, reason = v.arm(0.0)
-    assert not ok and reason == "Arm: thruster 0 (front_right) silent"
+    assert not ok and reason == "Arm: thruster 1 (front_right) silent"
     v.thrusters_out = ""
     assert v.arm(0.0).ok
 
