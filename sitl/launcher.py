@@ -110,7 +110,7 @@ def launch(args) -> dict:
     speedup = args.speedup or scenario.speedup
     sim_cmd = [py, "-m", "sitl.main", "--scenario", args.scenario, "--port", str(args.port),
                "--speedup", speedup, "--log", str(log_dir), "--give-up", str(args.give_up),
-               "--thrusters", args.thrusters]
+               "--thrusters", args.thrusters, "--can-port", str(args.can_port)]
     if args.duration:
         sim_cmd += ["--duration", str(args.duration)]
     sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, text=True, start_new_session=True)
@@ -142,6 +142,11 @@ def launch(args) -> dict:
         ap = subprocess.Popen(ap_cmd, start_new_session=True)
         procs.append(ap)
         say(f"simulator on tcp 127.0.0.1:{port}, autopilot pid {ap.pid}; {GCS_HELP}")
+        if thrusters == "can":
+            say(f"thrusters on a CAN bus at {bus} (socketcand): watch it with "
+                f"rov-can-monitor --interface socketcand --port {bus.rpartition(':')[2]}")
+        elif thrusters == "serial":
+            say(f"thrusters on a serial board at {bus}")
         wall0 = time.monotonic()
         while sim.poll() is None and not interrupted:
             if ap.poll() is not None and ap.returncode not in (0, None):
@@ -205,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "
                          "127.0.0.1), serial (a thruster board on a pty)")
+    ap.add_argument("--can-port", type=int, default=0,
+                    help="TCP port of the simulated CAN bus (0: a free one)")
     ap.add_argument("--give-up", type=float, default=30.0,
                     help="the SITL exits after this long without an autopilot")
     args = ap.parse_args(argv)

@@ -4,9 +4,12 @@ from __future__ import annotations
 import itertools
 import math
 import re
+import uuid
 
 import can
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from autopilot.outputs import dronecan_codec as codec
 from autopilot.outputs.can import CanConfig, CanOutput
@@ -253,3 +256,60 @@ def test_status_not_required_gives_no_reports(buses):
     out.send(0.0, [0.5, 0.5], armed=True)
     assert out.reports(10.0) is None          # never heard, yet nothing is declared silent
     assert CanOutput(a, esc_map=[0, 1]).reports(10.0)[0].last_seen_s is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 0x1FFFFFFF), st.binary(min_size=0, max_size=8),
+                          st.booleans()), max_size=40))
+def test_hostile_bus_traffic_never_raises(frames):
+    """Random frames (any id, any tail byte, standard or extended) are dropped or counted;
+    the ESC table holds only what decoded, and sending still works."""
+    channel = f"hostile-{uuid.uuid4().hex}"
+    a, b = can.Bus(interface="virtual", channel=channel), can.Bus(interface="virtual", channel=channel)
+    try:
+        out = CanOutput(a, esc_map=[0, 1, 2, 3, 4, 5])
+        for ident, data, ext in frames:
+            b.send(can.Message(arbitration_id=ident if ext else ident & 0x7FF, data=data,
+                               is_extended_id=ext))
+        out.poll(1.0)
+        assert all(0 <= k < 256 for k in out.escs)
+        out.send(1.0, [0.1] * 6, armed=True)
+        assert out.tx_errors == 0
+        reports = out.reports(1.0)
+        assert len(reports) == 6
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_bus_server_gone_does_not_stop_the_loop():
+    """A socketcand server that went away: sends are counted as errors, polls read nothing."""
+    import socket
+    import threading
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+    port = srv.getsockname()[1]
+
+    def serve():
+        conn, _ = srv.accept()
+        conn.sendall(b"< hi >")
+        conn.recv(64)
+        conn.sendall(b"< ok >")
+        conn.recv(64)
+        conn.sendall(b"< ok >")
+        conn.close()                                   # then the server dies
+    th = threading.Thread(target=serve)
+    th.start()
+    bus = CanConfig(interface="socketcand", channel="can0", port=port).open_bus()
+    th.join()
+    srv.close()
+    try:
+        out = CanOutput(bus, esc_map=[0, 1])
+        for k in range(20):
+            out.send(k * 0.005, [0.2, 0.2], armed=True)
+            out.poll(k * 0.005)
+        assert out.tx_errors > 0
+        out.stop()
+    finally:
+        bus.shutdown()

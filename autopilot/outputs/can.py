@@ -158,7 +158,7 @@ class CanOutput:
         for _ in range(max_frames):
             try:
                 msg = self.bus.recv(timeout=0)
-            except can.CanError:
+            except (can.CanError, OSError):     # bus gone or down: the status goes stale
                 break
             if msg is None:
                 break
@@ -232,9 +232,10 @@ class CanOutput:
             try:
                 self.bus.send(msg, timeout=self.send_timeout_s)
                 self.tx_frames += 1
-            except can.CanError:
-                # a full TX queue or bus-off must not stop the control loop; counted, and the
-                # next cycle's command supersedes this one
+            except (can.CanError, OSError):
+                # a full TX queue, bus-off or a bus server gone (socketcand raises the socket's
+                # OSError) must not stop the control loop; counted, and the next cycle's
+                # command supersedes this one
                 self.tx_errors += 1
                 return
 
