@@ -116,6 +116,12 @@ class Section:
             raise self.fail(key, f"must be one of {', '.join(choices)}, got {value!r}")
         return value
 
+    def boolean(self, key: str, default: Any = ...) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.fail(key, f"must be true or false, got {value!r}")
+        return value
+
     def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):

@@ -151,7 +151,7 @@ class SensorConfig:
         IMU rate (the SITL ties it to the control rate), in the ideal suite too."""
         if imu_rate_hz is not None and not imu_rate_hz > 0.0:
             raise ValueError(f"imu_rate_hz override must be > 0, got {imu_rate_hz}")
-        ideal = _flag(sec, "ideal", False)
+        ideal = sec.boolean("ideal", False)
         if ideal:
             _only(sec, ("ideal", "environment"), "in an ideal suite")
             return _ideal_config(_environment(sec.section("environment")), imu_rate_hz)
@@ -171,13 +171,6 @@ def _only(sec: Section, keys: tuple[str, ...], where: str = "") -> None:
         if key not in keys:
             raise sec.fail(key, f"is not a sensor setting{' ' + where if where else ''} "
                                 f"(known: {', '.join(keys)})")
-
-
-def _flag(sec: Section, key: str, default=...) -> bool:
-    value = sec.raw(key, default)
-    if not isinstance(value, bool):
-        raise sec.fail(key, f"must be true or false, got {value!r}")
-    return value
 
 
 def _rate(sec: Section) -> float:
@@ -227,14 +220,14 @@ def _depth(sec: Section) -> DepthConfig:
 def _gps(sec: Section) -> FixConfig:
     _only(sec, ("enabled", "rate_hz", "sigma_m", "surface_depth_m", "at_depth"))
     surface = sec.number("surface_depth_m", minimum=0.0)
-    return FixConfig(enabled=_flag(sec, "enabled"), rate_hz=_rate(sec),
+    return FixConfig(enabled=sec.boolean("enabled"), rate_hz=_rate(sec),
                      sigma_m=sec.number("sigma_m", minimum=0.0),
-                     surface_depth_m=None if _flag(sec, "at_depth") else surface)
+                     surface_depth_m=None if sec.boolean("at_depth") else surface)
 
 
 def _usbl(sec: Section) -> FixConfig:
     _only(sec, ("enabled", "rate_hz", "sigma_m"))
-    return FixConfig(enabled=_flag(sec, "enabled"), rate_hz=_rate(sec),
+    return FixConfig(enabled=sec.boolean("enabled"), rate_hz=_rate(sec),
                      sigma_m=sec.number("sigma_m", minimum=0.0))
 
 
@@ -247,7 +240,7 @@ def _dvl_track(sec: Section, bottom: bool) -> DvlTrackConfig:
         "seabed_depth_m") else None
     if (altitude is None) != (seabed is None):
         raise sec.fail("max_altitude_m", "and seabed_depth_m go together: set both or neither")
-    return DvlTrackConfig(enabled=_flag(sec, "enabled"), rate_hz=_rate(sec),
+    return DvlTrackConfig(enabled=sec.boolean("enabled"), rate_hz=_rate(sec),
                           sigma_mps=sec.number("sigma_mps", minimum=0.0),
                           max_altitude_m=altitude, seabed_depth_m=seabed)
 

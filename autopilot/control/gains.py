@@ -68,10 +68,8 @@ def _dsmc(sec: Section) -> DSMCGains:
 
 
 def _observer(sec: Section) -> ObserverGains:
-    start = sec.raw("zero_omega_start", False)
-    if not isinstance(start, bool):
-        raise sec.fail("zero_omega_start", f"must be true or false, got {start!r}")
-    return ObserverGains(alpha=sec.number("alpha", positive=True), zero_omega_start=start)
+    return ObserverGains(alpha=sec.number("alpha", positive=True),
+                         zero_omega_start=sec.boolean("zero_omega_start", False))
 
 
 def _pid(sec: Section) -> PIDGains:

@@ -582,9 +582,7 @@ def _setting(parent: Section, name: str) -> Param:
         if sec.has("values"):
             raise sec.fail("values", "is only for INT32 settings")
         values = None
-    reboot = sec.raw("reboot_required", False)
-    if not isinstance(reboot, bool):
-        raise sec.fail("reboot_required", f"must be true or false, got {reboot!r}")
+    reboot = sec.boolean("reboot_required", False)
     try:
         return Param(name, default, PARAM_TYPES[kind], lo, hi, sec.string("description"),
                      sec.string("units", ""), values, reboot)

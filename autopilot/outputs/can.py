@@ -240,13 +240,6 @@ class CanOutput:
                 return
 
 
-def _boolean(section: Section, key: str, default: bool) -> bool:
-    value = section.raw(key, default)
-    if not isinstance(value, bool):
-        raise section.fail(key, f"must be true or false, got {value!r}")
-    return value
-
-
 # python-can backends a vehicle or a bench uses (udp_multicast is left out on purpose: it
 # sends to a multicast group, off this machine's loopback).
 _INTERFACES = ("socketcan", "virtual", "slcan", "pcan", "kvaser", "vector", "gs_usb", "serial",
@@ -312,7 +305,7 @@ class CanConfig:
                    tuple(int(d) for d in direction), tuple(scale), host, port,
                    section.number("status_timeout_s", 0.5, positive=True),
                    section.integer("max_new_errors", 1, minimum=1),
-                   _boolean(section, "require_status", True))
+                   section.boolean("require_status", True))
 
     def open_bus(self) -> can.BusABC:
         """The configured python-can bus (raises can.CanError / OSError if it cannot open)."""
