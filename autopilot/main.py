@@ -51,7 +51,7 @@ def settings_from_scenario(name: str, controller: str | None = None) -> Settings
         estimator=cfg.string("estimator", "passthrough" if sensors == "ideal" else "ekf",
                              choices=("ekf", "passthrough")),
         home_lat_deg=home.number("lat_deg", 0.0), home_lon_deg=home.number("lon_deg", 0.0),
-        start_armed=bool(cfg.raw("start_armed", reference != "none")))
+        start_armed=cfg.boolean("start_armed", reference != "none"))
 
 
 def _address(text: str) -> tuple[str, int]:

@@ -1,4 +1,4 @@
-"""A CAN bus across processes on 127.0.0.1: a small socketcand server (``rov-can-hub``).
+"""A CAN bus across processes on 127.0.0.1: a small socketcand server (`python -m sitl.can_hub`).
 
 This machine's kernel has no ``vcan`` module, so SocketCAN cannot carry frames between the
 autopilot and the simulated ESCs. socketcand (github.com/linux-can/socketcand) is the
@@ -84,7 +84,6 @@ class SocketcandHub:
         self.local = can.Bus(interface="virtual", channel=self.local_channel)
         self.clients: list[_Client] = []
         self.frames_in = 0            # from TCP clients
-        self.frames_local = 0         # from the in-process nodes
         self.malformed = 0
 
     def attach(self) -> can.BusABC:
@@ -117,7 +116,6 @@ class SocketcandHub:
             if msg is None:
                 return n
             self._broadcast(msg, None)
-            self.frames_local += 1
             n += 1
 
     def serve_forever(self) -> None:

@@ -135,7 +135,7 @@ def load_scenario(name: str) -> Scenario:
         hold_eta=cfg.vector("hold", 4) if cfg.has("hold") else None,  # type: ignore[arg-type]
         sensor_overrides=dict(cfg.section("sensor_overrides", {}).data),
         speedup=str(cfg.raw("speedup", "max")),
-        surface=bool(cfg.raw("surface", False)),
+        surface=cfg.boolean("surface", False),
         thruster_faults=_faults(cfg),
         battery=BatteryConfig.from_section(cfg.section("battery", {})),
     )

@@ -22,12 +22,12 @@ import time
 from typing import Sequence
 
 from autopilot.outputs.can import CanConfig
+from autopilot.outputs.hil import FLAG_EXTERNAL
 from sitl.battery import Battery, BatteryConfig, thruster_current_a
 from sitl.can_hub import SocketcandHub
 from sitl.esc_nodes import EscBus
 from sitl.thruster_board import SimThrusterBoard, open_pty
 
-FLAG_EXTERNAL = 2                # HIL_ACTUATOR_CONTROLS.flags bit 1: commands on the thruster bus
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
 THRUSTER_TYPES = ("hil", "can", "serial")
 

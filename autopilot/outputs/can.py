@@ -90,7 +90,6 @@ class CanOutput:
         self.health = codec.HEALTH_OK
         self.last_raw: list[int] = [0] * self.n_escs
         self.tx_errors = 0
-        self.tx_frames = 0
         self.reassembler = codec.Reassembler()
         self.escs: dict[int, EscStatus] = {}
         self.nodes: dict[int, NodeInfo] = {}
@@ -109,7 +108,7 @@ class CanOutput:
         self._clock(time_s)
         esc = self.esc_commands(commands, armed)
         self.last_raw = [codec.command_to_raw(c) for c in esc]
-        self._transmit(codec.encode_raw_command(esc, self.node_id, self.raw_tid))
+        self._transmit(codec.encode_raw_values(self.last_raw, self.node_id, self.raw_tid))
         self.raw_tid = (self.raw_tid + 1) & 0x1F
         if self.last_node_status_s is None or time_s - self.last_node_status_s >= NODE_STATUS_PERIOD_S \
                 or time_s < self.last_node_status_s:
@@ -231,7 +230,6 @@ class CanOutput:
         for msg in frames:
             try:
                 self.bus.send(msg, timeout=self.send_timeout_s)
-                self.tx_frames += 1
             except (can.CanError, OSError):
                 # a full TX queue, bus-off or a bus server gone (socketcand raises the socket's
                 # OSError) must not stop the control loop; counted, and the next cycle's

@@ -74,12 +74,19 @@ def command_to_raw(value: float) -> int:
 def encode_raw_command(commands: Sequence[float], node_id: int, transfer_id: int,
                        priority: int = PRIORITY_HIGH) -> list[can.Message]:
     """One RawCommand transfer; ``commands[k]`` (normalised -1..1) is ESC index k."""
-    if len(commands) > RAW_COMMAND_MAX_ESCS:
-        raise ValueError(f"RawCommand carries at most {RAW_COMMAND_MAX_ESCS} ESCs, got {len(commands)}")
-    if not len(commands):
+    return encode_raw_values([command_to_raw(c) for c in commands], node_id, transfer_id,
+                             priority)
+
+
+def encode_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
+                      priority: int = PRIORITY_HIGH) -> list[can.Message]:
+    """One RawCommand transfer of values already scaled to -8191..8191 (``command_to_raw``)."""
+    if len(raw) > RAW_COMMAND_MAX_ESCS:
+        raise ValueError(f"RawCommand carries at most {RAW_COMMAND_MAX_ESCS} ESCs, got {len(raw)}")
+    if not len(raw):
         # an empty array would pack to zero bytes, which Transfer treats as "no payload"
         raise ValueError("RawCommand needs at least one ESC")
-    msg = _uavcan.equipment.esc.RawCommand(cmd=[command_to_raw(c) for c in commands])
+    msg = _uavcan.equipment.esc.RawCommand(cmd=list(raw))
     return _to_messages(msg, node_id, transfer_id, priority)
 
 
