@@ -13,25 +13,15 @@ autopilot started by hand on the bench fails to open it instead of stealing half
 """
 from __future__ import annotations
 
-import os
 import time
 
 import serial
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-
-from autopilot.mavlink.sim_link import AUTOPILOT_COMPID, AUTOPILOT_SYSID  # noqa: E402
+from autopilot.mavlink.sim_link import new_parser, parse
 
 DEFAULT_BAUDRATE = 921600
 RETRY_S = 0.1             # between attempts to open a port that is not there (yet)
 READ_CHUNK = 65536
-
-
-def _codec() -> mavlink.MAVLink:
-    mav = mavlink.MAVLink(None, AUTOPILOT_SYSID, AUTOPILOT_COMPID)
-    mav.robust_parsing = True       # line noise becomes BAD_DATA, counted, never an exception
-    return mav
 
 
 class SerialSensorLink:
@@ -41,7 +31,7 @@ class SerialSensorLink:
         self.device = device
         self.baudrate = baudrate
         self.port: serial.SerialBase | None = None
-        self.mav = _codec()
+        self.mav = new_parser()
         self.bad_bytes = 0
         self.last_error: str | None = None   # why the port failed to open or went away
 
@@ -60,7 +50,7 @@ class SerialSensorLink:
         while True:
             try:
                 self.port = self._open()
-                self.mav = _codec()
+                self.mav = new_parser()
                 self.last_error = None
                 return True
             except OSError as exc:             # SerialException is an OSError
@@ -100,10 +90,9 @@ class SerialSensorLink:
             return None
         if not data:
             return []
-        msgs = self.mav.parse_buffer(data) or []
-        bad = [m for m in msgs if m.get_type() == "BAD_DATA"]
-        self.bad_bytes += sum(len(m.get_msgbuf()) for m in bad)
-        return [m for m in msgs if m.get_type() != "BAD_DATA"]
+        good, bad = parse(self.mav, data)
+        self.bad_bytes += bad
+        return good
 
     def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
         """Writes nothing: the sensor board does not want HIL_ACTUATOR_CONTROLS echoes.

@@ -15,12 +15,27 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 AUTOPILOT_SYSID, AUTOPILOT_COMPID = 1, 1
 
 
+def new_parser() -> mavlink.MAVLink:
+    """The autopilot's codec for a sensor link, fresh for each connection (a half message from
+    before a loss must not swallow the first good one)."""
+    mav = mavlink.MAVLink(None, AUTOPILOT_SYSID, AUTOPILOT_COMPID)
+    mav.robust_parsing = True       # line noise becomes BAD_DATA, counted, never an exception
+    return mav
+
+
+def parse(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
+    """The good messages in ``data`` and the number of bytes that did not parse."""
+    msgs = mav.parse_buffer(data) or []
+    good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+    bad = sum(len(m.get_msgbuf()) for m in msgs if m.get_type() == "BAD_DATA")
+    return good, bad
+
+
 class SimLink:
     def __init__(self, host: str = "127.0.0.1", port: int = 4560):
         self.addr = (host, port)
         self.sock: socket.socket | None = None
-        self.mav = mavlink.MAVLink(None, AUTOPILOT_SYSID, AUTOPILOT_COMPID)
-        self.mav.robust_parsing = True
+        self.mav = new_parser()
         self.bad_bytes = 0
 
     def connect(self, timeout_s: float) -> bool:
@@ -37,8 +52,7 @@ class SimLink:
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 sock.settimeout(None)
                 self.sock = sock
-                self.mav = mavlink.MAVLink(None, AUTOPILOT_SYSID, AUTOPILOT_COMPID)
-                self.mav.robust_parsing = True
+                self.mav = new_parser()
                 return True
             except OSError:
                 if time.monotonic() >= deadline:
@@ -69,9 +83,8 @@ class SimLink:
         if not data:
             self.close()
             return None
-        msgs = self.mav.parse_buffer(data) or []
-        good = [m for m in msgs if m.get_type() != "BAD_DATA"]
-        self.bad_bytes += sum(len(m.get_msgbuf()) for m in msgs if m.get_type() == "BAD_DATA")
+        good, bad = parse(self.mav, data)
+        self.bad_bytes += bad
         return good
 
     def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
