@@ -54,6 +54,32 @@ class Periodic:
         return True
 
 
+class Watchdog:
+    """The thruster end's command timeout on the caller's clock: ``expired(now_s)`` once more
+    than ``timeout_s`` has passed since the last ``feed``, until the next one; never before the
+    first feed (it guards a command stream, not the boot). ``trips`` counts each silence once."""
+
+    def __init__(self, timeout_s: float):
+        self.timeout_s = timeout_s
+        self.fed_s: float | None = None
+        self.tripped = False
+        self.trips = 0
+
+    def feed(self, now_s: float) -> None:
+        self.fed_s = now_s
+        self.tripped = False
+
+    def reset(self) -> None:
+        """Back to never fed (a node that reboots)."""
+        self.fed_s, self.tripped = None, False
+
+    def expired(self, now_s: float) -> bool:
+        if not self.tripped and self.fed_s is not None and now_s - self.fed_s > self.timeout_s:
+            self.tripped = True
+            self.trips += 1
+        return self.tripped
+
+
 class SimEsc:
     """One ESC: the last RawCommand value, held for ``watchdog_s``, and its failure state."""
 
@@ -62,14 +88,15 @@ class SimEsc:
             raise ValueError(f"node_id must be 1..127, got {node_id}")
         self.esc_index = int(esc_index)
         self.node_id = int(node_id)
-        self.watchdog_s = watchdog_s
+        self.watchdog = Watchdog(watchdog_s)
         self.failure: str | None = None
         self.error_count = 0           # as sent in Status: cumulative, like a real ESC's
-        self.watchdog_trips = 0
         self.commands_taken = 0
         self._command = 0.0            # normalised, -1..1
-        self._command_s: float | None = None
-        self._tripped = False
+
+    @property
+    def watchdog_trips(self) -> int:
+        return self.watchdog.trips
 
     @property
     def silent(self) -> bool:
@@ -84,19 +111,13 @@ class SimEsc:
         if self.silent:
             return
         self._command = min(1.0, max(-1.0, raw / codec.RAW_COMMAND_MAX))
-        self._command_s = now_s
-        self._tripped = False
+        self.watchdog.feed(now_s)
         self.commands_taken += 1
 
     def output(self, now_s: float) -> float:
         """The command (-1..1) the ESC drives at ``now_s``: 0 if never commanded, if the last
         command is older than ``watchdog_s`` (one trip counted per silence), or if failed."""
-        if self.silent or self._command_s is None:
-            return 0.0
-        if now_s - self._command_s > self.watchdog_s:
-            if not self._tripped:
-                self._tripped = True
-                self.watchdog_trips += 1
+        if self.silent or self.watchdog.expired(now_s):      # never commanded: 0 already
             return 0.0
         return 0.0 if self.faulted else self._command
 
@@ -106,7 +127,8 @@ class SimEsc:
         command, as on a reboot."""
         check_failure(kind)
         if kind == "silent":
-            self._command, self._command_s, self._tripped = 0.0, None, False
+            self._command = 0.0
+            self.watchdog.reset()
         self.failure = kind
 
     def next_error_count(self) -> int:

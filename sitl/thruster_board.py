@@ -18,7 +18,7 @@ import tty
 from typing import Sequence
 
 from autopilot.outputs import serial_link as sl
-from sitl.esc_nodes import Periodic, check_failure
+from sitl.esc_nodes import Periodic, Watchdog, check_failure
 
 _READ_CHUNK = 4096
 _NOTHING_TO_READ = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EIO)
@@ -63,21 +63,18 @@ class SimThrusterBoard:
             raise ValueError(f"status_rate_hz must be > 0, got {status_rate_hz}")
         self.fd = fd
         self.n = n_thrusters
-        self.watchdog_s = watchdog_s
+        self.watchdog = Watchdog(watchdog_s)
         self.parser = sl.FrameParser()
         self.failures: list[str | None] = [None] * n_thrusters
         self.last_command_seq: int | None = None
         self.commands_applied = 0
         self.nacks_sent = 0
         self.status_sent = 0
-        self.watchdog_trips = 0
         self.write_errors = 0
         self.seq = 0                       # the board's own frame counter (STATUS and NACK)
         self._status_due = Periodic(1.0 / status_rate_hz)
         self._values = [0.0] * n_thrusters
         self._armed = False
-        self._command_s: float | None = None
-        self._tripped = False              # the watchdog holds the thrusters at zero
         self._trip_unreported = False      # a trip no STATUS has carried yet
 
     # -- reception ----------------------------------------------------------------------------
@@ -110,31 +107,32 @@ class SimThrusterBoard:
             return 0
         self._values = list(frame.commands)
         self._armed = frame.armed
-        self._command_s = now_s
-        self._tripped = False
+        self.watchdog.feed(now_s)
         self.last_command_seq = frame.seq
         self.commands_applied += 1
         return 1
 
     # -- outputs ------------------------------------------------------------------------------
     def _update_watchdog(self, now_s: float) -> None:
-        # no trip before the first COMMAND: the watchdog guards a command stream, not the boot
-        if self._command_s is None or self._tripped or now_s - self._command_s <= self.watchdog_s:
-            return
-        self._tripped = True
-        self._trip_unreported = True
-        self.watchdog_trips += 1
+        trips = self.watchdog.trips
+        self.watchdog.expired(now_s)
+        if self.watchdog.trips != trips:
+            self._trip_unreported = True
 
     @property
     def watchdog_tripped(self) -> bool:
         """Whether the watchdog holds the thrusters at zero (as of the last update)."""
-        return self._tripped
+        return self.watchdog.tripped
+
+    @property
+    def watchdog_trips(self) -> int:
+        return self.watchdog.trips
 
     def commands(self, now_s: float) -> list[float]:
         """What each thruster is driven with at ``now_s`` (-1..1): zeros when disarmed, never
         commanded or after ``watchdog_s`` without a valid COMMAND; 0 for a failed thruster."""
         self._update_watchdog(now_s)
-        if not self._armed or self._tripped or self._command_s is None:
+        if not self._armed or self.watchdog.tripped:          # never commanded: not armed
             return [0.0] * self.n
         return [0.0 if fail is not None else v for v, fail in zip(self._values, self.failures)]
 
@@ -165,7 +163,7 @@ class SimThrusterBoard:
             return False
         thrusters = [self._thruster_status(f, r, i, voltage_v, temperature_c)
                      for f, r, i in zip(self.failures, rpm, current_a)]
-        flags = sl.BOARD_FLAG_WATCHDOG if self._tripped or self._trip_unreported else 0
+        flags = sl.BOARD_FLAG_WATCHDOG if self.watchdog.tripped or self._trip_unreported else 0
         self._write(sl.encode_status(self.seq, thrusters, flags))
         self._trip_unreported = False
         self.status_sent += 1
