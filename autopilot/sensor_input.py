@@ -9,22 +9,14 @@ from __future__ import annotations
 import math
 
 from autopilot.geodesy import HomeFrame
+from autopilot.hydrostatics import depth_from_pressure
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
-
-# DESIGN 2: p = p_atm + rho g z
-P_ATM_PA = 101325.0
-RHO_WATER = 1025.0
-G = 9.81
 
 MAG_BITS = 0x1C0
 ABS_PRESSURE_BIT = 0x200
 MAV_FRAME_LOCAL_NED = 1
 MAV_FRAME_BODY_FRD = 12
 MAV_FRAME_LOCAL_FRD = 20
-
-
-def depth_from_pressure_pa(p_pa: float) -> float:
-    return (p_pa - P_ATM_PA) / (RHO_WATER * G)
 
 
 def _finite(*values: float) -> bool:
@@ -52,7 +44,7 @@ class SensorDecoder:
         out: list = [ImuSample(t, gyro, accel, mag)]
         if m.fields_updated & ABS_PRESSURE_BIT:
             if _finite(m.abs_pressure) and m.abs_pressure > 0:
-                out.append(DepthSample(t, depth_from_pressure_pa(m.abs_pressure * 100.0)))
+                out.append(DepthSample(t, depth_from_pressure(m.abs_pressure * 100.0)))
             else:
                 self.rejected += 1
         return out

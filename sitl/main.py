@@ -30,7 +30,8 @@ from sitl.environment import OceanCurrent
 from sitl.link import LockstepServer, SensorEncoder
 from sitl.plant import Plant
 from sitl.scenario import Scenario, load_scenario, merged
-from sitl.sensors import PressureSample, SensorSuite, Truth, depth_from_pressure
+from autopilot.hydrostatics import depth_from_pressure
+from sitl.sensors import PressureSample, SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
 from sitl.thruster_ports import THRUSTER_TYPES, CanPort, HilPort, SerialPort, echo_sequence
 from autopilot.messages import DvlVelocity, ImuSample, PositionFix

@@ -8,8 +8,8 @@ import yaml
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
 from config import CONFIG_DIR
 from config.loader import ConfigError, Section, open_config
-from sitl.sensors import (PressureSample, SensorSuite, Truth, depth_from_pressure,
-                          pressure_from_depth)
+from autopilot.hydrostatics import depth_from_pressure, pressure_from_depth
+from sitl.sensors import PressureSample, SensorSuite, Truth
 
 REALISTIC = CONFIG_DIR / "sensors" / "realistic.yaml"
 G = 9.81

@@ -56,6 +56,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
+from autopilot.hydrostatics import pressure_from_depth  # noqa: E402
 from autopilot.messages import Estimate, ThrusterReport  # noqa: E402
 from autopilot.vehicle import DEPTH_CONTROL, POSITION_CONTROL, Mode  # noqa: E402
 
@@ -71,11 +72,6 @@ DEFAULT_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                         | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                         | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                         | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
-
-# DESIGN 2: pressure to depth
-RHO_WATER = 1025.0
-G = 9.81
-P_ATM = 101325.0
 
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
@@ -628,7 +624,7 @@ class Telemetry:
             e = snap.estimate
             if e is None:
                 return None
-            p = P_ATM + RHO_WATER * G * e.state.eta[2]          # DESIGN 2
+            p = pressure_from_depth(e.state.eta[2])
         temp = _i(snap.temperature_c * 100, -32767, 32767) if snap.temperature_c is not None else 0
         return self.mav.scaled_pressure_encode(self._boot_ms(snap), p / 100.0, 0.0, temp)
 
