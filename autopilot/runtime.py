@@ -24,6 +24,7 @@ from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
+from autopilot.mavlink.sim_link import wait_readable
 from autopilot.mavlink.telemetry import HEARTBEAT, Snapshot
 from autopilot.model import load_frame, load_vehicle
 from autopilot.gcs_services import GcsServices
@@ -128,15 +129,6 @@ class RunLog:
                  + [f"f{i}" for i in range(n_thrusters)])
         data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(names))
         np.savez_compressed(path, data=data, columns=np.array(names))
-
-
-def _poll(fds: list, spin_s: float) -> list:
-    deadline = time.perf_counter() + spin_s
-    while time.perf_counter() < deadline:
-        ready = select.select(fds, [], [], 0.0)[0]
-        if ready:
-            return ready
-    return []
 
 
 class Runtime:
@@ -287,7 +279,7 @@ class Runtime:
                 log("sensor link up")
                 lost = False
             fds = [self.link] + ([self.gcs] if self.gcs is not None else [])
-            ready = _poll(fds, spin_s) or select.select(fds, [], [], 0.2)[0]
+            ready = wait_readable(fds, 0.2, spin_s)
             if self.gcs is not None:
                 self._serve_gcs()
             if self.link in ready:

@@ -42,9 +42,10 @@ def _load(path: Path) -> dict[str, np.ndarray]:
     return {c: data[:, i] for i, c in enumerate(cols)}
 
 
-def run_figures(log_dir: Path) -> dict:
-    """Join the SITL's truth with the autopilot's reference and estimate, tick by tick."""
-    truth, ap = _load(log_dir / "sitl.npz"), _load(log_dir / "autopilot.npz")
+def run_figures(log_dir: Path, truth: dict[str, np.ndarray]) -> dict:
+    """Join the SITL's truth (its loaded sitl.npz) with the autopilot's reference and
+    estimate, tick by tick."""
+    ap = _load(log_dir / "autopilot.npz")
     t_truth = np.round(truth["t"] * 1e6).astype(np.int64)
     t_ap = np.round(ap["t"] * 1e6).astype(np.int64)
     common, i_truth, i_ap = np.intersect1d(t_truth, t_ap, return_indices=True)
@@ -172,14 +173,14 @@ def launch(args) -> dict:
               "control_rate_hz": scenario.control_rate_hz, "sitl_exit": sim.returncode,
               "autopilot_exit": procs[-1].returncode, "log_dir": str(log_dir)}
     try:
-        figures = run_figures(log_dir)
+        truth = _load(log_dir / "sitl.npz")
+        figures = run_figures(log_dir, truth)
     except (OSError, KeyError, ValueError) as exc:
         raise RuntimeError(f"no usable logs in {log_dir}: {exc}") from exc
-    stats = _load(log_dir / "sitl.npz")
-    sim_time = float(stats["t"][-1] + 1.0 / scenario.control_rate_hz) if len(stats["t"]) else 0.0
+    sim_time = float(truth["t"][-1] + 1.0 / scenario.control_rate_hz) if len(truth["t"]) else 0.0
     result.update({"sim_time_s": sim_time, "wall_s": wall, "sitl": done,
                    "real_time_factor": sim_time / wall if wall > 0 else None,
-                   "steps": int(len(stats["t"]))})
+                   "steps": int(len(truth["t"]))})
     result.update(figures)
     if args.log is None:
         shutil.rmtree(log_dir, ignore_errors=True)

@@ -22,12 +22,12 @@ import math
 import os
 import select
 import socket
-import time
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
+from autopilot.mavlink.sim_link import wait_readable  # noqa: E402
 from autopilot.messages import DvlVelocity, ImuSample, PositionFix  # noqa: E402
 
 SITL_SYSID, SITL_COMPID = 1, 200
@@ -110,18 +110,6 @@ class SensorEncoder:
         return msg.pack(self.mav)
 
 
-def _wait_readable(sock: socket.socket, timeout_s: float, spin_s: float, also=()) -> bool:
-    """Wait until ``sock`` or one of ``also`` is readable; whether ``sock`` is."""
-    fds = [sock, *also]
-    if spin_s > 0.0:
-        deadline = time.perf_counter() + spin_s
-        while time.perf_counter() < deadline:
-            ready = select.select(fds, [], [], 0.0)[0]
-            if ready:
-                return sock in ready
-    return sock in select.select(fds, [], [], timeout_s)[0]
-
-
 class LockstepServer:
     """Accepts one autopilot at a time; a new connection replaces a lost one."""
 
@@ -182,7 +170,7 @@ class LockstepServer:
         whose input ends the wait early (the thruster bus), returning []."""
         if self.conn is None:
             return None
-        if not _wait_readable(self.conn, timeout_s, spin_s, also):
+        if self.conn not in wait_readable([self.conn, *also], timeout_s, spin_s):
             return []
         try:
             data = self.conn.recv(65536)

@@ -6,6 +6,7 @@ auto-reconnect blocks; the runtime wants a socket it can select() on beside the 
 from __future__ import annotations
 
 import os
+import select
 import socket
 import time
 
@@ -13,6 +14,19 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 AUTOPILOT_SYSID, AUTOPILOT_COMPID = 1, 1
+
+
+def wait_readable(fds: list, timeout_s: float, spin_s: float = 0.0) -> list:
+    """The readable ones of ``fds``: polled without sleeping for ``spin_s`` first, then a
+    select for up to ``timeout_s``. A blocked process takes tens of microseconds to wake, twice
+    per lockstep tick; spinning (a core per process) is what lets a faster-than-real-time SITL
+    run at many times real time. Leave ``spin_s`` 0 on the vehicle."""
+    deadline = time.perf_counter() + spin_s
+    while time.perf_counter() < deadline:
+        ready = select.select(fds, [], [], 0.0)[0]
+        if ready:
+            return ready
+    return select.select(fds, [], [], timeout_s)[0]
 
 
 def new_parser() -> mavlink.MAVLink:
