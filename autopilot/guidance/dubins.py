@@ -395,6 +395,7 @@ class DubinsLegs:
         self.duration_s = t
         self._tp = pieces
         self._t0 = [p[0] for p in pieces]
+        self._s_tp = [p[1] for p in pieces]     # arc length at each piece's start (_time_at)
 
         # ---- geometry + depth pieces over s, one table, one bisect per call
         gp = []
@@ -424,7 +425,6 @@ class DubinsLegs:
         # ---- leg bookkeeping (for mission progress)
         self.leg_end_times_s = [self._time_at(leg["s1"]) for leg in legs]
         self.leg_end_times_s[-1] = self.duration_s
-        self._legs = legs
         # times where the acceleration (or the curvature, hence the yaw rate) may jump
         self.joint_times_s = sorted({p[0] for p in pieces} | {self._time_at(g[0]) for g in gp})
 
@@ -482,7 +482,7 @@ class DubinsLegs:
 
     def _time_at(self, s: float) -> float:
         tp = self._tp
-        i = bisect_right([p[1] for p in tp], s) - 1
+        i = bisect_right(self._s_tp, s) - 1
         i = max(0, min(i, len(tp) - 1))
         t0, s0, v0, a = tp[i]
         if i == len(tp) - 1:
