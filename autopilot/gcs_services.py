@@ -41,7 +41,8 @@ class GcsServices:
                                      persist, on_change=self._param_changed)
         self.warnings = self.params.load_persisted() if persist else []
         self._apply_all_gains()
-        self.vehicle = Vehicle(lambda: VehicleSettings.from_params(self.params.get),
+        # built once here (after load_persisted) and again by _param_changed on every write
+        self.vehicle = Vehicle(VehicleSettings.from_params(self.params.get),
                                has_mission=self.has_mission)
         self.missions = MissionStore(self.home)
         # 10 re-requests per item (the spec leaves the count open): a lossy acoustic or tether
@@ -93,6 +94,7 @@ class GcsServices:
                      else 1.0 for i in range(n))
 
     def _param_changed(self, name: str, _value: float) -> None:
+        self.vehicle.settings = VehicleSettings.from_params(self.params.get)
         self._apply_all_gains()
         if name.startswith("WP"):
             self.guidance.s = self._guidance_settings()
