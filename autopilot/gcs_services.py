@@ -15,16 +15,13 @@ from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import GuidanceSettings, ModeGuidance, PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
 from autopilot.mavlink.mission import MissionProtocol, MissionStore
-from autopilot.mavlink.params import (ParameterStore, ParamProtocol, apply_gains,
+from autopilot.mavlink.params import (CTRL_TYPES, ParameterStore, ParamProtocol, apply_gains,
                                       build_parameters, controller_name, gains_from_parameters)
 from autopilot.mavlink.telemetry import GcsHeartbeatMonitor, NavOutput, Snapshot, Telemetry
 from autopilot.vehicle import Mode, Vehicle, VehicleSettings
 
-CTRL_TYPES = {"SMC": 0, "DSMC": 1, "OSMC": 2, "PID": 3}
+CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
 FRAME_CONFIGS = {"vectored6": 1, "direct4": 7}
-
-
-MAX_MOTOR_PARAMS = 8         # ArduSub's MOT_1_DIRECTION .. MOT_8_DIRECTION
 
 
 class GcsServices:
@@ -34,7 +31,7 @@ class GcsServices:
         self.home = HomeFrame(settings.home_lat_deg, settings.home_lon_deg)
         self.home_lat_lon = (settings.home_lat_deg, settings.home_lon_deg)   # HOME_POSITION
         self.base_gains = load_gains(settings.gains)
-        overrides = {"CTRL_TYPE": CTRL_TYPES.get(settings.controller.upper(), 2),
+        overrides = {"CTRL_TYPE": CTRL_TYPE_VALUES.get(settings.controller.upper(), 2),
                      "FRAME_CONFIG": FRAME_CONFIGS.get(settings.frame, 7)}
         persist = state_dir / f"params-{settings.gains}.json" if state_dir else None
         self.params = ParameterStore(build_parameters(self.base_gains, overrides=overrides),
@@ -88,10 +85,11 @@ class GcsServices:
         apply_gains(p.controller, gains)
 
     def _motor_directions(self) -> tuple[float, ...]:
-        """MOT_n_DIRECTION (n = 1..8) per thruster; a frame beyond eight keeps +1."""
+        """MOT_n_DIRECTION per thruster (n from 1); a thruster beyond those that
+        config/autopilot.yaml declares (ArduSub's eight) keeps +1."""
         n = len(self.pipeline.frame.thrusters)
-        return tuple(float(self.params.get(f"MOT_{i + 1}_DIRECTION")) if i < MAX_MOTOR_PARAMS
-                     else 1.0 for i in range(n))
+        names = (f"MOT_{i + 1}_DIRECTION" for i in range(n))
+        return tuple(float(self.params.get(m)) if m in self.params else 1.0 for m in names)
 
     def _param_changed(self, name: str, _value: float) -> None:
         self.vehicle.settings = VehicleSettings.from_params(self.params.get)
