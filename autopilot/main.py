@@ -25,6 +25,7 @@ from autopilot.control import CONTROLLERS
 from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
 from autopilot.mavlink.serial_sensor_link import SerialSensorLink
 from autopilot.mavlink.sim_link import SimLink
+from autopilot.guidance.trajectory import REFERENCES
 from autopilot.model import load_frame
 from autopilot.outputs.can import CanConfig
 from autopilot.outputs.config import OUTPUT_TYPES, HilConfig, SerialConfig, load_output_config
@@ -42,7 +43,7 @@ def settings_from_scenario(name: str, controller: str | None = None) -> Settings
     chosen = controller or cfg.string("controller", "OSMC")
     if chosen.upper() not in {c.upper() for c in CONTROLLERS}:
         raise ConfigError(f"unknown controller '{chosen}' (choose from {', '.join(CONTROLLERS)})")
-    reference = cfg.string("reference", "none", choices=("helix", "comb", "hold", "none"))
+    reference = cfg.string("reference", "none", choices=REFERENCES + ("none",))
     return Settings(
         vehicle=cfg.string("vehicle"), frame=cfg.string("frame", "direct4"),
         gains=cfg.string("gains"), controller=chosen,
@@ -110,6 +111,7 @@ class Plan:
     link: object                   # SimLink (lockstep TCP) or SerialSensorLink (sensor board)
     where: str                     # the link's address, for messages
     output: object                 # HilConfig | CanConfig | SerialConfig
+    n_thrusters: int
     gcs_peers: list
     gcs_bind: tuple = ("127.0.0.1", 0)
     state_dir: Path | None = None
@@ -123,14 +125,14 @@ def plan_from_args(args) -> Plan:
         vc = load_vehicle_config(args.vehicle_config)
         return Plan(str(vc.path), vc.settings,
                     SerialSensorLink(vc.sensor_device, vc.sensor_baudrate),
-                    f"sensor board {vc.sensor_device}", vc.output,
+                    f"sensor board {vc.sensor_device}", vc.output, vc.n_thrusters,
                     args.gcs_peer or vc.gcs_peers, vc.gcs_bind,
                     args.state or vc.state_dir, args.log or vc.log_dir)
     settings = settings_from_scenario(args.scenario, args.controller)
     n_thrusters = len(load_frame(settings.frame).thrusters)
     return Plan(args.scenario, settings, SimLink(*args.sitl),
-                f"SITL {args.sitl[0]}:{args.sitl[1]}", output_config(args, n_thrusters), peers,
-                state_dir=args.state, log_dir=args.log)
+                f"SITL {args.sitl[0]}:{args.sitl[1]}", output_config(args, n_thrusters),
+                n_thrusters, peers, state_dir=args.state, log_dir=args.log)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -172,8 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     for folder in (plan.log_dir, plan.state_dir):
         if folder is not None:
             folder.mkdir(parents=True, exist_ok=True)
-    settings, link, out_cfg = plan.settings, plan.link, plan.output
-    n_thrusters = len(load_frame(settings.frame).thrusters)
+    settings, link, out_cfg, n_thrusters = plan.settings, plan.link, plan.output, plan.n_thrusters
     try:
         output = OpenedOutput(out_cfg, link, n_thrusters)
     except (OSError, ValueError, can.CanError) as exc:

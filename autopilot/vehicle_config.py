@@ -34,6 +34,7 @@ class VehicleConfig:
     sensor_device: str
     sensor_baudrate: int
     output: OutputConfig
+    n_thrusters: int               # of the frame: what the output was validated for
     gcs_bind: tuple[str, int]
     gcs_peers: list[tuple[str, int]]
     state_dir: Path
@@ -60,6 +61,7 @@ def load_vehicle_config(path: str | Path) -> VehicleConfig:
         sensor_device=_nonempty(sensor, "device"),
         sensor_baudrate=sensor.integer("baudrate", DEFAULT_BAUDRATE, minimum=9600),
         output=_output(cfg, n_thrusters),
+        n_thrusters=n_thrusters,
         gcs_bind=_address(gcs, "bind", gcs.string("bind", DEFAULT_GCS_BIND), bind=True),
         gcs_peers=_peers(gcs),
         state_dir=_path(cfg, "state_dir", cfg.string("state_dir")),

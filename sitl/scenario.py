@@ -4,12 +4,13 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from autopilot.guidance.trajectory import REFERENCES as TRAJECTORIES
 from autopilot.model import COEFFICIENTS, Vec4
 from config.loader import ConfigError, Section, open_config
 from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance
 
-REFERENCES = ("helix", "comb", "hold", "none")
+REFERENCES = TRAJECTORIES + ("none",)
 FAULT_KINDS = ("silent", "fault")
 
 

@@ -125,6 +125,9 @@ class Hold:
         return self.ref
 
 
+REFERENCES = ("helix", "comb", "hold")      # what a scenario's ``reference`` may name
+
+
 def make_reference(kind: str, hold_eta=None):
     """A reference by scenario name: ``helix``, ``comb`` or ``hold`` (at ``hold_eta``)."""
     if kind == "helix":
