@@ -47,6 +47,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.mavlink import telemetry as tm  # noqa: E402
+from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
 from autopilot.mavlink.telemetry import statustext  # noqa: E402
 from autopilot.vehicle import Mode  # noqa: E402
 
@@ -142,14 +143,14 @@ class CommandProtocol:
                                      msg.x, msg.y, msg.z), msg.frame,
                        (msg.get_srcSystem(), msg.get_srcComponent()), 0)
         elif kind == "SET_MODE":
-            if msg.target_system not in (0, self.sysid):
+            if not addressed_to(msg, self.sysid, self.compid):   # has no target_component
                 return []
             res = self._guard(lambda: self._mode_change(msg.base_mode, msg.custom_mode, now_s))
             return self._answer(mavlink.MAVLINK_MSG_ID_SET_MODE, res,
                                 (msg.get_srcSystem(), msg.get_srcComponent()))
         else:
             return []
-        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, self.compid):
+        if not addressed_to(msg, self.sysid, self.compid):
             return []
         key = (cmd.src, cmd.command, cmd.frame, tuple(_key(v) for v in cmd.p[1:]))
         if (cmd.confirmation > 0 and self._last is not None and self._last[0] == key

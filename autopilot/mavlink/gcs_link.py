@@ -17,6 +17,14 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 DEFAULT_PEERS = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
 
 
+def addressed_to(msg, sysid: int, compid: int) -> bool:
+    """Is ``msg`` for component ``compid`` of system ``sysid``? (mavlink.io "Routing":
+    target_system ours or 0, broadcast, and target_component ours or 0.) A target field the
+    message does not have counts as 0: SET_MODE has no target_component."""
+    return (getattr(msg, "target_system", 0) in (0, sysid)
+            and getattr(msg, "target_component", 0) in (0, compid))
+
+
 class TlogWriter:
     """MAVLink telemetry log: each record an 8-byte big-endian microsecond time + the packet."""
 

@@ -104,6 +104,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
+from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -505,9 +506,7 @@ class MissionProtocol:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if src == (self.sysid, self.compid):
             return False                           # our own message looped back
-        ts = getattr(msg, "target_system", 0)
-        tc = getattr(msg, "target_component", 0)
-        return ts in (0, self.sysid) and tc in (0, self.compid)
+        return addressed_to(msg, self.sysid, self.compid)
 
     @staticmethod
     def _sender(msg) -> tuple[int, int]:

@@ -62,6 +62,7 @@ from config.loader import ConfigError, Section, load_yaml
 
 from autopilot.control import DSMC, SMC, CascadedPID
 from autopilot.control.gains import GainSet
+from autopilot.mavlink.gcs_link import addressed_to
 
 log = logging.getLogger(__name__)
 
@@ -424,16 +425,11 @@ class ParamProtocol:
         return [self.mav.statustext_encode(MAV_SEVERITY_WARNING,
                                            text.encode("ascii", "replace")[:50])]
 
-    def _for_us(self, msg) -> bool:
-        ts = getattr(msg, "target_system", 0)
-        tc = getattr(msg, "target_component", 0)
-        return ts in (0, self.sysid) and tc in (0, self.compid)
-
     def handle(self, msg, now_s: float) -> list:
         kind = msg.get_type()
         if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             return []
-        if not self._for_us(msg):
+        if not addressed_to(msg, self.sysid, self.compid):
             self.counters["ignored_target"] += 1
             return []
         if kind == "PARAM_REQUEST_LIST":

@@ -57,6 +57,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
 from autopilot.hydrostatics import pressure_from_depth  # noqa: E402
+from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
 from autopilot.messages import Estimate, ThrusterReport  # noqa: E402
 from autopilot.vehicle import DEPTH_CONTROL, POSITION_CONTROL, Mode  # noqa: E402
 
@@ -430,7 +431,7 @@ class Telemetry:
         """REQUEST_DATA_STREAM (legacy; no answer is defined)."""
         if msg.get_type() != "REQUEST_DATA_STREAM":
             return []
-        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, self.compid):
+        if not addressed_to(msg, self.sysid, self.compid):
             return []
         if msg.start_stop == 0:
             self.set_stream_rate(msg.req_stream_id, 0)
