@@ -103,12 +103,12 @@ class Plant:
         d0, d1, d2, d3, d4, d5, d6, d7 = f(x3 + h * c3, x4 + h * c4, x5 + h * c5,
                                            x6 + h * c6, x7 + h * c7, F, cx, cy, cz)
         h6 = h / 6.0
+        s4, s5 = a4 + 2.0 * (b4 + c4) + d4, a5 + 2.0 * (b5 + c5) + d5
+        s6, s7 = a6 + 2.0 * (b6 + c6) + d6, a7 + 2.0 * (b7 + c7) + d7
         # Mean acceleration through the water over the step (for the accelerometer).
-        self.nu_r_dot = ((a4 + 2.0 * (b4 + c4) + d4) / 6.0, (a5 + 2.0 * (b5 + c5) + d5) / 6.0,
-                         (a6 + 2.0 * (b6 + c6) + d6) / 6.0, (a7 + 2.0 * (b7 + c7) + d7) / 6.0)
+        self.nu_r_dot = (s4 / 6.0, s5 / 6.0, s6 / 6.0, s7 / 6.0)
         self.x = (x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
                   x2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),
-                  x4 + h6 * (a4 + 2.0 * (b4 + c4) + d4), x5 + h6 * (a5 + 2.0 * (b5 + c5) + d5),
-                  x6 + h6 * (a6 + 2.0 * (b6 + c6) + d6), x7 + h6 * (a7 + 2.0 * (b7 + c7) + d7))
+                  x4 + h6 * s4, x5 + h6 * s5, x6 + h6 * s6, x7 + h6 * s7)
         self.t += h
         return self.x
