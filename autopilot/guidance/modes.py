@@ -13,8 +13,10 @@ from dataclasses import dataclass
 
 from autopilot.guidance.dubins import DubinsLegs
 from autopilot.messages import Reference, Vec4
+from autopilot.vehicle import Mode
 
-MANUAL, STABILIZE, ALT_HOLD, AUTO, GUIDED, SURFACE, POSHOLD = 19, 0, 2, 3, 4, 9, 16
+MANUAL, STABILIZE, ALT_HOLD, AUTO, GUIDED, SURFACE, POSHOLD = (
+    Mode.MANUAL, Mode.STABILIZE, Mode.ALT_HOLD, Mode.AUTO, Mode.GUIDED, Mode.SURFACE, Mode.POSHOLD)
 MODE_NAMES = {MANUAL: "MANUAL", STABILIZE: "STABILIZE", ALT_HOLD: "ALT_HOLD", AUTO: "AUTO",
               GUIDED: "GUIDED", SURFACE: "SURFACE", POSHOLD: "POSHOLD"}
 ZERO4 = (0.0, 0.0, 0.0, 0.0)
