@@ -47,7 +47,6 @@ class Mode(IntEnum):
     MANUAL = 19
 
 
-MODE_NAMES = {m.value: m.name for m in Mode}
 NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
 POSITION_CONTROL = NEEDS_POSITION
 DEPTH_CONTROL = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO, Mode.GUIDED))
@@ -71,7 +70,6 @@ MAV_STATE_ACTIVE = 4
 MAV_STATE_CRITICAL = 5
 SEVERITY_CRITICAL = 2
 SEVERITY_WARNING = 4
-SEVERITY_NOTICE = 5
 SEVERITY_INFO = 6
 
 GCS_WARN_PERIOD_S = 30.0          # ArduSub repeats "heartbeat lost" every 30 s
@@ -141,10 +139,6 @@ class VehicleSettings:
                    depth_max_m=depth_max)
 
 
-def mode_name(mode: int) -> str:
-    return MODE_NAMES.get(int(mode), f"MODE{int(mode)}")
-
-
 class Vehicle:
     """Armed state, mode and failsafes. Feed it ``update`` every control step; ask it
     ``arm``/``disarm``/``set_mode`` on commands."""
@@ -156,8 +150,6 @@ class Vehicle:
         self.armed = False
         self.mode = Mode(mode)
         self.estimate: Estimate | None = None
-        self.armed_since_s: float | None = None
-        self.mode_since_s = 0.0
         self.failsafe_gcs = False
         self.failsafe_position = False
         self.failsafe_depth = False
@@ -251,12 +243,10 @@ class Vehicle:
             if not check.ok:
                 return check
         self.armed = True
-        self.armed_since_s = now_s
         return Outcome(True, "Arming checks skipped (forced)" if force else "")
 
     def disarm(self, now_s: float) -> Outcome:
         self.armed = False
-        self.armed_since_s = None
         return Outcome(True)
 
     def set_mode(self, mode: int, now_s: float) -> Outcome:
@@ -264,9 +254,7 @@ class Vehicle:
         if not check.ok:
             return check
         m = Mode(int(mode))
-        if m is not self.mode:
-            self.mode = m
-            self.mode_since_s = now_s
+        self.mode = m
         return Outcome(True)
 
     def _failsafe_mode(self, mode: Mode, now_s: float) -> bool:
