@@ -46,16 +46,16 @@ def load_vehicle_config(path: str | Path) -> VehicleConfig:
     """Read and validate a vehicle config; ConfigError names the file and the key."""
     path = Path(path)
     cfg = Section(load_yaml(path), path)
-    _only(cfg, TOP_KEYS)
+    cfg.only(TOP_KEYS)
     frame = cfg.string("frame")
     try:
         n_thrusters = len(load_frame(frame).thrusters)
     except ConfigError as exc:
         raise cfg.fail("frame", f"names no usable frame: {exc}") from exc
     sensor = cfg.section("sensor_board")
-    _only(sensor, SENSOR_KEYS)
+    sensor.only(SENSOR_KEYS)
     gcs = cfg.section("gcs")
-    _only(gcs, GCS_KEYS)
+    gcs.only(GCS_KEYS)
     return VehicleConfig(
         settings=_settings(cfg, frame),
         sensor_device=_nonempty(sensor, "device"),
@@ -72,7 +72,7 @@ def load_vehicle_config(path: str | Path) -> VehicleConfig:
 def _settings(cfg: Section, frame: str) -> Settings:
     """What the runtime flies: no scripted reference, and disarmed until a pilot arms."""
     home = cfg.section("home")
-    _only(home, HOME_KEYS)
+    home.only(HOME_KEYS)
     return Settings(
         vehicle=_named(cfg, "vehicle", "vehicles"), frame=frame,
         gains=_named(cfg, "gains", "gains"), controller=_controller(cfg),
@@ -82,12 +82,6 @@ def _settings(cfg: Section, frame: str) -> Settings:
         home_lat_deg=home.number("lat_deg", minimum=-90.0, maximum=90.0),
         home_lon_deg=home.number("lon_deg", minimum=-180.0, maximum=180.0),
         start_armed=False)
-
-
-def _only(section: Section, allowed: tuple[str, ...]) -> None:
-    for key in section.data:
-        if key not in allowed:
-            raise section.fail(str(key), f"is not a known key (known: {', '.join(allowed)})")
 
 
 def _nonempty(section: Section, key: str) -> str:

@@ -116,6 +116,12 @@ class Section:
             raise self.fail(key, f"must be one of {', '.join(choices)}, got {value!r}")
         return value
 
+    def only(self, allowed: tuple[str, ...], what: str = "a known key") -> None:
+        """Refuse a key not in ``allowed`` (a misspelt key must not fall back to a default)."""
+        for key in self.data:
+            if key not in allowed:
+                raise self.fail(str(key), f"is not {what} (known: {', '.join(allowed)})")
+
     def boolean(self, key: str, default: Any = ...) -> bool:
         value = self.raw(key, default)
         if not isinstance(value, bool):

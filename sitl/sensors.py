@@ -39,6 +39,7 @@ import numpy as np
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix, Vec3, Vec4
 from config.loader import ConfigError, Section, open_config
 
+SETTING = "a sensor setting"     # what an unknown key in a sensor file is not
 TICK_EPS_S = 1e-6          # a tick counts as reached this early: absorbs float drift in time_s
 
 
@@ -135,11 +136,11 @@ class SensorConfig:
             raise ValueError(f"imu_rate_hz override must be > 0, got {imu_rate_hz}")
         ideal = sec.boolean("ideal", False)
         if ideal:
-            _only(sec, ("ideal", "environment"), "in an ideal suite")
+            sec.only(("ideal", "environment"), f"{SETTING} in an ideal suite")
             return _ideal_config(_environment(sec.section("environment")), imu_rate_hz)
-        _only(sec, ("ideal", "environment", "imu", "depth", "gps", "usbl", "dvl"))
+        sec.only(("ideal", "environment", "imu", "depth", "gps", "usbl", "dvl"), SETTING)
         dvl = sec.section("dvl")
-        _only(dvl, ("bottom_track", "water_track"))
+        dvl.only(("bottom_track", "water_track"), SETTING)
         return cls(ideal=False, environment=_environment(sec.section("environment")),
                    imu=_imu(sec.section("imu"), imu_rate_hz), depth=_depth(sec.section("depth")),
                    gps=_gps(sec.section("gps")), usbl=_usbl(sec.section("usbl")),
@@ -147,21 +148,13 @@ class SensorConfig:
                    dvl_water=_dvl_track(dvl.section("water_track"), bottom=False))
 
 
-def _only(sec: Section, keys: tuple[str, ...], where: str = "") -> None:
-    # Unknown keys are typos until proven otherwise: refuse them rather than ignore them.
-    for key in sec.data:
-        if key not in keys:
-            raise sec.fail(key, f"is not a sensor setting{' ' + where if where else ''} "
-                                f"(known: {', '.join(keys)})")
-
-
 def _rate(sec: Section) -> float:
     return sec.number("rate_hz", positive=True)
 
 
 def _environment(sec: Section) -> EnvironmentConfig:
-    _only(sec, ("water_density_kgm3", "gravity_mps2", "atmospheric_pressure_pa",
-                "water_temperature_c", "magnetic_field_ned_gauss"))
+    sec.only(("water_density_kgm3", "gravity_mps2", "atmospheric_pressure_pa",
+              "water_temperature_c", "magnetic_field_ned_gauss"), SETTING)
     field = sec.vector("magnetic_field_ned_gauss", 3)
     if math.hypot(field[0], field[1]) <= 0.0:
         raise sec.fail("magnetic_field_ned_gauss", "needs a horizontal part to give a heading")
@@ -174,11 +167,13 @@ def _environment(sec: Section) -> EnvironmentConfig:
 
 
 def _imu(sec: Section, rate_override: float | None) -> ImuConfig:
-    _only(sec, ("rate_hz", "gyro", "accel", "mag"))
+    sec.only(("rate_hz", "gyro", "accel", "mag"), SETTING)
     gyro, accel, mag = sec.section("gyro"), sec.section("accel"), sec.section("mag")
-    _only(gyro, ("noise_density_radps_rthz", "turn_on_bias_sigma_radps", "bias_walk_radps_rts"))
-    _only(accel, ("noise_density_mps2_rthz", "turn_on_bias_sigma_mps2", "bias_walk_mps2_rts"))
-    _only(mag, ("rate_hz", "noise_gauss", "bias_gauss"))
+    gyro.only(("noise_density_radps_rthz", "turn_on_bias_sigma_radps", "bias_walk_radps_rts"),
+              SETTING)
+    accel.only(("noise_density_mps2_rthz", "turn_on_bias_sigma_mps2", "bias_walk_mps2_rts"),
+               SETTING)
+    mag.only(("rate_hz", "noise_gauss", "bias_gauss"), SETTING)
     rate = _rate(sec)
     return ImuConfig(
         rate_hz=rate if rate_override is None else rate_override,
@@ -194,13 +189,13 @@ def _imu(sec: Section, rate_override: float | None) -> ImuConfig:
 
 
 def _depth(sec: Section) -> DepthConfig:
-    _only(sec, ("rate_hz", "noise_pa", "bias_pa"))
+    sec.only(("rate_hz", "noise_pa", "bias_pa"), SETTING)
     return DepthConfig(rate_hz=_rate(sec), noise_pa=sec.number("noise_pa", minimum=0.0),
                        bias_pa=sec.number("bias_pa"))
 
 
 def _gps(sec: Section) -> FixConfig:
-    _only(sec, ("enabled", "rate_hz", "sigma_m", "surface_depth_m", "at_depth"))
+    sec.only(("enabled", "rate_hz", "sigma_m", "surface_depth_m", "at_depth"), SETTING)
     surface = sec.number("surface_depth_m", minimum=0.0)
     return FixConfig(enabled=sec.boolean("enabled"), rate_hz=_rate(sec),
                      sigma_m=sec.number("sigma_m", minimum=0.0),
@@ -208,14 +203,14 @@ def _gps(sec: Section) -> FixConfig:
 
 
 def _usbl(sec: Section) -> FixConfig:
-    _only(sec, ("enabled", "rate_hz", "sigma_m"))
+    sec.only(("enabled", "rate_hz", "sigma_m"), SETTING)
     return FixConfig(enabled=sec.boolean("enabled"), rate_hz=_rate(sec),
                      sigma_m=sec.number("sigma_m", minimum=0.0))
 
 
 def _dvl_track(sec: Section, bottom: bool) -> DvlTrackConfig:
     keys = ("enabled", "rate_hz", "sigma_mps")
-    _only(sec, keys + ("max_altitude_m", "seabed_depth_m") if bottom else keys)
+    sec.only(keys + ("max_altitude_m", "seabed_depth_m") if bottom else keys, SETTING)
     altitude = sec.number("max_altitude_m", positive=True) if bottom and sec.has(
         "max_altitude_m") else None
     seabed = sec.number("seabed_depth_m", positive=True) if bottom and sec.has(
