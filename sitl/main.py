@@ -29,7 +29,7 @@ from autopilot.model import load_frame, load_vehicle
 from sitl.environment import OceanCurrent
 from sitl.link import LockstepServer, SensorEncoder
 from sitl.plant import Plant
-from sitl.scenario import Scenario, load_scenario, merged
+from sitl.scenario import Scenario, load_scenario, merged, steps_per_tick
 from autopilot.hydrostatics import depth_from_pressure
 from sitl.sensors import PressureSample, SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
@@ -66,7 +66,7 @@ class World:
         sensor_cfg = Section(merged(base.data, scenario.sensor_overrides), base.path)
         self.sensors = SensorSuite.from_config(sensor_cfg, scenario.seed + 1,
                                                imu_rate_hz=control_rate_hz)
-        self.steps_per_tick = int(round(1.0 / (control_rate_hz * scenario.dt_s)))
+        self.steps_per_tick = steps_per_tick(control_rate_hz, scenario.dt_s)
         self.step_count = 0
         self.time_s = 0.0
         self.current.advance(0.0)

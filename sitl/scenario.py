@@ -104,6 +104,15 @@ def merged(base: dict, overrides: dict) -> dict:
     return out
 
 
+def steps_per_tick(control_rate_hz: float, dt_s: float) -> int:
+    """Physics steps in one control (lockstep) tick; ValueError unless the control rate divides
+    the physics rate 1/dt_s (the IMU sample must fall on a tick)."""
+    n = round(1.0 / (control_rate_hz * dt_s))
+    if n < 1 or abs(n * control_rate_hz * dt_s - 1.0) > 1e-9:
+        raise ValueError("control_rate_hz must divide the physics rate 1/dt_s")
+    return int(n)
+
+
 def load_scenario(name: str) -> Scenario:
     cfg = open_config("scenarios", name)
     initial = cfg.section("initial")
@@ -142,9 +151,10 @@ def load_scenario(name: str) -> Scenario:
     )
     if scenario.reference == "hold" and scenario.hold_eta is None:
         raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")
-    if abs(round(1.0 / (scenario.control_rate_hz * scenario.dt_s)) * scenario.control_rate_hz
-           * scenario.dt_s - 1.0) > 1e-9:
-        raise ConfigError(f"{cfg.path}: control_rate_hz must divide the physics rate 1/dt_s")
+    try:
+        steps_per_tick(scenario.control_rate_hz, scenario.dt_s)
+    except ValueError as exc:
+        raise ConfigError(f"{cfg.path}: {exc}") from exc
     if scenario.dt_s > scenario.duration_s:
         raise ConfigError(f"{cfg.path}: dt_s must be shorter than duration_s")
     return scenario

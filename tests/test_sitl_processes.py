@@ -297,3 +297,12 @@ def test_unknown_scenario_is_a_clean_configuration_error(procs):
     err = launcher.stderr()
     assert "[rov-sitl] error:" in err and "no_such_scenario" in err
     assert "Traceback" not in err
+
+
+def test_a_control_rate_that_does_not_divide_the_physics_rate_is_refused(procs):
+    """``--rate`` is checked like the scenario's control_rate_hz: exit 2, no traceback."""
+    sim = procs.start("sitl.main", "--scenario", "helix", "--port", "0", "--rate", "300",
+                      name="sim")
+    assert sim.wait(30.0) == 2
+    err = sim.stderr()
+    assert "control_rate_hz must divide the physics rate" in err and "Traceback" not in err
