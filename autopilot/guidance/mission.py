@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.dubins import DubinsLegs
+from autopilot.guidance.trajectory import Hold
 from autopilot.messages import Reference
 
 NAV_WAYPOINT = 16
@@ -45,14 +46,6 @@ class Segment:
     t0: float
     t1: float                       # math.inf for a hold without end
     reference: object               # callable: t since the segment start -> Reference
-
-
-class _Hold:
-    def __init__(self, eta):
-        self.ref = Reference(tuple(eta), ZERO4, ZERO4)
-
-    def __call__(self, _t: float) -> Reference:
-        return self.ref
 
 
 class _Surface:
@@ -127,13 +120,13 @@ class MissionPlan:
                 pose = self._flush(pose, run, speed)
                 forever = cmd == NAV_LOITER_UNLIM
                 hold = math.inf if forever else max(0.0, it.param1)
-                self._append(_Hold(pose), hold, [] if forever else [(hold, it.seq)])
+                self._append(Hold(pose), hold, [] if forever else [(hold, it.seq)])
                 if forever:
                     return
             elif cmd == CONDITION_DELAY:
                 pose = self._flush(pose, run, speed)
                 delay = max(0.0, it.param1)
-                self._append(_Hold(pose), delay, [(delay, it.seq)])
+                self._append(Hold(pose), delay, [(delay, it.seq)])
             elif cmd == CONDITION_YAW:
                 next_yaw = math.radians(it.param1)
                 self.item_ends.append((self._t_end, it.seq))
