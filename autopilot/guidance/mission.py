@@ -72,6 +72,9 @@ class MissionPlan:
         self.item_ends: list[tuple[float, int]] = []
         self.ends_at_surface = False
         self._build([it for it in items if it.seq > 0], tuple(start_eta))
+        # item_at's order, sorted once here: _build sorts item_ends only when it runs to the
+        # end (a LOITER_UNLIM or a surfacing item stops it), and ``reached`` keeps that order
+        self._ends_sorted = sorted(self.item_ends)
         self.duration_s = self._t_end
         self._starts = [s.t0 for s in self.segments]
         self.first_seq = items[1].seq if len(items) > 1 else 0
@@ -160,7 +163,7 @@ class MissionPlan:
 
     def item_at(self, t: float) -> int:
         """The item being flown at time t (the first not yet completed)."""
-        for t_end, seq in sorted(self.item_ends):
+        for t_end, seq in self._ends_sorted:
             if t < t_end:
                 return seq
         return self.item_ends[-1][1] if self.item_ends else self.first_seq
