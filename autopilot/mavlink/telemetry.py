@@ -655,7 +655,7 @@ class Telemetry:
         return self.mav.home_position_encode(
             _i(home.lat0 * 1e7, -2 ** 31, 2 ** 31 - 1), _i(home.lon0 * 1e7, -2 ** 31, 2 ** 31 - 1),
             _i(home.alt0 * 1e3, -2 ** 31, 2 ** 31 - 1), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-            0.0, 0.0, 0.0, int(max(0.0, snap.time_s) * 1e6) if _finite(snap.time_s) else 0)
+            0.0, 0.0, 0.0, self._time_us(snap))
 
     def _current(self, snap):
         cur = snap.current_ned
