@@ -175,13 +175,16 @@ def parse_wpl(text: str, source: str = "<text>") -> list[MissionItem]:
     return items
 
 
-def read_wpl(path) -> list[MissionItem]:
-    p = Path(path)
+def _read_text(p: Path) -> str:
     try:
-        text = p.read_text()
+        return p.read_text()
     except OSError as e:
         raise MissionFileError(f"{p}: cannot read: {e.strerror}") from None
-    return parse_wpl(text, str(p))
+
+
+def read_wpl(path) -> list[MissionItem]:
+    p = Path(path)
+    return parse_wpl(_read_text(p), str(p))
 
 
 # ------------------------------------------------------------------------------------ .plan
@@ -267,26 +270,25 @@ def parse_plan(obj: dict, source: str = "<plan>") -> list[MissionItem]:
     return items
 
 
+def _plan_from_text(text: str, source: str) -> list[MissionItem]:
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise MissionFileError(f"{source}: not JSON: {e}") from None
+    return parse_plan(obj, source)
+
+
 def read_plan(path) -> list[MissionItem]:
     p = Path(path)
-    try:
-        obj = json.loads(p.read_text())
-    except OSError as e:
-        raise MissionFileError(f"{p}: cannot read: {e.strerror}") from None
-    except json.JSONDecodeError as e:
-        raise MissionFileError(f"{p}: not JSON: {e}") from None
-    return parse_plan(obj, str(p))
+    return _plan_from_text(_read_text(p), str(p))
 
 
 def read_mission(path) -> list[MissionItem]:
     """A WPL or .plan file, told apart by its content (a .plan is JSON)."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise MissionFileError(f"{p}: cannot read: {e.strerror}") from None
+    text = _read_text(p)
     if text.lstrip().startswith("{"):
-        return read_plan(p)
+        return _plan_from_text(text, str(p))
     return parse_wpl(text, str(p))
 
 
