@@ -41,7 +41,6 @@ from __future__ import annotations
 import math
 import os
 import struct
-import sys
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -605,11 +604,3 @@ def progress_bar(current: int, reached: int, last: int | None, width: int = 30) 
     n = int(round(frac * width))
     return (f"[{'#' * n}{'.' * (width - n)}] item {max(current, 0)}/{last} "
             f"(reached {max(reached, 0)})")
-
-
-def stderr_progress(prefix: str):
-    """A progress callback printing 'prefix 37/120' on one stderr line."""
-    def show(done_n, total):
-        end = "\n" if done_n >= total else ""
-        print(f"\r{prefix} {done_n}/{total}", end=end, file=sys.stderr, flush=True)
-    return show

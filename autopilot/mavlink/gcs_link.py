@@ -52,7 +52,6 @@ class GcsLink:
         self.tlog = TlogWriter(tlog) if tlog is not None else None
         self.wall0_us = int(time.time() * 1e6)
         self.sim_time_s = 0.0
-        self.received = 0
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -86,7 +85,6 @@ class GcsLink:
             for m in self.mav.parse_buffer(data) or []:
                 if m.get_type() == "BAD_DATA":
                     continue
-                self.received += 1
                 if self.tlog is not None:
                     self.tlog.write(self._stamp(), m.get_msgbuf())
                 out.append(m)

@@ -258,9 +258,6 @@ class MissionStore:
         self.state: int | None = None
         self.mission_mode = 0
 
-    def __len__(self) -> int:
-        return len(self.items)
-
     @property
     def count(self) -> int:
         return len(self.items)
@@ -285,9 +282,6 @@ class MissionStore:
             items = (home,) + items[1:]
         self.items = items
         self.current = self._first_current()
-
-    def clear(self) -> None:
-        self.replace(())
 
     def _first_current(self) -> int:
         return 1 if len(self.items) > 1 else 0
