@@ -123,6 +123,11 @@ def ssa(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def finite(*values: float) -> bool:
+    """True when every value is a finite number (no NaN, no inf): the check at every input."""
+    return all(math.isfinite(v) for v in values)
+
+
 def J(psi: float) -> np.ndarray:
     """J(psi): body -> NED for the 4-DOF model (Eq. 4)."""
     c, s = math.cos(psi), math.sin(psi)
