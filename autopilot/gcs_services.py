@@ -15,8 +15,10 @@ from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import GuidanceSettings, ModeGuidance, PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
 from autopilot.mavlink.mission import MissionProtocol, MissionStore
-from autopilot.mavlink.params import (CTRL_TYPES, ParameterStore, ParamProtocol, apply_gains,
-                                      build_parameters, controller_name, gains_from_parameters)
+from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
+                                          gains_from_parameters)
+from autopilot.core.parameters import ParameterStore, build_parameters
+from autopilot.mavlink.params import ParamProtocol
 from autopilot.mavlink.telemetry import GcsHeartbeatMonitor, NavOutput, Snapshot, Telemetry
 from autopilot.vehicle import Mode, Vehicle, VehicleSettings
 

@@ -1,4 +1,4 @@
-# The autopilot's MAVLink parameters (autopilot/mavlink/params.py: build_parameters), besides
+# The autopilot's MAVLink parameters (autopilot/core/parameters.py: build_parameters), besides
 # the gains, whose defaults come from the active gain set (config/gains/) and whose limits are
 # below. DESIGN 3: ArduSub's name where ArduSub has the setting (names and values checked
 # against ArduSub/Parameters.cpp, AC_WPNav.cpp and AC_Fence.cpp), our own prefix otherwise.

@@ -1,5 +1,5 @@
-"""The parameter protocol (autopilot/mavlink/params.py): no sockets, messages built with
-pymavlink and round-tripped through pack / parse_buffer as a GCS would send them."""
+"""The parameters (autopilot/core/parameters.py, control/parameters.py) and their protocol
+(autopilot/mavlink/params.py): no sockets, messages built with pymavlink and round-tripped through pack / parse_buffer as a GCS would send them."""
 from __future__ import annotations
 
 import json
@@ -13,10 +13,12 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.control import load_gains, make_controller  # noqa: E402
-from autopilot.mavlink.params import (  # noqa: E402
-    CTRL_TYPES, MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, Param, ParameterStore,
-    ParamProtocol, apply_gains, build_parameters, controller_name, decode_param_id,
-    gain_parameter_names, gains_from_parameters, load_autopilot_config)
+from autopilot.control.parameters import (  # noqa: E402
+    CTRL_TYPES, apply_gains, controller_name, gain_parameter_names, gains_from_parameters)
+from autopilot.core.parameters import (  # noqa: E402
+    MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, Param, ParameterStore, build_parameters,
+    load_autopilot_config)
+from autopilot.mavlink.params import ParamProtocol, decode_param_id  # noqa: E402
 from config.loader import ConfigError  # noqa: E402
 
 GCS = mavlink.MAVLink(None, 255, 190)        # the ground station's encoder

@@ -235,7 +235,7 @@ def test_reversed_motor_parameter_flips_that_thruster_only(procs, tmp_path):
     """MOT_1_DIRECTION = -1 (ArduSub's reversal, persisted as a GCS would have set it): the
     first thruster's command leaves the autopilot with the sign opposite to its allocated
     thrust, the others unchanged."""
-    from autopilot.mavlink.params import PERSIST_FORMAT, PERSIST_VERSION
+    from autopilot.core.parameters import PERSIST_FORMAT, PERSIST_VERSION
     state = tmp_path / "state"
     state.mkdir()
     (state / "params-sitl.json").write_text(json.dumps(
