@@ -14,13 +14,14 @@ from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import GuidanceSettings, ModeGuidance, PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
-from autopilot.mavlink.mission import MissionProtocol, MissionStore
+from autopilot.core.mission_items import MissionStore
+from autopilot.mavlink.mission import MissionProtocol
 from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
                                           gains_from_parameters)
 from autopilot.core.parameters import ParameterStore, build_parameters
 from autopilot.mavlink.params import ParamProtocol
 from autopilot.mavlink.telemetry import GcsHeartbeatMonitor, NavOutput, Snapshot, Telemetry
-from autopilot.vehicle import Mode, Vehicle, VehicleSettings
+from autopilot.core.vehicle import Mode, Vehicle, VehicleSettings
 
 CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
 FRAME_CONFIGS = {"vectored6": 1, "direct4": 7}

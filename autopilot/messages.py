@@ -6,6 +6,7 @@ at up to 1 kHz in pure Python, and tuples of floats are the cheapest immutable v
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum
 
 Vec4 = tuple[float, float, float, float]
 ZERO4: Vec4 = (0.0, 0.0, 0.0, 0.0)
@@ -102,3 +103,16 @@ class ThrusterReport:
     current_a: float = 0.0
     temperature_c: float | None = None
     error_count: int = 0
+
+
+# ---------------------------------------------------------------- vehicle core -> guidance
+class Mode(IntEnum):
+    """ArduSub custom modes (ArduSub/mode.h)."""
+
+    STABILIZE = 0
+    ALT_HOLD = 2
+    AUTO = 3
+    GUIDED = 4
+    SURFACE = 9
+    POSHOLD = 16
+    MANUAL = 19

@@ -12,7 +12,7 @@ from autopilot.mavlink.telemetry import (DEFAULT_CAPABILITIES, GcsHeartbeatMonit
                                          NavOutput, SensorStatus, Snapshot, Telemetry,
                                          statustext)
 from autopilot.messages import Estimate, VehicleState  # noqa: E402
-from autopilot.vehicle import Mode, Vehicle  # noqa: E402
+from autopilot.core.vehicle import Mode, Vehicle  # noqa: E402
 
 HOME = (43.0, 5.0)
 GCS_SYS, GCS_COMP = 255, 190

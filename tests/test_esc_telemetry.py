@@ -11,7 +11,7 @@ from pymavlink.generator import mavparse  # noqa: E402
 from autopilot.mavlink import telemetry as tm  # noqa: E402
 from autopilot.mavlink.telemetry import Snapshot, Telemetry  # noqa: E402
 from autopilot.messages import Estimate, ThrusterReport, VehicleState  # noqa: E402
-from autopilot.vehicle import Vehicle  # noqa: E402
+from autopilot.core.vehicle import Vehicle  # noqa: E402
 
 MOTORS = mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 

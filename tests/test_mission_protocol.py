@@ -17,7 +17,8 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
 from autopilot.mavlink.mission import (  # noqa: E402
-    MissionItem, MissionProtocol, MissionStore, Refused, build_item)
+    MissionProtocol, Refused, build_item)
+from autopilot.core.mission_items import MissionItem, MissionStore  # noqa: E402
 
 HOME = HomeFrame(47.3769, 8.5417, 0.0)
 GCS_ID = (255, 190)

@@ -2,7 +2,7 @@
 import math
 
 from autopilot.messages import Estimate, VehicleState
-from autopilot.vehicle import (FS_GCS_DISABLED, FS_GCS_DISARM, FS_GCS_HOLD, FS_GCS_SURFACE,
+from autopilot.core.vehicle import (FS_GCS_DISABLED, FS_GCS_DISARM, FS_GCS_HOLD, FS_GCS_SURFACE,
                                FS_GCS_WARN_ONLY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL,
                                MAV_STATE_STANDBY, Mode, Vehicle, VehicleSettings)
 

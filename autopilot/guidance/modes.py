@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from autopilot.guidance.dubins import DubinsLegs
 from autopilot.messages import Reference, Vec4
-from autopilot.vehicle import Mode
+from autopilot.messages import Mode
 
 MANUAL, STABILIZE, ALT_HOLD, AUTO, GUIDED, SURFACE, POSHOLD = (
     Mode.MANUAL, Mode.STABILIZE, Mode.ALT_HOLD, Mode.AUTO, Mode.GUIDED, Mode.SURFACE, Mode.POSHOLD)

@@ -49,7 +49,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from autopilot.mavlink import telemetry as tm  # noqa: E402
 from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
 from autopilot.mavlink.telemetry import statustext  # noqa: E402
-from autopilot.vehicle import Mode  # noqa: E402
+from autopilot.core.vehicle import Mode  # noqa: E402
 
 MAGIC_FORCE_ARM = 21196.0
 DUPLICATE_WINDOW_S = 10.0     # > QGC's and MAVSDK's full retry span

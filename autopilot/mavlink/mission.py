@@ -98,26 +98,26 @@ import logging
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
+from typing import Callable
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from autopilot.geodesy import HomeFrame  # noqa: E402
+from autopilot.core.mission_items import (  # noqa: E402
+    ABSOLUTE_FRAMES, CMD_DO_SET_HOME, CMD_NAV_LAND, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_WAYPOINT, DEG_E7, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
+    MISSION_TYPE_MISSION, POSITION_FRAMES, POSITIONAL_COMMANDS, RELATIVE_FRAMES, MissionItem,
+    MissionStore)
 from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
 
 log = logging.getLogger(__name__)
 
 # --- MAVLink numbers used here -------------------------------------------------------------
 FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL                            # 0
-FRAME_MISSION = mavlink.MAV_FRAME_MISSION                          # 2
 FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT  # 3
-FRAME_GLOBAL_INT = mavlink.MAV_FRAME_GLOBAL_INT                    # 5
-FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT  # 6
 FRAME_GLOBAL_TERRAIN_ALT = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT    # 10
 FRAME_GLOBAL_TERRAIN_ALT_INT = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT  # 11
 
-MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # 0
 MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL          # 255
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
@@ -133,22 +133,16 @@ INVALID_SEQUENCE = mavlink.MAV_MISSION_INVALID_SEQUENCE
 DENIED = mavlink.MAV_MISSION_DENIED
 CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
 
-CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT                # 16
-CMD_NAV_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM        # 17
-CMD_NAV_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME          # 19
 CMD_NAV_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH  # 20
-CMD_NAV_LAND = mavlink.MAV_CMD_NAV_LAND                        # 21: surface, for a sub
 CMD_CONDITION_DELAY = mavlink.MAV_CMD_CONDITION_DELAY          # 112
 CMD_CONDITION_YAW = mavlink.MAV_CMD_CONDITION_YAW              # 115
 CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED          # 178
-CMD_DO_SET_HOME = mavlink.MAV_CMD_DO_SET_HOME                  # 179
 
 DEFAULT_COMMANDS = frozenset({CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TIME,
                               CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_LAND, CMD_CONDITION_DELAY,
                               CMD_CONDITION_YAW, CMD_DO_CHANGE_SPEED})
 
 UINT16_MAX = 65535
-DEG_E7 = 1e7
 LAT_MAX_E7 = 900_000_000
 LON_MAX_E7 = 1_800_000_000
 INT32_LIMIT = 2 ** 31
@@ -161,15 +155,9 @@ TO_INT_FRAME = {FRAME_GLOBAL: FRAME_GLOBAL_INT,
                 FRAME_GLOBAL_RELATIVE_ALT: FRAME_GLOBAL_RELATIVE_ALT_INT,
                 FRAME_GLOBAL_TERRAIN_ALT: FRAME_GLOBAL_TERRAIN_ALT_INT}
 TO_LEGACY_FRAME = {v: k for k, v in TO_INT_FRAME.items()}
-RELATIVE_FRAMES = frozenset({FRAME_GLOBAL_RELATIVE_ALT_INT})
-ABSOLUTE_FRAMES = frozenset({FRAME_GLOBAL_INT})
-POSITION_FRAMES = RELATIVE_FRAMES | ABSOLUTE_FRAMES          # after canonicalisation
 NO_POSITION_FRAMES = POSITION_FRAMES | {FRAME_MISSION}        # MAVProxy writes 0/3 for DO items
 
-# Commands whose x, y, z are a position (common.xml hasLocation), and which param (1-based)
-# may be NaN by their MAV_CMD definition.
-POSITIONAL_COMMANDS = frozenset({CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TIME,
-                                 CMD_NAV_LAND, CMD_DO_SET_HOME})
+# Which param (1-based) may be NaN by the command's MAV_CMD definition.
 NAN_ALLOWED = {CMD_NAV_WAYPOINT: {4}, CMD_NAV_LOITER_UNLIM: {4}, CMD_NAV_LOITER_TIME: {4},
                CMD_NAV_LAND: {4}}
 
@@ -196,102 +184,6 @@ PARAM_RANGES = {
     CMD_DO_CHANGE_SPEED: {1: _one_of(0.0, 1.0, 2.0, 3.0), 2: _at_least(-2.0), 3: _at_least(-2.0)},
     CMD_DO_SET_HOME: {1: _one_of(0.0, 1.0)},
 }
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    """One held mission item, validated. Global frames are stored as their INT twins with x, y
-    in degE7; z in metres (relative frame: above home, so <= 0 under water; absolute: AMSL).
-    `current` is as uploaded (informational): the store's `current` is what downloads report."""
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int = MISSION_TYPE_MISSION
-
-    @property
-    def has_position(self) -> bool:
-        return self.command in POSITIONAL_COMMANDS and self.frame in POSITION_FRAMES
-
-    @property
-    def lat_deg(self) -> float:
-        return self.x / DEG_E7
-
-    @property
-    def lon_deg(self) -> float:
-        return self.y / DEG_E7
-
-    def depth_m(self, surface_alt_m: float = 0.0) -> float:
-        """Depth below the surface (positive down) of a positional item."""
-        if self.frame in ABSOLUTE_FRAMES:
-            return surface_alt_m - self.z
-        return -self.z
-
-    def ned(self, home: HomeFrame) -> tuple[float, float, float]:
-        """(north, east, down) m of a positional item around home (DESIGN 2)."""
-        n, e, _ = home.to_ned(self.lat_deg, self.lon_deg)
-        return n, e, self.depth_m(home.alt0)
-
-    def params(self) -> tuple[float, float, float, float]:
-        return (self.param1, self.param2, self.param3, self.param4)
-
-
-class MissionStore:
-    """The held mission: item 0 is home (not flown), then the items to fly; and the current seq.
-
-    `items` is a tuple replaced whole (never edited in place), so a reader holding it sees one
-    mission. `state` (a MISSION_STATE) and `mission_mode` (0 unknown, 1 in mission mode,
-    2 suspended) are for the runtime to set; with `state` None it is derived."""
-
-    def __init__(self, home: HomeFrame | None = None, items: Iterable[MissionItem] = ()):
-        self.home = home
-        self.items: tuple[MissionItem, ...] = tuple(items)
-        self.current = self._first_current()
-        self.state: int | None = None
-        self.mission_mode = 0
-
-    @property
-    def count(self) -> int:
-        return len(self.items)
-
-    @property
-    def surface_alt_m(self) -> float:
-        return self.home.alt0 if self.home is not None else 0.0
-
-    def home_item(self) -> MissionItem | None:
-        """Item 0 as downloads report it: the vehicle's home, absolute altitude."""
-        if self.home is None:
-            return None
-        return MissionItem(seq=0, frame=FRAME_GLOBAL_INT, command=CMD_NAV_WAYPOINT, current=0,
-                           autocontinue=1, param1=0.0, param2=0.0, param3=0.0, param4=0.0,
-                           x=int(round(self.home.lat0 * DEG_E7)),
-                           y=int(round(self.home.lon0 * DEG_E7)), z=float(self.home.alt0))
-
-    def replace(self, items: Iterable[MissionItem]) -> None:
-        items = tuple(items)
-        home = self.home_item()
-        if items and home is not None:
-            items = (home,) + items[1:]
-        self.items = items
-        self.current = self._first_current()
-
-    def _first_current(self) -> int:
-        return 1 if len(self.items) > 1 else 0
-
-    def mission_state(self) -> int:
-        if self.state is not None:
-            return self.state
-        if len(self.items) <= 1:
-            return mavlink.MISSION_STATE_NO_MISSION
-        return mavlink.MISSION_STATE_NOT_STARTED
 
 
 class Refused(Exception):

@@ -59,7 +59,7 @@ from autopilot.geodesy import HomeFrame  # noqa: E402
 from autopilot.hydrostatics import pressure_from_depth  # noqa: E402
 from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
 from autopilot.messages import Estimate, ThrusterReport  # noqa: E402
-from autopilot.vehicle import DEPTH_CONTROL, POSITION_CONTROL, Mode  # noqa: E402
+from autopilot.core.vehicle import DEPTH_CONTROL, POSITION_CONTROL, Mode  # noqa: E402
 
 MAV_TYPE_SUBMARINE = 12
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
@@ -258,7 +258,7 @@ class Snapshot:
 
     time_s: float
     estimate: Estimate | None
-    vehicle: object                            # autopilot.vehicle.Vehicle (duck-typed)
+    vehicle: object                            # autopilot.core.vehicle.Vehicle (duck-typed)
     commands: Sequence[float] = ()             # normalised thruster commands, -1..1
     home_lat_deg: float | None = None
     home_lon_deg: float | None = None

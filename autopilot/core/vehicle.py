@@ -29,22 +29,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 from typing import Callable
 
-from autopilot.messages import Estimate
-
-
-class Mode(IntEnum):
-    """ArduSub custom modes (ArduSub/mode.h)."""
-
-    STABILIZE = 0
-    ALT_HOLD = 2
-    AUTO = 3
-    GUIDED = 4
-    SURFACE = 9
-    POSHOLD = 16
-    MANUAL = 19
+from autopilot.messages import Estimate, Mode
 
 
 NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
