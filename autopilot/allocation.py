@@ -125,6 +125,63 @@ def _groups(B: np.ndarray) -> list[list[int]]:
     return list(out.values())
 
 
+
+def _group_lines(groups, g, R, lower, upper, s: float) -> tuple[list, float]:
+    """Per redundant group, the lines (lo_i + m_i s, hi_i + m_i s) between which its null-space
+    shift t must lie for thruster i to fit; and the level's scale s lowered until some t fits."""
+    inf = math.inf
+    lines = []
+    for b, members, pairs in groups:
+        ls = []
+        top = -inf
+        bottom = inf
+        for i, _, inv, positive in members:
+            m = -g[i] * inv
+            if positive:
+                lo = (lower[i] - R[i]) * inv
+                hi = (upper[i] - R[i]) * inv
+            else:
+                hi = (lower[i] - R[i]) * inv
+                lo = (upper[i] - R[i]) * inv
+            ls.append((lo, hi, m))
+            if lo + m > top:
+                top = lo + m
+            if hi + m < bottom:
+                bottom = hi + m
+        lines.append((b, ls))
+        if top > bottom:           # no t at s = 1: each pair of lines bounds s
+            for p, q in pairs:
+                lo_p, hi_p, m_p = ls[p]
+                lo_q, hi_q, m_q = ls[q]
+                if m_p > m_q:
+                    x = (hi_q - lo_p) / (m_p - m_q)
+                elif m_q > m_p:
+                    x = (hi_p - lo_q) / (m_q - m_p)
+                else:
+                    continue
+                if x < s:
+                    s = x
+    return lines, s
+
+
+def _least_shifts(lines, s: float, t: list[float]) -> None:
+    """In each redundant group, the t closest to 0 (least |f|) among those that fit at s."""
+    inf = math.inf
+    for b, ls in lines:
+        top = -inf
+        bottom = inf
+        for lo, hi, m in ls:
+            ms = m * s
+            if lo + ms > top:
+                top = lo + ms
+            if hi + ms < bottom:
+                bottom = hi + ms
+        if top > bottom:           # empty by rounding only: the middle, then clipped
+            t[b] = 0.5 * (top + bottom)
+        else:
+            t[b] = top if top > 0.0 else (bottom if bottom < 0.0 else 0.0)
+
+
 def _clip(f: list[float], lower: tuple[float, ...], upper: tuple[float, ...]) -> list[float]:
     """The bounds hold exactly, whatever the rounding before."""
     return [lo if x < lo else (up if x > up else x) for x, lo, up in zip(f, lower, upper)]
@@ -287,7 +344,6 @@ class Allocator:
         R = [0.0] * n                      # row-space part of f: sum over levels of s B+ tau_l
         t = [0.0] * len(self._nulls)       # null-space coordinate of each redundant group
         scaled = False
-        inf = math.inf
         for rows, touched, plain, groups in self._levels:
             g = [0.0] * n
             for i, c0, c1, c2, c3 in rows:
@@ -303,38 +359,7 @@ class Allocator:
                     room = lower[i] - R[i]
                     if gi < room and room > s * gi:
                         s = room / gi
-            lines = []
-            for b, members, pairs in groups:
-                # Thruster i fits iff t lies between the lines lo_i + m_i s and hi_i + m_i s.
-                ls = []
-                top = -inf
-                bottom = inf
-                for i, _, inv, positive in members:
-                    m = -g[i] * inv
-                    if positive:
-                        lo = (lower[i] - R[i]) * inv
-                        hi = (upper[i] - R[i]) * inv
-                    else:
-                        hi = (lower[i] - R[i]) * inv
-                        lo = (upper[i] - R[i]) * inv
-                    ls.append((lo, hi, m))
-                    if lo + m > top:
-                        top = lo + m
-                    if hi + m < bottom:
-                        bottom = hi + m
-                lines.append((b, ls))
-                if top > bottom:           # no t at s = 1: each pair of lines bounds s
-                    for p, q in pairs:
-                        lo_p, hi_p, m_p = ls[p]
-                        lo_q, hi_q, m_q = ls[q]
-                        if m_p > m_q:
-                            x = (hi_q - lo_p) / (m_p - m_q)
-                        elif m_q > m_p:
-                            x = (hi_p - lo_q) / (m_q - m_p)
-                        else:
-                            continue
-                        if x < s:
-                            s = x
+            lines, s = _group_lines(groups, g, R, lower, upper, s)
             if s < 1.0:
                 scaled = True
                 if s < 0.0:                # rounding of a level before left f a hair past a bound
@@ -344,20 +369,7 @@ class Allocator:
             else:
                 for i in touched:
                     R[i] += g[i]
-            # In each redundant group, the t closest to 0 (least |f|) among those that fit.
-            for b, ls in lines:
-                top = -inf
-                bottom = inf
-                for lo, hi, m in ls:
-                    ms = m * s
-                    if lo + ms > top:
-                        top = lo + ms
-                    if hi + ms < bottom:
-                        bottom = hi + ms
-                if top > bottom:           # empty by rounding only: the middle, then clipped
-                    t[b] = 0.5 * (top + bottom)
-                else:
-                    t[b] = top if top > 0.0 else (bottom if bottom < 0.0 else 0.0)
+            _least_shifts(lines, s, t)
         for b, members in enumerate(self._nulls):
             tb = t[b]
             if tb:

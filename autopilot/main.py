@@ -21,38 +21,18 @@ from pathlib import Path
 
 import can
 
-from autopilot.control import CONTROLLERS
 from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
 from autopilot.mavlink.serial_sensor_link import SerialSensorLink
 from autopilot.mavlink.sim_link import SimLink
-from autopilot.guidance.trajectory import REFERENCES
 from autopilot.model import load_frame
 from autopilot.outputs.can import CanConfig
 from autopilot.outputs.config import OUTPUT_TYPES, HilConfig, SerialConfig, load_output_config
 from autopilot.outputs.hil import EchoedOutput, HilOutput
 from autopilot.outputs.serial_link import SerialOutput, open_port
-from autopilot.runtime import Runtime, Settings, log
+from autopilot.runtime import Runtime, log
+from autopilot.settings import Settings, settings_from_scenario
 from autopilot.vehicle_config import load_vehicle_config
-from config.loader import ConfigError, open_config
-
-
-def settings_from_scenario(name: str, controller: str | None = None) -> Settings:
-    cfg = open_config("scenarios", name)
-    sensors = cfg.string("sensors", "ideal")
-    home = cfg.section("home", {})
-    chosen = controller or cfg.string("controller", "OSMC")
-    if chosen.upper() not in {c.upper() for c in CONTROLLERS}:
-        raise ConfigError(f"unknown controller '{chosen}' (choose from {', '.join(CONTROLLERS)})")
-    reference = cfg.string("reference", "none", choices=REFERENCES + ("none",))
-    return Settings(
-        vehicle=cfg.string("vehicle"), frame=cfg.string("frame", "direct4"),
-        gains=cfg.string("gains"), controller=chosen,
-        reference=None if reference == "none" else reference,
-        hold_eta=cfg.vector("hold", 4) if cfg.has("hold") else None,
-        estimator=cfg.string("estimator", "passthrough" if sensors == "ideal" else "ekf",
-                             choices=("ekf", "passthrough")),
-        home_lat_deg=home.number("lat_deg", 0.0), home_lon_deg=home.number("lon_deg", 0.0),
-        start_armed=cfg.boolean("start_armed", reference != "none"))
+from config.loader import ConfigError
 
 
 def _address(text: str) -> tuple[str, int]:
@@ -192,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         log(f"configuration error: {exc}")
         output.close()
         return 2
-    for warning in runtime.services.warnings:
+    for warning in runtime.core.warnings:
         log(f"parameters: {warning}")
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored

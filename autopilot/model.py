@@ -123,9 +123,13 @@ def ssa(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def finite(*values: float) -> bool:
-    """True when every value is a finite number (no NaN, no inf): the check at every input."""
-    return all(math.isfinite(v) for v in values)
+def finite(*values) -> bool:
+    """True when every value is a finite number: False for NaN, inf, None or a non-number (the
+    check at every input, where a decoded field may be any of those)."""
+    try:
+        return all(math.isfinite(v) for v in values)
+    except TypeError:
+        return False
 
 
 def J(psi: float) -> np.ndarray:

@@ -14,7 +14,6 @@ import math
 import select
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,11 +24,10 @@ from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
 from autopilot.mavlink.sim_link import wait_readable
-from autopilot.mavlink.telemetry import HEARTBEAT, Snapshot
+from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
+from autopilot.mavlink.surface import GcsSurface
 from autopilot.model import load_frame, load_vehicle
-from autopilot.gcs_services import GcsServices
 from autopilot.sensor_input import SensorDecoder
-from autopilot.thruster_health import ThrusterHealth
 
 
 SENSOR_SILENT_S = 1.0     # wall time without a tick before the sensor link is called silent
@@ -39,26 +37,10 @@ def log(msg: str) -> None:
     print(f"[autopilot] {msg}", file=sys.stderr, flush=True)
 
 
-@dataclass
-class Settings:
-    """What the autopilot runs, from the scenario file (or the vehicle's own config on the Pi)."""
-
-    vehicle: str
-    frame: str
-    gains: str
-    controller: str
-    reference: str | None        # a scenario trajectory flown in AUTO when no mission is held
-    hold_eta: tuple | None
-    estimator: str               # "ekf" | "passthrough" (exact sensors)
-    home_lat_deg: float
-    home_lon_deg: float
-    start_armed: bool = True     # scripted runs: arm in AUTO at the first position estimate
-
-
 class Pipeline:
     """The pure stages wired together: estimate, then control on a reference, then allocate."""
 
-    def __init__(self, settings: Settings):
+    def __init__(self, settings):
         self.vehicle_params = load_vehicle(settings.vehicle)
         self.frame = load_frame(settings.frame)
         self.estimator = make_estimator(settings.estimator)
@@ -89,8 +71,9 @@ class Pipeline:
         self.estimate = self.estimator.estimate()
         return self.estimate
 
-    def control_step(self, t: float, guidance, thrust_allowed: bool):
+    def control_step(self, t: float, setpoint: Setpoint):
         """tau from the controller (and the pilot's axes), then thruster commands."""
+        guidance = setpoint.guidance
         ref = guidance.reference
         if ref is not None:
             tau = self.controller.step(t, ref, self.estimate.state)
@@ -99,7 +82,7 @@ class Pipeline:
         if any(guidance.pilot_axes):
             tau = tuple(p if own else c for p, own, c in
                         zip(guidance.pilot_tau, guidance.pilot_axes, tau))
-        if not thrust_allowed:
+        if not setpoint.thrust_allowed:
             tau = (0.0, 0.0, 0.0, 0.0)
         self.ref, self.tau = ref, tau     # None in MANUAL: logged as no reference
         self.allocation = self.allocator.allocate(tau)
@@ -132,37 +115,29 @@ class RunLog:
 
 
 class Runtime:
-    def __init__(self, settings: Settings, sim_link, output, gcs=None, state_dir=None,
+    def __init__(self, settings, sim_link, output, gcs=None, state_dir=None,
                  status_timeout_s: float = 0.5, esc_bus: str = "can", keep_log: bool = True):
         self.pipeline = Pipeline(settings)
-        self.settings = settings
+        self.core = VehicleCore(self.pipeline, settings, state_dir, status_timeout_s)
         self.decoder = SensorDecoder(settings.home_lat_deg, settings.home_lon_deg)
         self.link = sim_link
         self.output = output
         self.gcs = gcs
-        mav = gcs.mav if gcs is not None else _quiet_mav()
-        self.services = GcsServices(mav, self.pipeline, settings, state_dir)
+        self.surface = GcsSurface(gcs.mav, self.core, esc_bus) if gcs is not None else None
         self.pending: list = []
         self.log = RunLog()
         self.keep_log = keep_log               # off on a vehicle without a log folder: the rows
                                                # would grow by ~1 GB an hour at 200 Hz
         self.iterations = 0
-        self.saturated_last = False
         self.last_tick_s: float | None = None
         self.last_commands: tuple = ()
-        self.start_pending = settings.start_armed
-        names = [t.name for t in self.pipeline.frame.thrusters]
-        self.health = ThrusterHealth(len(names), status_timeout_s, names)
-        self.esc_reports = None
-        self.esc_bus = esc_bus                 # "can" | "serial": ESC_INFO's connection type
-        self.was_armed = False
         self.last_tick_wall: float | None = None
         self.sensors_silent = False
         self.last_idle_heartbeat = 0.0
 
     @property
     def vehicle(self):
-        return self.services.vehicle
+        return self.core.vehicle
 
     def handle(self, msg) -> None:
         imu = None
@@ -179,83 +154,51 @@ class Runtime:
             return
         self._tick(imu)
 
-    def _auto_start(self, t: float) -> None:
-        """Scripted scenarios: AUTO and armed once the estimator has what AUTO needs."""
-        v = self.vehicle
-        if v.set_mode(3, t)[0] and v.arm(t)[0]:
-            self.start_pending = False
-
     def _tick(self, imu: ImuSample) -> None:
+        """Estimate, read the ESCs, one step of the vehicle core, control and allocate, command
+        the thrusters, log, report."""
         t = imu.time_s
         wall = time.monotonic()
-        self.last_tick_wall = wall
-        if self.sensors_silent:
-            self.sensors_silent = False
-            self._say("Sensor data back", 5)      # MAV_SEVERITY_NOTICE
+        self._sensors_back(wall)
         start = time.perf_counter()
-        p = self.pipeline
-        est = p.estimate_step(imu, self.pending)
+        est = self.pipeline.estimate_step(imu, self.pending)
         self.pending = []
-        events = self.services.step_mode(t, wall, est)
-        if self.start_pending:
-            self._auto_start(t)
-            self.services.sync_mode(t, est)
-        events += self._thruster_health(t)
-        guidance = self.services.guidance.guidance(t, est.state.eta, self.services.pilot)
-        alloc = p.control_step(t, guidance, self.vehicle.thrust_allowed)
-        commands = tuple(d * c for d, c in zip(self.services.motor_direction, alloc.commands))
+        self.output.poll(t)
+        escs = self.output.reports(t)
+        step = self.core.step(t, est, escs, self._ground_input(wall))
+        if step.setpoint.reset_faults:         # disarmed: faulted ESCs may be tried again
+            self.output.reset_faults()
+        alloc = self.pipeline.control_step(t, step.setpoint)
+        commands = step.setpoint.directed(alloc.commands)
         cost_us = (time.perf_counter() - start) * 1e6
         self.last_tick_s, self.last_commands = t, commands
         self.output.send(t, commands, self.vehicle.armed)
         self.iterations += 1
         if self.keep_log:
-            self.log.add(t, p, cost_us)
-        if self.gcs is not None:
-            self._report(t, alloc, events)
+            self.log.add(t, self.pipeline, cost_us)
+        self._report(t, step.events, commands, alloc.saturated, escs)
 
-    def _thruster_health(self, t: float) -> list:
-        """Read the ESCs' feedback; allocate over the thrusters that remain when one goes
-        silent or faults (and back when it returns). Returns the STATUSTEXTs to send."""
-        self.output.poll(t)
-        self.esc_reports = self.output.reports(t)
-        armed = self.vehicle.armed
-        if self.was_armed and not armed:       # disarmed: faulted ESCs may be tried again
-            self.health.reset()
-            self.output.reset_faults()
-        self.was_armed = armed
-        out = []
-        for ev in self.health.update(t, self.esc_reports):
-            log(ev.text)
-            out += self.services.telemetry.statustext(ev.text, ev.severity)
-        if self.health.healthy != self.pipeline.allocator.healthy:
-            self.pipeline.allocator.set_healthy(self.health.healthy)
-            names = self.health.names
-            self.vehicle.thrusters_out = ", ".join(
-                f"{i + 1} ({names[i]}) {state}" for i, state in enumerate(self.health.states)
-                if state != "ok")
-        return out
+    def _ground_input(self, wall: float) -> GroundInput:
+        return self.surface.ground_input(wall) if self.surface is not None else GroundInput()
 
-    def _report(self, t: float, alloc, events: list) -> None:
+    def _report(self, t: float, events: list, commands, saturated: bool, escs) -> None:
         """Events and telemetry of this tick (protocol polling is in _serve_gcs, once a loop)."""
-        out = list(events)
-        if alloc.saturated != self.saturated_last:
-            self.saturated_last = alloc.saturated
-            out += self.services.telemetry.statustext(
-                "Thrust saturated: demand beyond thruster limits" if alloc.saturated
-                else "Thrust back within limits")
-        out += self.services.telemetry_due(t, self.last_commands, alloc.saturated,
-                                           self.esc_reports, self.health.healthy, self.esc_bus,
-                                           self.health.timeout_s)
-        for msg in out:
+        for ev in events:
+            if isinstance(ev, Text) and ev.logged:
+                log(ev.text)
+        if self.surface is None:
+            return
+        for msg in self.surface.report(t, events, commands, saturated, escs,
+                                       self.core.health.timeout_s):
             self.gcs.send(msg, t)
 
     def _serve_gcs(self) -> None:
         wall = time.monotonic()
         t = self.last_tick_s or 0.0
         for msg in self.gcs.read():
-            for reply in self.services.handle(msg, wall, t):
+            for reply in self.surface.handle(msg, wall, t):
                 self.gcs.send(reply, t)
-        for reply in self.services.poll(wall):
+        for reply in self.surface.poll(wall):
             self.gcs.send(reply, t)
 
     def run(self, reconnect_s: float = 5.0, spin_s: float = 0.0) -> None:
@@ -299,8 +242,7 @@ class Runtime:
             return
         self.last_idle_heartbeat = wall
         t = self.last_tick_s or 0.0
-        snap = Snapshot(time_s=t, estimate=self.pipeline.estimate, vehicle=self.vehicle)
-        self.gcs.send(self.services.telemetry.build(HEARTBEAT, snap), t)
+        self.gcs.send(self.surface.heartbeat(t), t)
 
     def _watch_sensors(self) -> None:
         """A link that stays up but stops delivering (a hung sensor board): no tick runs, so
@@ -312,10 +254,16 @@ class Runtime:
             self.output_stop_safe()
             self._say("No sensor data: thrusters stopped", 2)   # MAV_SEVERITY_CRITICAL
 
+    def _sensors_back(self, wall: float) -> None:
+        self.last_tick_wall = wall
+        if self.sensors_silent:
+            self.sensors_silent = False
+            self._say("Sensor data back", 5)      # MAV_SEVERITY_NOTICE
+
     def _say(self, text: str, severity: int) -> None:
         log(text)
-        if self.gcs is not None:
-            for msg in self.services.telemetry.statustext(text, severity):
+        if self.surface is not None:
+            for msg in self.surface.statustext(text, severity):
                 self.gcs.send(msg, self.last_tick_s or 0.0)
 
     def output_stop_safe(self) -> None:
@@ -326,9 +274,6 @@ class Runtime:
 
     def shutdown(self) -> None:
         self.output_stop_safe()
-        self.services.params_proto.flush(time.monotonic())
+        if self.surface is not None:            # parameters change only through it
+            self.surface.flush(time.monotonic())
 
-
-def _quiet_mav():
-    from pymavlink.dialects.v20 import common as mavlink
-    return mavlink.MAVLink(None, 1, 1)

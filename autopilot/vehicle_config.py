@@ -17,7 +17,7 @@ from autopilot.control import CONTROLLERS
 from autopilot.mavlink.serial_sensor_link import DEFAULT_BAUDRATE
 from autopilot.model import load_frame
 from autopilot.outputs.config import HilConfig, OutputConfig, output_from_section
-from autopilot.runtime import Settings
+from autopilot.settings import Settings
 from config.loader import ConfigError, Section, config_path, load_yaml
 
 TOP_KEYS = ("vehicle", "frame", "gains", "controller", "estimator", "home", "sensor_board",

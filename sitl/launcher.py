@@ -103,18 +103,47 @@ def _bus_args(thrusters: str, bus: str) -> list[str]:
     return []
 
 
+def _sim_command(args, speedup: str, log_dir: Path) -> list[str]:
+    cmd = [sys.executable, "-m", "sitl.main", "--scenario", args.scenario,
+           "--port", str(args.port), "--speedup", speedup, "--log", str(log_dir),
+           "--give-up", str(args.give_up), "--thrusters", args.thrusters,
+           "--can-port", str(args.can_port)]
+    if args.duration:
+        cmd += ["--duration", str(args.duration)]
+    return cmd
+
+
+def _autopilot_command(args, speedup: str, log_dir: Path, port: int, thrusters: str,
+                       bus: str) -> list[str]:
+    cmd = [sys.executable, "-m", "autopilot.main", "--scenario", args.scenario,
+           "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir),
+           "--thrusters", thrusters] + _bus_args(thrusters, bus)
+    if args.controller:
+        cmd += ["--controller", args.controller]
+    if speedup == "max":
+        cmd += ["--spin-ms", "5"]
+    for peer in args.gcs_peer or []:
+        cmd += ["--gcs-peer", peer]
+    if args.state is not None:
+        cmd += ["--state", str(args.state)]
+    return cmd
+
+
+def _say_bus(thrusters: str, bus: str) -> None:
+    if thrusters == "can":
+        say(f"thrusters on a CAN bus at {bus} (socketcand): watch it with "
+            f"rov-can-monitor --interface socketcand --port {bus.rpartition(':')[2]}")
+    elif thrusters == "serial":
+        say(f"thrusters on a serial board at {bus}")
+
+
 def launch(args) -> dict:
     scenario = load_scenario(args.scenario)
     log_dir = args.log or Path(tempfile.mkdtemp(prefix="rov-sitl-"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    py = sys.executable
     speedup = args.speedup or scenario.speedup
-    sim_cmd = [py, "-m", "sitl.main", "--scenario", args.scenario, "--port", str(args.port),
-               "--speedup", speedup, "--log", str(log_dir), "--give-up", str(args.give_up),
-               "--thrusters", args.thrusters, "--can-port", str(args.can_port)]
-    if args.duration:
-        sim_cmd += ["--duration", str(args.duration)]
-    sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    sim = subprocess.Popen(_sim_command(args, speedup, log_dir), stdout=subprocess.PIPE,
+                           text=True, start_new_session=True)
     procs = [sim]
     interrupted = False
     done: dict = {}
@@ -129,25 +158,11 @@ def launch(args) -> dict:
         if not line.startswith("SITL_PORT"):
             raise RuntimeError("the simulator did not start (see its messages above)")
         port, thrusters, bus = _sitl_port_line(line)
-        ap_cmd = [py, "-m", "autopilot.main", "--scenario", args.scenario,
-                  "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir),
-                  "--thrusters", thrusters] + _bus_args(thrusters, bus)
-        if args.controller:
-            ap_cmd += ["--controller", args.controller]
-        if speedup == "max":
-            ap_cmd += ["--spin-ms", "5"]
-        for peer in args.gcs_peer or []:
-            ap_cmd += ["--gcs-peer", peer]
-        if args.state is not None:
-            ap_cmd += ["--state", str(args.state)]
-        ap = subprocess.Popen(ap_cmd, start_new_session=True)
+        ap = subprocess.Popen(_autopilot_command(args, speedup, log_dir, port, thrusters, bus),
+                              start_new_session=True)
         procs.append(ap)
         say(f"simulator on tcp 127.0.0.1:{port}, autopilot pid {ap.pid}; {GCS_HELP}")
-        if thrusters == "can":
-            say(f"thrusters on a CAN bus at {bus} (socketcand): watch it with "
-                f"rov-can-monitor --interface socketcand --port {bus.rpartition(':')[2]}")
-        elif thrusters == "serial":
-            say(f"thrusters on a serial board at {bus}")
+        _say_bus(thrusters, bus)
         wall0 = time.monotonic()
         while sim.poll() is None and not interrupted:
             if ap.poll() is not None and ap.returncode not in (0, None):

@@ -850,3 +850,20 @@ def test_build_item_accepts_or_refuses_with_a_result(seq, frame, command, params
         assert math.isfinite(item.z)
         assert all(math.isfinite(p) or (math.isnan(p) and i == 3)
                    for i, p in enumerate(item.params()))
+
+
+def test_the_cores_mavlink_numbers_are_common_xmls():
+    """autopilot/core/mission_items.py writes out the MAVLink numbers it needs (the core has no
+    pymavlink): they must be the dialect's."""
+    from autopilot.core import mission_items as core
+    pairs = {"FRAME_MISSION": "MAV_FRAME_MISSION", "FRAME_GLOBAL_INT": "MAV_FRAME_GLOBAL_INT",
+             "FRAME_GLOBAL_RELATIVE_ALT_INT": "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
+             "MISSION_TYPE_MISSION": "MAV_MISSION_TYPE_MISSION",
+             "MISSION_STATE_NO_MISSION": "MISSION_STATE_NO_MISSION",
+             "MISSION_STATE_NOT_STARTED": "MISSION_STATE_NOT_STARTED",
+             "CMD_NAV_WAYPOINT": "MAV_CMD_NAV_WAYPOINT",
+             "CMD_NAV_LOITER_UNLIM": "MAV_CMD_NAV_LOITER_UNLIM",
+             "CMD_NAV_LOITER_TIME": "MAV_CMD_NAV_LOITER_TIME", "CMD_NAV_LAND": "MAV_CMD_NAV_LAND",
+             "CMD_DO_SET_HOME": "MAV_CMD_DO_SET_HOME"}
+    assert {ours: getattr(core, ours) for ours in pairs} == \
+        {ours: getattr(mavlink, theirs) for ours, theirs in pairs.items()}

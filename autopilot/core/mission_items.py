@@ -118,6 +118,17 @@ class MissionStore:
         self.items = items
         self.current = self._first_current()
 
+    def can_set_current(self, seq: int) -> bool:
+        return self.count > 1 and 0 <= seq < self.count
+
+    def set_current(self, seq: int) -> bool:
+        """Make ``seq`` the current item (0, home, restarts at item 1); False, and nothing
+        changes, without a mission or for a seq the mission does not hold."""
+        if not self.can_set_current(seq):
+            return False
+        self.current = max(int(seq), 1)
+        return True
+
     def _first_current(self) -> int:
         return 1 if len(self.items) > 1 else 0
 

@@ -49,7 +49,8 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from autopilot.mavlink import telemetry as tm  # noqa: E402
 from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
 from autopilot.mavlink.telemetry import statustext  # noqa: E402
-from autopilot.core.vehicle import Mode  # noqa: E402
+from autopilot.messages import Mode  # noqa: E402
+from autopilot.model import finite  # noqa: E402
 
 MAGIC_FORCE_ARM = 21196.0
 DUPLICATE_WINDOW_S = 10.0     # > QGC's and MAVSDK's full retry span
@@ -88,12 +89,8 @@ class _Cmd:
     confirmation: int
 
 
-def _finite(*values) -> bool:
-    return all(v is not None and math.isfinite(v) for v in values)
-
-
 def _is_int(v) -> bool:
-    return _finite(v) and float(v).is_integer()
+    return finite(v) and float(v).is_integer()
 
 
 class _Result:
@@ -204,7 +201,7 @@ class CommandProtocol:
     # ------------------------------------------------------------------ handlers
     def _arm_disarm(self, cmd: _Cmd, now_s: float) -> _Result:
         p1, p2 = cmd.p[1], cmd.p[2]
-        if not _finite(p1, p2) or p1 not in (0.0, 1.0):
+        if not finite(p1, p2) or p1 not in (0.0, 1.0):
             return _Result(DENIED)
         if p1 == 0.0:
             return self._from_outcome(self.vehicle.disarm(now_s))
@@ -227,7 +224,7 @@ class CommandProtocol:
     def _mission_start(self, cmd: _Cmd, now_s: float) -> _Result:
         if self.hooks.mission_start is None:
             return _Result(UNSUPPORTED)
-        if not _finite(cmd.p[1], cmd.p[2]):
+        if not finite(cmd.p[1], cmd.p[2]):
             return _Result(DENIED)
         if cmd.p[1] != 0 or cmd.p[2] != 0:
             return _Result(DENIED, "Mission start: first/last item not supported")
@@ -260,7 +257,7 @@ class CommandProtocol:
 
     def _autopilot_capabilities(self, cmd: _Cmd, now_s: float) -> _Result:
         p1 = cmd.p[1]
-        if not _finite(p1) or p1 not in (0.0, 1.0):
+        if not finite(p1) or p1 not in (0.0, 1.0):
             return _Result(DENIED)
         return _Result(ACCEPTED, extra=[self.telemetry.autopilot_version()] if p1 == 1.0 else [])
 
@@ -276,7 +273,7 @@ class CommandProtocol:
 
     def _set_message_interval(self, cmd: _Cmd, now_s: float) -> _Result:
         msg_id, interval = cmd.p[1], cmd.p[2]
-        if not _is_int(msg_id) or not _finite(interval):
+        if not _is_int(msg_id) or not finite(interval):
             return _Result(DENIED)
         if not self.telemetry.set_interval(int(msg_id), interval):
             return _Result(DENIED)
@@ -286,7 +283,7 @@ class CommandProtocol:
         if self.hooks.set_home is None:
             return _Result(UNSUPPORTED)
         use_current = cmd.p[1]
-        if not _finite(use_current) or use_current not in (0.0, 1.0):
+        if not finite(use_current) or use_current not in (0.0, 1.0):
             return _Result(DENIED)
         lat = lon = None
         if cmd.frame is not None:                   # COMMAND_INT: degE7 in x, y
@@ -298,7 +295,7 @@ class CommandProtocol:
         else:
             x, y = cmd.p[5], cmd.p[6]
             if use_current == 0.0:
-                if not _finite(x, y):
+                if not finite(x, y):
                     return _Result(DENIED)
                 if not (x == 0 and y == 0):
                     lat, lon = x, y
@@ -317,7 +314,7 @@ class CommandProtocol:
         if self.hooks.change_speed is None:
             return _Result(UNSUPPORTED)
         kind, speed = cmd.p[1], cmd.p[2]
-        if not _finite(kind, speed) or kind not in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
+        if not finite(kind, speed) or kind not in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
             return _Result(DENIED)
         if speed == -1.0:
             return _Result(ACCEPTED)               # no change
@@ -331,7 +328,7 @@ class CommandProtocol:
         if self.hooks.set_mission_current is None:
             return _Result(UNSUPPORTED)
         seq, reset = cmd.p[1], cmd.p[2]
-        if not _is_int(seq) or seq < -1 or not _finite(reset) or reset not in (0.0, 1.0):
+        if not _is_int(seq) or seq < -1 or not finite(reset) or reset not in (0.0, 1.0):
             return _Result(DENIED)
         res = _Result(ACCEPTED) if seq == -1 else self._hook_result(
             self.hooks.set_mission_current(int(seq)))

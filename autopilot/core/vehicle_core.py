@@ -1,0 +1,296 @@
+"""The vehicle core (docs/architecture.md): modes, failsafes, the mission held and flown,
+guidance selection, thruster health, and the parameters bound to the pipeline. No pymavlink, no
+I/O, no clock: time comes in with each call.
+
+One call per control tick, ``step(t, estimate, reports, ground) -> CoreStep``: the setpoint the
+pipeline flies this tick and the events for the operator, in the order they happened. Ground
+stations act through the other methods (arm and modes on ``vehicle``, mission start, home,
+speed, guided targets, parameter writes on ``params``); the MAVLink surface
+(autopilot/mavlink/surface.py) decodes messages into those calls and encodes the events. This is
+the only object that changes the pipeline (controller, gains, healthy thrusters).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from autopilot.control import load_gains, make_controller
+from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
+                                          gains_from_parameters)
+from autopilot.core.mission_items import MissionStore
+from autopilot.core.parameters import ParameterStore, build_parameters
+from autopilot.core.vehicle import SEVERITY_INFO, SEVERITY_WARNING, Vehicle, VehicleSettings
+from autopilot.geodesy import HomeFrame
+from autopilot.guidance.mission import MissionPlan, PlanSettings
+from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
+from autopilot.messages import Estimate, Mode, ThrusterReport
+from autopilot.thruster_health import ThrusterHealth
+
+CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
+FRAME_CONFIGS = {"vectored6": 1, "direct4": 7}
+
+
+# ---------------------------------------------------------------- what goes in and out
+@dataclass(frozen=True)
+class GroundInput:
+    """What the ground stations hold at this tick: the pilot's sticks and the age (wall s) of
+    the last GCS heartbeat (None: none heard, so no GCS failsafe)."""
+
+    pilot: PilotInput = PilotInput()
+    gcs_age_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Text:
+    """An operator message (a STATUSTEXT): MAV_SEVERITY numbers."""
+
+    text: str
+    severity: int = SEVERITY_INFO
+    logged: bool = False          # also for the autopilot's own log (stderr): thruster health
+
+
+@dataclass(frozen=True)
+class ItemReached:
+    seq: int
+
+
+@dataclass(frozen=True)
+class CurrentItem:
+    """The mission item now flown (the store's current is set already)."""
+
+    seq: int
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """What the pipeline flies this tick."""
+
+    guidance: Guidance
+    thrust_allowed: bool
+    motor_direction: tuple[float, ...]          # MOT_n_DIRECTION, applied at the output
+    reset_faults: bool = False                  # disarmed: the output takes faulted ESCs back
+
+    def directed(self, commands) -> tuple[float, ...]:
+        return tuple(d * c for d, c in zip(self.motor_direction, commands))
+
+
+@dataclass
+class CoreStep:
+    setpoint: Setpoint
+    events: list = field(default_factory=list)    # Text | ItemReached | CurrentItem
+
+
+# ---------------------------------------------------------------- the core
+class VehicleCore:
+    def __init__(self, pipeline, settings, state_dir: Path | None = None,
+                 status_timeout_s: float = 0.5):
+        self.pipeline = pipeline
+        self.home = HomeFrame(settings.home_lat_deg, settings.home_lon_deg)
+        self.home_lat_lon = (settings.home_lat_deg, settings.home_lon_deg)   # HOME_POSITION
+        self.base_gains = load_gains(settings.gains)
+        self.params, self.warnings = _parameters(settings, self.base_gains, state_dir,
+                                                 self._param_changed)
+        self._apply_all_gains()
+        self.vehicle = Vehicle(VehicleSettings.from_params(self.params.get),
+                               has_mission=self.has_mission)
+        self.missions = MissionStore(self.home)
+        self.guidance = ModeGuidance(self._guidance_settings(), pipeline.reference)
+        names = [t.name for t in pipeline.frame.thrusters]
+        self.health = ThrusterHealth(len(names), status_timeout_s, names)
+        self.motor_direction = self._motor_directions()
+        self.speed_override: float | None = None
+        self.start_pending = settings.start_armed
+        self._mission_prev_t = 0.0
+        self._restart_mission = False
+        self._was_armed = False
+        self._pending: list = []               # events from calls between ticks
+
+    # ------------------------------------------------------------------ each control tick
+    def step(self, t: float, est: Estimate, reports: list[ThrusterReport] | None,
+             ground: GroundInput) -> CoreStep:
+        """Mission progress, failsafes and mode changes, the scripted start, thruster health,
+        then the reference for this tick."""
+        events, self._pending = self._pending, []
+        ended, surface = self._mission_progress(t, events)
+        for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface):
+            events.append(Text(str(ev), getattr(ev, "severity", SEVERITY_WARNING)))
+        self._sync_mode(t, est, events)
+        if self.start_pending:
+            self._auto_start(t)
+            self._sync_mode(t, est, events)
+        reset = self._thruster_health(t, reports, events)
+        guidance = self.guidance.guidance(t, est.state.eta, ground.pilot)
+        setpoint = Setpoint(guidance, self.vehicle.thrust_allowed, self.motor_direction, reset)
+        return CoreStep(setpoint, events)
+
+    def _mission_progress(self, t: float, events: list) -> tuple[bool, bool]:
+        """Items reached and the item now flown; (mission ended, it ends at the surface)."""
+        plan = self.guidance.mission
+        mt = self.guidance.mission_time(t)
+        flying = self.vehicle.mode == Mode.AUTO and plan is not None and mt is not None
+        if flying:
+            for seq in plan.reached(self._mission_prev_t, mt):   # before the end switches mode
+                if 0 <= seq < self.missions.count:
+                    events.append(ItemReached(seq))
+                self._set_current(plan.item_at(mt), events)
+            self._mission_prev_t = mt
+        return (flying and plan.ended(mt)), (plan.ends_at_surface if plan is not None else False)
+
+    def _set_current(self, seq: int, events: list) -> bool:
+        if not self.missions.set_current(seq):
+            return False
+        events.append(CurrentItem(seq))
+        return True
+
+    def _sync_mode(self, t: float, est: Estimate, events: list) -> None:
+        """A new mode (or MISSION_START) takes what it holds from the current pose."""
+        mode = self.vehicle.mode
+        if mode != self.guidance.mode or self._restart_mission:
+            self._restart_mission = False
+            self.pipeline.controller.reset()
+            if mode == Mode.AUTO:
+                self._start_mission(t, est.state.eta, events)
+            else:
+                self.guidance.enter(mode, t, est.state.eta)
+
+    def _start_mission(self, t: float, eta, events: list) -> None:
+        """Build the plan from the held items at the current pose (AUTO entry, MISSION_START)."""
+        items = list(self.missions.items)
+        self.guidance.mission = (MissionPlan(items, self.home, eta, self._plan_settings())
+                                 if len(items) > 1 else None)
+        self.guidance.enter(Mode.AUTO, t, eta)
+        self._mission_prev_t = 0.0
+        if self.guidance.mission is not None:
+            self._set_current(self.guidance.mission.first_seq, events)
+
+    def _auto_start(self, t: float) -> None:
+        """Scripted scenarios: AUTO and armed once the estimator has what AUTO needs."""
+        v = self.vehicle
+        if v.set_mode(Mode.AUTO, t)[0] and v.arm(t)[0]:
+            self.start_pending = False
+
+    def _thruster_health(self, t: float, reports, events: list) -> bool:
+        """Allocate over the thrusters that remain when one goes silent or faults (and back
+        when it returns). True when the output should take faulted ESCs back (disarmed)."""
+        armed = self.vehicle.armed
+        reset = self._was_armed and not armed
+        if reset:
+            self.health.reset()
+        self._was_armed = armed
+        for ev in self.health.update(t, reports):
+            events.append(Text(ev.text, ev.severity, logged=True))
+        allocator = self.pipeline.allocator
+        if self.health.healthy != allocator.healthy:
+            allocator.set_healthy(self.health.healthy)
+            names = self.health.names
+            self.vehicle.thrusters_out = ", ".join(
+                f"{i + 1} ({names[i]}) {state}" for i, state in enumerate(self.health.states)
+                if state != "ok")
+        return reset
+
+    # ------------------------------------------------------------------ ground-station calls
+    def has_mission(self) -> bool:
+        return self.missions.count > 1 or self.pipeline.reference is not None
+
+    def mission_replaced(self, _items: list) -> None:
+        if self.vehicle.mode == Mode.AUTO and self.guidance.mission is not None:
+            self._pending.append(Text("New mission: restart AUTO to fly it"))
+
+    def mission_start(self) -> bool:
+        self._restart_mission = True
+        return True
+
+    def set_home(self, lat, lon, use_current: bool):
+        est = self.pipeline.estimate
+        if use_current:
+            if est is None:
+                return (False, "no position estimate")
+            lat, lon, _ = self.home.to_geodetic(est.state.eta[0], est.state.eta[1])
+        if lat is None or lon is None or not (math.isfinite(lat) and math.isfinite(lon)):
+            return (False, "home needs a latitude and longitude")
+        self.home_lat_lon = (lat, lon)     # reported as HOME_POSITION; the NED origin stays
+        return True
+
+    def change_speed(self, speed) -> bool:
+        self.speed_override = speed
+        return True
+
+    def guided_target(self, t: float, x, y, z, yaw, type_mask: int) -> None:
+        """SET_POSITION_TARGET_*: fly to (x, y, z) NED (yaw unless masked) in GUIDED."""
+        est = self.pipeline.estimate
+        if self.vehicle.mode != Mode.GUIDED or est is None:
+            return
+        if not all(math.isfinite(v) for v in (x, y, z)) or type_mask & 0x7 == 0x7:
+            self._pending.append(Text("Guided: position target ignored"))
+            return
+        psi = yaw if (type_mask & 0x400) == 0 and math.isfinite(yaw) else float("nan")
+        self.guidance.fly_to(t, est.state.eta, (x, y, max(0.0, z), psi))
+
+    def take_events(self) -> list:
+        """Events from ground-station calls since the last tick (sent without waiting for it)."""
+        out, self._pending = self._pending, []
+        return out
+
+    # ------------------------------------------------------------------ state for telemetry
+    @property
+    def estimate(self) -> Estimate | None:
+        return self.pipeline.estimate
+
+    @property
+    def reference(self):
+        return self.pipeline.ref
+
+    @property
+    def current_estimate(self):
+        """The observer's current estimate (NED m/s), None for controllers without one."""
+        return getattr(self.pipeline.controller, "current_estimate", None)
+
+    # ------------------------------------------------------------------ parameters
+    def _guidance_settings(self) -> GuidanceSettings:
+        get = self.params.get
+        return GuidanceSettings(speed_mps=get("WPNAV_SPEED") / 100.0,
+                                accel_mps2=get("WPNAV_ACCEL") / 100.0,
+                                climb_mps=get("WPNAV_SPEED_UP") / 100.0,
+                                turn_radius_m=get("WP_RADIUS_M"))
+
+    def _plan_settings(self) -> PlanSettings:
+        g = self._guidance_settings()
+        return PlanSettings(self.speed_override or g.speed_mps, g.turn_radius_m,
+                            min(g.climb_mps, self.params.get("WPNAV_SPEED_DN") / 100.0),
+                            g.accel_mps2)
+
+    def _apply_all_gains(self) -> None:
+        p = self.pipeline
+        name = controller_name(self.params)
+        gains = gains_from_parameters(self.params, self.base_gains)
+        if p.controller.name != name:
+            p.controller = make_controller(name, p.vehicle_params, gains)
+        apply_gains(p.controller, gains)
+
+    def _motor_directions(self) -> tuple[float, ...]:
+        """MOT_n_DIRECTION per thruster (n from 1); a thruster beyond those that
+        config/autopilot.yaml declares (ArduSub's eight) keeps +1."""
+        n = len(self.pipeline.frame.thrusters)
+        names = (f"MOT_{i + 1}_DIRECTION" for i in range(n))
+        return tuple(float(self.params.get(m)) if m in self.params else 1.0 for m in names)
+
+    def _param_changed(self, name: str, _value: float) -> None:
+        self.vehicle.settings = VehicleSettings.from_params(self.params.get)
+        self._apply_all_gains()
+        if name.startswith("WP"):
+            self.guidance.s = self._guidance_settings()
+        if name.startswith("MOT_"):
+            self.motor_direction = self._motor_directions()
+
+
+def _parameters(settings, gains, state_dir: Path | None,
+                on_change) -> tuple[ParameterStore, list]:
+    """The parameter table for this vehicle (CTRL_TYPE and FRAME_CONFIG from its settings),
+    with the values persisted in ``state_dir`` restored; and the warnings that restoring gave."""
+    overrides = {"CTRL_TYPE": CTRL_TYPE_VALUES.get(settings.controller.upper(), 2),
+                 "FRAME_CONFIG": FRAME_CONFIGS.get(settings.frame, 7)}
+    persist = state_dir / f"params-{settings.gains}.json" if state_dir else None
+    store = ParameterStore(build_parameters(gains, overrides=overrides),
+                           persist, on_change=on_change)
+    return store, (store.load_persisted() if persist else [])

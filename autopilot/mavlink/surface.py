@@ -1,0 +1,145 @@
+"""The vehicle's MAVLink surface (docs/architecture.md): ground-station messages decoded into
+vehicle-core calls, and the core's state and events encoded as telemetry. No socket (the runtime
+sends what this returns through autopilot/mavlink/gcs_link.py) and no pipeline stage: everything
+it reports it reads from the core.
+
+Protocol timeouts run on the wall clock (a ground station is a wall-clock peer); telemetry
+rates, pilot input and the mission on the vehicle's clock (the sensor time).
+"""
+from __future__ import annotations
+
+import math
+
+from autopilot.core.vehicle import SEVERITY_INFO
+from autopilot.core.vehicle_core import CurrentItem, GroundInput, ItemReached, Text, VehicleCore
+from autopilot.guidance.modes import PilotInput
+from autopilot.mavlink.commands import CommandHooks, CommandProtocol
+from autopilot.mavlink.mission import MissionProtocol
+from autopilot.mavlink.params import ParamProtocol
+from autopilot.mavlink.telemetry import (HEARTBEAT, GcsHeartbeatMonitor, NavOutput, Snapshot,
+                                         Telemetry)
+
+
+class GcsSurface:
+    def __init__(self, mav, core: VehicleCore, esc_bus: str = "can"):
+        self.mav = mav
+        self.core = core
+        self.esc_bus = esc_bus                 # "can" | "serial": ESC_INFO's connection type
+        # 10 re-requests per item (the spec leaves the count open): a lossy acoustic or tether
+        # link at 20% loss each way still completes long uploads.
+        self.mission = MissionProtocol(mav, core.missions, max_retries=10,
+                                       on_new_mission=core.mission_replaced)
+        self.telemetry = Telemetry(mav)
+        hooks = CommandHooks(has_mission=core.has_mission, mission_start=core.mission_start,
+                             set_mission_current=self._set_current, set_home=core.set_home,
+                             change_speed=core.change_speed)
+        self.commands = CommandProtocol(mav, core.vehicle, hooks, telemetry=self.telemetry)
+        self.params = ParamProtocol(mav, core.params)
+        self.heartbeats = GcsHeartbeatMonitor()
+        self.pilot = PilotInput()
+        self.nav = NavOutput()
+        self.saturated_last = False
+        self._outbox: list = []
+
+    # ------------------------------------------------------------------ messages in
+    def ground_input(self, wall_s: float) -> GroundInput:
+        return GroundInput(self.pilot, self.heartbeats.age(wall_s))
+
+    def handle(self, msg, wall_s: float, sim_s: float) -> list:
+        kind = msg.get_type()
+        out: list = []
+        if kind == "HEARTBEAT":
+            self.heartbeats.handle(msg, wall_s)
+        elif kind.startswith("PARAM_"):
+            out = self.params.handle(msg, wall_s)
+        elif kind.startswith("MISSION_"):
+            out = self.mission.handle(msg, wall_s)
+        elif kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
+            out = self.commands.handle(msg, wall_s)
+        elif kind == "REQUEST_DATA_STREAM":
+            out = self.telemetry.handle(msg, wall_s)
+        elif kind == "MANUAL_CONTROL" and msg.target in (0, 1):
+            self.pilot = PilotInput.from_manual_control(msg.x, msg.y, msg.z, msg.r, sim_s)
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+            self.core.guided_target(sim_s, msg.x, msg.y, msg.z, msg.yaw, msg.type_mask)
+        elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
+            north, east, _ = self.core.home.to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
+            self.core.guided_target(sim_s, north, east, -msg.alt, msg.yaw, msg.type_mask)
+        return out + self._drain()
+
+    def _set_current(self, seq: int):
+        if not self.mission.can_set_current(seq):
+            return (False, f"no mission item {seq}")
+        self._outbox += self.mission.set_current(seq)
+        return True
+
+    def poll(self, wall_s: float) -> list:
+        return self.params.poll(wall_s) + self.mission.poll(wall_s) + self._drain()
+
+    def flush(self, wall_s: float) -> None:
+        """Save changed parameters now (shutdown)."""
+        self.params.flush(wall_s)
+
+    def _drain(self) -> list:
+        out, self._outbox = self._outbox, []
+        return out + self.encode_events(self.core.take_events())
+
+    # ------------------------------------------------------------------ messages out
+    def encode_events(self, events: list) -> list:
+        out: list = []
+        for ev in events:
+            if isinstance(ev, Text):
+                out += self.telemetry.statustext(ev.text, ev.severity)
+            elif isinstance(ev, ItemReached):
+                out += self.mission.reached(ev.seq)
+            elif isinstance(ev, CurrentItem):
+                out.append(self.mission.current_message(ev.seq))
+        return out
+
+    def report(self, t: float, events: list, commands, saturated: bool, escs,
+               esc_timeout_s: float) -> list:
+        """This tick's events, the saturation notice, and the telemetry due. ``escs``: the
+        output's ThrusterReports (None: no ESC feedback, HIL)."""
+        out = self.encode_events(events)
+        if saturated != self.saturated_last:
+            self.saturated_last = saturated
+            out += self.telemetry.statustext(
+                "Thrust saturated: demand beyond thruster limits" if saturated
+                else "Thrust back within limits")
+        core = self.core
+        lat, lon = core.home_lat_lon
+        snap = Snapshot(time_s=t, estimate=core.estimate, vehicle=core.vehicle,
+                        commands=commands, home_lat_deg=lat, home_lon_deg=lon,
+                        current_ned=core.current_estimate, nav=self._nav(),
+                        mission_current=self.mission.mission_current,
+                        motors_healthy=not saturated, escs=escs,
+                        esc_healthy=core.health.healthy if escs is not None else None,
+                        esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
+                        battery_voltage_v=_battery_voltage(escs))
+        return out + self.telemetry.due(t, snap)
+
+    def heartbeat(self, t: float):
+        """A HEARTBEAT outside the ticks (the sensor link down or silent)."""
+        snap = Snapshot(time_s=t, estimate=self.core.estimate, vehicle=self.core.vehicle)
+        return self.telemetry.build(HEARTBEAT, snap)
+
+    def statustext(self, text: str, severity: int = SEVERITY_INFO) -> list:
+        return self.telemetry.statustext(text, severity)
+
+    def _nav(self) -> NavOutput:
+        ref, est = self.core.reference, self.core.estimate
+        if ref is None or est is None:
+            return self.nav
+        (xd, yd, zd, psid), (x, y, z, _) = ref.eta_d, est.state.eta
+        dn, de = xd - x, yd - y
+        self.nav = NavOutput(nav_bearing_deg=math.degrees(psid) % 360.0,
+                             target_bearing_deg=math.degrees(math.atan2(de, dn)) % 360.0,
+                             wp_dist_m=math.hypot(dn, de), alt_error_m=z - zd,
+                             xtrack_error_m=math.hypot(dn, de))
+        return self.nav
+
+
+def _battery_voltage(escs) -> float | None:
+    """The supply voltage the ESCs measure (the highest: a silent ESC reports nothing)."""
+    volts = [r.voltage_v for r in escs or () if r.last_seen_s is not None and r.voltage_v > 0]
+    return max(volts) if volts else None
