@@ -330,5 +330,5 @@ class Runtime:
 
 
 def _quiet_mav():
-    from pymavlink.dialects.v20 import common as mavlink
+    from autopilot.protocol.mavlink_dialect import mavlink
     return mavlink.MAVLink(None, 1, 1)

@@ -39,13 +39,12 @@ Protocol choices (mavlink.io unless said otherwise):
 from __future__ import annotations
 
 import math
-import os
 import struct
 import time
 from collections import deque
 from dataclasses import dataclass
 
-os.environ["MAVLINK20"] = "1"
+import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2, before mavutil)
 from pymavlink import mavutil  # noqa: E402
 
 from gcs_scripts.mission_files import (  # noqa: E402

@@ -19,12 +19,10 @@ Message choices (docs/sitl_protocol.md):
 from __future__ import annotations
 
 import math
-import os
 import select
 import socket
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
 from autopilot.mavlink.sim_link import wait_readable  # noqa: E402

@@ -1,11 +1,9 @@
 """Command protocol and telemetry, through MAVLink 2 pack/parse round trips (no sockets)."""
 import math
-import os
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402
 
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol  # noqa: E402
 from autopilot.mavlink.telemetry import (DEFAULT_CAPABILITIES, GcsHeartbeatMonitor,  # noqa: E402

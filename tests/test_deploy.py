@@ -156,7 +156,7 @@ def _hil_sensor_bytes(mav, k: int) -> bytes:
 
 
 def _board_codec():
-    from pymavlink.dialects.v20 import common as mavlink
+    from autopilot.protocol.mavlink_dialect import mavlink
     return mavlink.MAVLink(None, 1, 200)
 
 

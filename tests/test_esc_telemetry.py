@@ -1,11 +1,10 @@
 """ESC_STATUS / ESC_INFO telemetry and the ESC rule of SYS_STATUS, packed and parsed back."""
 import math
-import os
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol import mavlink_dialect as dialect  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402
 from pymavlink.generator import mavparse  # noqa: E402
 
 from autopilot.mavlink import telemetry as tm  # noqa: E402
@@ -78,7 +77,7 @@ def snap(t=12.5, **kw):
 def test_definitions_match_common_xml(tmp_path):
     xml = tmp_path / "esc.xml"
     xml.write_text(COMMON_XML)
-    ours = {290: tm.MAVLink_esc_info_message, 291: tm.MAVLink_esc_status_message}
+    ours = {290: dialect.MAVLink_esc_info_message, 291: dialect.MAVLink_esc_status_message}
     for m in mavparse.MAVXML(str(xml), mavparse.PROTOCOL_2_0).message:
         cls = ours[m.id]
         assert (cls.msgname, cls.crc_extra) == (m.name, m.crc_extra)
@@ -86,6 +85,7 @@ def test_definitions_match_common_xml(tmp_path):
         assert cls.unpacker.size == m.wire_length
         assert mavlink.mavlink_map[m.id].crc_extra == m.crc_extra   # what the parser uses
     assert (tm.ESC_INFO, tm.ESC_STATUS) == (290, 291)
+    assert all(mavlink.mavlink_map[i] is ours[i] for i in ours)   # this pymavlink has none
 
 
 def test_esc_status_groups_of_four(ends):

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
+import autopilot.protocol.mavlink_dialect  # noqa: F401,E402  (MAVLink 2)
 from pymavlink import mavutil  # noqa: E402
 
 HOME = (36.07, 120.38)                 # config/scenarios/default.yaml

@@ -6,7 +6,6 @@ against the real autopilot lives elsewhere.
 """
 import json
 import math
-import os
 import socket
 import threading
 import time
@@ -14,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-os.environ["MAVLINK20"] = "1"
+import autopilot.protocol.mavlink_dialect  # noqa: F401,E402  (MAVLink 2)
 from pymavlink import mavutil  # noqa: E402
 
 from gcs_scripts import mission as cli  # noqa: E402

@@ -5,15 +5,13 @@ packed, and parsed back by the vehicle's parser (and the vehicle's answers the o
 the state machine sees what it would see on the wire, float32 rounding included.
 """
 import math
-import os
 import random
 import struct
 
 import pytest
 from hypothesis import given, settings, strategies as st, HealthCheck
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
 from autopilot.mavlink.mission import (  # noqa: E402

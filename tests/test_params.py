@@ -9,8 +9,7 @@ import struct
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402
 
 from autopilot.control import load_gains, make_controller  # noqa: E402
 from autopilot.mavlink.params import (  # noqa: E402

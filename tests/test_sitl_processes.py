@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import random
 import signal
 import socket
@@ -19,9 +18,8 @@ import time
 import numpy as np
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
+from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402  (before mavutil)
 from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from sitl_helpers import Procs, alive, pids_with, wait_gone  # noqa: E402
 

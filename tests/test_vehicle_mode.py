@@ -26,8 +26,7 @@ import numpy as np
 import pytest
 import yaml
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402
 
 from autopilot.messages import ImuSample  # noqa: E402
 from autopilot.model import load_frame  # noqa: E402

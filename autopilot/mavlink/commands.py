@@ -39,12 +39,10 @@ Choices, with their sources:
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from typing import Callable
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink
 
 from autopilot.mavlink import telemetry as tm  # noqa: E402
 from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402

@@ -4,14 +4,12 @@ directions. What is said over it lives in the protocol modules beside this one.
 """
 from __future__ import annotations
 
-import os
 import socket
 import struct
 import time
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink
 
 
 DEFAULT_PEERS = (("127.0.0.1", 14550), ("127.0.0.1", 14540))

@@ -96,12 +96,10 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
 from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402

@@ -5,13 +5,11 @@ auto-reconnect blocks; the runtime wants a socket it can select() on beside the 
 """
 from __future__ import annotations
 
-import os
 import select
 import socket
 import time
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink
 
 AUTOPILOT_SYSID, AUTOPILOT_COMPID = 1, 1
 

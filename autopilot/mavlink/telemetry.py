@@ -26,9 +26,7 @@ One message per group of four ESCs (``index`` = first ESC of the group), built o
 snapshot has ESC reports (``Snapshot.escs``; HIL has none, so nothing is sent). ESC_INFO:
 ``info`` bit k set when ESC index+k was heard within ``Snapshot.esc_timeout_s``, failure flag
 GENERIC when its report says faulted (a silent ESC: no flag, offline). The pymavlink common
-dialect in use (2.4.50: its bundled common.xml leaves both messages out) has neither, so their
-classes are defined below from mavlink's common.xml (wire order, CRC_EXTRA 251 and 10) and
-registered with the dialect so that its parser decodes them.
+dialect in use has neither: their classes are in autopilot/protocol/mavlink_dialect.py.
 
 BATTERY_STATUS (all fields "unknown" unless the snapshot has a voltage) is there because
 QGroundControl's APM plugin re-sends its stream requests every time it has not seen
@@ -47,13 +45,13 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
-import struct
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import (
+    ESC_CONNECTION_TYPE_CAN, ESC_CONNECTION_TYPE_SERIAL, ESC_FAILURE_GENERIC, ESC_FAILURE_NONE,
+    ESC_INFO, ESC_STATUS, ESCS_PER_MESSAGE, INT16_MAX, MAX_ESCS, MAVLink_esc_info_message,
+    MAVLink_esc_status_message, mavlink)
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
 from autopilot.hydrostatics import pressure_from_depth  # noqa: E402
@@ -89,108 +87,6 @@ AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
 EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
-
-# ESC_INFO / ESC_STATUS (common.xml; not in this pymavlink: see the module docstring)
-ESC_INFO = 290
-ESC_STATUS = 291
-ESC_CONNECTION_TYPE_SERIAL = 1
-ESC_CONNECTION_TYPE_CAN = 4
-ESC_FAILURE_NONE = 0
-ESC_FAILURE_GENERIC = 64
-ESCS_PER_MESSAGE = 4
-MAX_ESCS = 64                   # ESC_INFO.index: 0..60 in steps of 4
-INT16_MAX = 32767               # ESC_INFO.temperature: not supplied
-
-
-class MAVLink_esc_info_message(mavlink.MAVLink_message):
-    """ESC_INFO (290), the class mavgen makes from common.xml: slow-changing data of 4 ESCs."""
-
-    id = ESC_INFO
-    msgname = "ESC_INFO"
-    fieldnames = ["index", "time_usec", "counter", "count", "connection_type", "info",
-                  "failure_flags", "error_count", "temperature"]
-    ordered_fieldnames = ["time_usec", "error_count", "counter", "failure_flags", "temperature",
-                          "index", "count", "connection_type", "info"]
-    fieldtypes = ["uint8_t", "uint64_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t", "uint16_t",
-                  "uint32_t", "int16_t"]
-    fielddisplays_by_name = {"info": "bitmask", "failure_flags": "bitmask"}
-    fieldenums_by_name = {"connection_type": "ESC_CONNECTION_TYPE",
-                          "failure_flags": "ESC_FAILURE_FLAGS"}
-    fieldunits_by_name = {"time_usec": "us", "temperature": "cdegC"}
-    native_format = bytearray(b"<QIHHhBBBB")
-    orders = [5, 0, 2, 6, 7, 8, 3, 1, 4]
-    lengths = [1, 4, 1, 4, 4, 1, 1, 1, 1]
-    array_lengths = [0, 4, 0, 4, 4, 0, 0, 0, 0]
-    crc_extra = 251
-    unpacker = struct.Struct("<Q4IH4H4hBBBB")
-    instance_field = "index"
-    instance_offset = 42
-
-    def __init__(self, index: int, time_usec: int, counter: int, count: int,
-                 connection_type: int, info: int, failure_flags: Sequence[int],
-                 error_count: Sequence[int], temperature: Sequence[int]):
-        super().__init__(self.id, self.msgname)
-        self._fieldnames = self.fieldnames
-        self._instance_field = self.instance_field
-        self._instance_offset = self.instance_offset
-        self.index = index
-        self.time_usec = time_usec
-        self.counter = counter
-        self.count = count
-        self.connection_type = connection_type
-        self.info = info
-        self.failure_flags = failure_flags
-        self.error_count = error_count
-        self.temperature = temperature
-
-    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
-        payload = self.unpacker.pack(self.time_usec, *self.error_count, self.counter,
-                                     *self.failure_flags, *self.temperature, self.index,
-                                     self.count, self.connection_type, self.info)
-        return self._pack(mav, self.crc_extra, payload, force_mavlink1=force_mavlink1)
-
-
-class MAVLink_esc_status_message(mavlink.MAVLink_message):
-    """ESC_STATUS (291), the class mavgen makes from common.xml: rpm, V, A of 4 ESCs."""
-
-    id = ESC_STATUS
-    msgname = "ESC_STATUS"
-    fieldnames = ["index", "time_usec", "rpm", "voltage", "current"]
-    ordered_fieldnames = ["time_usec", "rpm", "voltage", "current", "index"]
-    fieldtypes = ["uint8_t", "uint64_t", "int32_t", "float", "float"]
-    fielddisplays_by_name: dict[str, str] = {}
-    fieldenums_by_name: dict[str, str] = {}
-    fieldunits_by_name = {"time_usec": "us", "rpm": "rpm", "voltage": "V", "current": "A"}
-    native_format = bytearray(b"<QiffB")
-    orders = [4, 0, 1, 2, 3]
-    lengths = [1, 4, 4, 4, 1]
-    array_lengths = [0, 4, 4, 4, 0]
-    crc_extra = 10
-    unpacker = struct.Struct("<Q4i4f4fB")
-    instance_field = "index"
-    instance_offset = 56
-
-    def __init__(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float],
-                 current: Sequence[float]):
-        super().__init__(self.id, self.msgname)
-        self._fieldnames = self.fieldnames
-        self._instance_field = self.instance_field
-        self._instance_offset = self.instance_offset
-        self.index = index
-        self.time_usec = time_usec
-        self.rpm = rpm
-        self.voltage = voltage
-        self.current = current
-
-    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
-        payload = self.unpacker.pack(self.time_usec, *self.rpm, *self.voltage, *self.current,
-                                     self.index)
-        return self._pack(mav, self.crc_extra, payload, force_mavlink1=force_mavlink1)
-
-
-# the dialect's parser decodes by this table; a pymavlink that has the messages keeps its own
-mavlink.mavlink_map.setdefault(ESC_INFO, MAVLink_esc_info_message)
-mavlink.mavlink_map.setdefault(ESC_STATUS, MAVLink_esc_status_message)
 
 # message id -> (default rate Hz or None for off, REQUEST_DATA_STREAM group or None)
 STREAMS: dict[int, tuple[float | None, int | None]] = {

@@ -1,0 +1,1 @@
+"""The vehicle's wire formats, both directions of each, and the transport they share."""
