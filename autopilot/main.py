@@ -23,8 +23,8 @@ import can
 
 from autopilot.control import CONTROLLERS
 from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
-from autopilot.mavlink.serial_sensor_link import SerialSensorLink
-from autopilot.mavlink.sim_link import SimLink
+from autopilot.links.serial_sensor_link import SerialSensorLink
+from autopilot.links.sim_link import SimLink
 from autopilot.guidance.trajectory import REFERENCES
 from autopilot.model import load_frame
 from autopilot.outputs.can import CanConfig

@@ -24,7 +24,7 @@ from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
-from autopilot.mavlink.sim_link import wait_readable
+from autopilot.protocol.transport import wait_readable
 from autopilot.mavlink.telemetry import HEARTBEAT, Snapshot
 from autopilot.model import load_frame, load_vehicle
 from autopilot.gcs_services import GcsServices

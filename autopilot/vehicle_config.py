@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.control import CONTROLLERS
-from autopilot.mavlink.serial_sensor_link import DEFAULT_BAUDRATE
+from autopilot.links.serial_sensor_link import DEFAULT_BAUDRATE
 from autopilot.model import load_frame
 from autopilot.outputs.config import HilConfig, OutputConfig, output_from_section
 from autopilot.runtime import Settings

@@ -25,7 +25,7 @@ import socket
 from autopilot.protocol.mavlink_dialect import mavlink
 
 from autopilot.geodesy import HomeFrame  # noqa: E402
-from autopilot.mavlink.sim_link import wait_readable  # noqa: E402
+from autopilot.protocol.transport import MavlinkStream, wait_readable  # noqa: E402
 from autopilot.messages import DvlVelocity, ImuSample, PositionFix  # noqa: E402
 
 SITL_SYSID, SITL_COMPID = 1, 200
@@ -108,23 +108,17 @@ class SensorEncoder:
         return msg.pack(self.mav)
 
 
-class LockstepServer:
+class LockstepServer(MavlinkStream):
     """Accepts one autopilot at a time; a new connection replaces a lost one."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 4560):
+        super().__init__(SITL_SYSID, SITL_COMPID)
         self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.listener.bind((host, port))
         self.listener.listen(1)
         self.port = self.listener.getsockname()[1]
-        self.conn: socket.socket | None = None
-        self.mav = mavlink.MAVLink(None, SITL_SYSID, SITL_COMPID)
-        self.mav.robust_parsing = True
         self.connections = 0
-
-    @property
-    def connected(self) -> bool:
-        return self.conn is not None
 
     def accept(self, timeout_s: float | None) -> bool:
         """Wait up to timeout_s for an autopilot; True once one is connected."""
@@ -134,29 +128,15 @@ class LockstepServer:
         conn, _ = self.listener.accept()
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.drop()
-        self.conn = conn
-        self.mav = mavlink.MAVLink(None, SITL_SYSID, SITL_COMPID)   # fresh parser state
-        self.mav.robust_parsing = True
+        self.attach(conn)                  # fresh parser state
         self.connections += 1
         return True
 
     def drop(self) -> None:
-        if self.conn is not None:
-            try:
-                self.conn.close()
-            except OSError:
-                pass
-        self.conn = None
+        self.detach()
 
     def send(self, data: bytes) -> bool:
-        if self.conn is None:
-            return False
-        try:
-            self.conn.sendall(data)
-            return True
-        except OSError:
-            self.drop()
-            return False
+        return self.sendall(data)
 
     def receive(self, timeout_s: float, spin_s: float = 0.0, also=()) -> list | None:
         """Messages that arrived within timeout_s ([] on timeout); None if the link dropped.
@@ -166,19 +146,11 @@ class LockstepServer:
         microseconds to be woken, twice per lockstep tick; spinning (one core per process)
         is what lets ``--speedup max`` run at many times real time. ``also``: other files
         whose input ends the wait early (the thruster bus), returning []."""
-        if self.conn is None:
+        if self.stream is None:
             return None
-        if self.conn not in wait_readable([self.conn, *also], timeout_s, spin_s):
+        if self.stream not in wait_readable([self.stream, *also], timeout_s, spin_s):
             return []
-        try:
-            data = self.conn.recv(65536)
-        except OSError:
-            data = b""
-        if not data:
-            self.drop()
-            return None
-        msgs = self.mav.parse_buffer(data) or []
-        return [m for m in msgs if m.get_type() != "BAD_DATA"]
+        return self.recv_messages()
 
     def close(self) -> None:
         self.drop()

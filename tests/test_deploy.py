@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from autopilot.mavlink.serial_sensor_link import SerialSensorLink
+from autopilot.links.serial_sensor_link import SerialSensorLink
 from autopilot.model import load_frame
 from autopilot.outputs.can import CanConfig
 from autopilot.outputs.config import SerialConfig, output_from_section

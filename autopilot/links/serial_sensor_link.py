@@ -2,7 +2,7 @@
 
 The sensor board sends what the SITL sends (docs/sitl_protocol.md): HIL_GPS and ODOMETRY
 (USBL fix, DVL tracks) as they come due, then HIL_SENSOR, which closes each control tick. This
-link has SimLink's interface (autopilot/mavlink/sim_link.py), so the runtime serves either one
+link has SimLink's interface (autopilot/links/sim_link.py), so the runtime serves either one
 unchanged: ``connect``, ``connected``, ``fileno`` (for select), ``read``, ``close``,
 ``send_actuators``, ``bad_bytes`` and ``mav``.
 
@@ -13,66 +13,41 @@ autopilot started by hand on the bench fails to open it instead of stealing half
 """
 from __future__ import annotations
 
-import time
-
 import serial
 
-from autopilot.mavlink.sim_link import new_parser, parse
+from autopilot.links.sim_link import AUTOPILOT_COMPID, AUTOPILOT_SYSID
+from autopilot.protocol.transport import READ_CHUNK, MavlinkStream
 
 DEFAULT_BAUDRATE = 921600
 RETRY_S = 0.1             # between attempts to open a port that is not there (yet)
-READ_CHUNK = 65536
 
 
-class SerialSensorLink:
-    """MAVLink 2 sensor messages from a serial port, with SimLink's interface."""
+class SerialSensorLink(MavlinkStream):
+    """MAVLink 2 sensor messages from a serial port, with SimLink's interface.
+
+    ``connect``: a USB adapter that is still enumerating, or a port held by another process, is
+    retried every RETRY_S; ``last_error`` says why the last attempt failed (permission denied,
+    the lock). Each connection starts a fresh parser: a half message from before the loss must
+    not swallow the first good one."""
+
+    retry_s = RETRY_S
 
     def __init__(self, device: str, baudrate: int = DEFAULT_BAUDRATE):
+        super().__init__(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
         self.device = device
         self.baudrate = baudrate
-        self.port: serial.SerialBase | None = None
-        self.mav = new_parser()
-        self.bad_bytes = 0
         self.last_error: str | None = None   # why the port failed to open or went away
 
     def _open(self) -> serial.SerialBase:
         return serial.serial_for_url(self.device, baudrate=self.baudrate, timeout=0,
                                      exclusive=True)
 
-    def connect(self, timeout_s: float) -> bool:
-        """Try to open the port until timeout_s (0: one attempt); True when open.
+    def _failed(self, exc: OSError) -> None:     # SerialException is an OSError
+        self.last_error = str(exc)
 
-        A USB adapter that is still enumerating, or a port held by another process, is retried
-        every RETRY_S; ``last_error`` says why the last attempt failed (permission denied, the
-        lock). Each connection starts a fresh parser: a half message from before the loss must
-        not swallow the first good one."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                self.port = self._open()
-                self.mav = new_parser()
-                self.last_error = None
-                return True
-            except OSError as exc:             # SerialException is an OSError
-                self.last_error = str(exc)
-                if time.monotonic() >= deadline:
-                    return False
-                time.sleep(RETRY_S)
-
-    @property
-    def connected(self) -> bool:
-        return self.port is not None
-
-    def fileno(self) -> int:
-        return self.port.fileno() if self.port is not None else -1
-
-    def close(self) -> None:
-        if self.port is not None:
-            try:
-                self.port.close()
-            except OSError:
-                pass
-        self.port = None
+    def attach(self, stream) -> None:
+        super().attach(stream)
+        self.last_error = None
 
     def read(self) -> list | None:
         """Messages from what the port holds now (possibly none); None when the port has gone.
@@ -80,19 +55,17 @@ class SerialSensorLink:
         A vanished device (USB unplugged, the pty's other end closed) makes pyserial raise: the
         link closes and ``connected`` turns False, and the runtime reconnects. An empty read is
         not a loss here, unlike a TCP EOF: a UART has no end of stream."""
-        if self.port is None:
+        if self.stream is None:
             return None
         try:
-            data = self.port.read(READ_CHUNK)
+            data = self.stream.read(READ_CHUNK)
         except OSError as exc:
             self.last_error = str(exc)
             self.close()
             return None
         if not data:
             return []
-        good, bad = parse(self.mav, data)
-        self.bad_bytes += bad
-        return good
+        return self.messages(data)
 
     def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
         """Writes nothing: the sensor board does not want HIL_ACTUATOR_CONTROLS echoes.

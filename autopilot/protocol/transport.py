@@ -1,0 +1,131 @@
+"""The MAVLink byte-stream skeleton the sensor links and the SITL's lockstep server share:
+waiting for input, one parser per connection, reads parsed with the bad bytes counted.
+
+Raw sockets and ports with pymavlink's bare codec rather than ``mavutil``: its ``tcp:`` client
+spins on EOF and its auto-reconnect blocks, its ``tcpin`` cannot accept a second client after
+the first disconnects, and the runtime wants files it can select() on beside the GCS links.
+"""
+from __future__ import annotations
+
+import select
+import time
+
+from autopilot.protocol.mavlink_dialect import mavlink
+
+READ_CHUNK = 65536
+
+
+def wait_readable(fds: list, timeout_s: float, spin_s: float = 0.0) -> list:
+    """The readable ones of ``fds``: polled without sleeping for ``spin_s`` first, then a
+    select for up to ``timeout_s``. A blocked process takes tens of microseconds to wake, twice
+    per lockstep tick; spinning (a core per process) is what lets a faster-than-real-time SITL
+    run at many times real time. Leave ``spin_s`` 0 on the vehicle."""
+    deadline = time.perf_counter() + spin_s
+    while time.perf_counter() < deadline:
+        ready = select.select(fds, [], [], 0.0)[0]
+        if ready:
+            return ready
+    return select.select(fds, [], [], timeout_s)[0]
+
+
+def new_parser(sysid: int, compid: int) -> mavlink.MAVLink:
+    """A codec for one connection, fresh for each (a half message from before a loss must not
+    swallow the first good one)."""
+    mav = mavlink.MAVLink(None, sysid, compid)
+    mav.robust_parsing = True       # line noise becomes BAD_DATA, counted, never an exception
+    return mav
+
+
+def parse(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
+    """The good messages in ``data`` and the number of bytes that did not parse."""
+    msgs = mav.parse_buffer(data) or []
+    good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+    bad = sum(len(m.get_msgbuf()) for m in msgs if m.get_type() == "BAD_DATA")
+    return good, bad
+
+
+class MavlinkStream:
+    """One MAVLink stream (``stream``: a socket or a serial port, None when down) and its codec
+    ``mav``; ``bad_bytes`` counts what did not parse. A subclass that connects gives ``_open``
+    (raises OSError while the other end is not there) and may note failures in ``_failed``."""
+
+    retry_s = 0.1             # between attempts to connect
+
+    def __init__(self, sysid: int, compid: int):
+        self.ids = (sysid, compid)
+        self.stream = None
+        self.mav = new_parser(sysid, compid)
+        self.bad_bytes = 0
+
+    def _open(self):
+        raise NotImplementedError
+
+    def _failed(self, exc: OSError) -> None:
+        """An attempt to connect failed with ``exc``."""
+
+    def connect(self, timeout_s: float) -> bool:
+        """Try to connect until timeout_s (0: one attempt); True when connected."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                stream = self._open()
+            except OSError as exc:
+                self._failed(exc)
+                if time.monotonic() >= deadline:
+                    return False
+                time.sleep(self.retry_s)
+                continue
+            self.attach(stream)
+            return True
+
+    def attach(self, stream) -> None:
+        """Take ``stream`` as the connection, with a fresh parser."""
+        self.stream = stream
+        self.mav = new_parser(*self.ids)
+
+    @property
+    def connected(self) -> bool:
+        return self.stream is not None
+
+    def fileno(self) -> int:
+        return self.stream.fileno() if self.stream is not None else -1
+
+    def detach(self) -> None:
+        """Close the connection (a subclass's ``close`` may hold more, such as a listener)."""
+        if self.stream is not None:
+            try:
+                self.stream.close()
+            except OSError:
+                pass
+        self.stream = None
+
+    def close(self) -> None:
+        self.detach()
+
+    def messages(self, data: bytes) -> list:
+        """The good messages in ``data``; the bytes that did not parse are counted."""
+        good, bad = parse(self.mav, data)
+        self.bad_bytes += bad
+        return good
+
+    def recv_messages(self) -> list | None:
+        """A socket's messages from what it holds now; None (and closed) at EOF or an error."""
+        try:
+            data = self.stream.recv(READ_CHUNK) if self.stream is not None else b""
+        except OSError:
+            data = b""
+        if not data:
+            self.detach()
+            return None
+        return self.messages(data)
+
+    def sendall(self, data: bytes) -> bool:
+        """Write to a socket; False (and closed) if it has gone."""
+        if self.stream is None:
+            return False
+        try:
+            self.stream.sendall(data)
+            return True
+        except OSError:
+            self.detach()
+            return False
