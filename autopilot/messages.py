@@ -20,6 +20,11 @@ class Reference:
     ddeta_d: Vec4
 
 
+# The references a scenario's ``reference`` may name (the scenario schema's list; the guidance
+# builds them: autopilot.guidance.trajectory.make_reference).
+REFERENCE_NAMES = ("helix", "comb", "hold")
+
+
 @dataclass(slots=True)
 class VehicleState:
     """Measured or estimated state: pose eta (NED), body velocity over ground nu, and through
@@ -49,6 +54,16 @@ class ImuSample:
 class DepthSample:
     time_s: float
     depth_m: float                    # positive down, from absolute pressure (DESIGN 2)
+
+
+@dataclass(slots=True)
+class PressureSample:
+    """What a pressure sensor gives (the SITL's, or one on the sensor board): HIL_SENSOR carries
+    it, the decoder turns it into a DepthSample."""
+
+    time_s: float
+    abs_pressure_pa: float      # absolute: atmosphere plus water column
+    temperature_c: float
 
 
 @dataclass(slots=True)

@@ -28,7 +28,7 @@ from autopilot.protocol.transport import wait_readable
 from autopilot.mavlink.telemetry import HEARTBEAT, Snapshot
 from autopilot.model import load_frame, load_vehicle
 from autopilot.gcs_services import GcsServices
-from autopilot.sensor_input import SensorDecoder
+from autopilot.protocol.sitl_link import SensorDecoder
 from autopilot.thruster_health import ThrusterHealth
 
 

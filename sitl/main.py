@@ -27,14 +27,13 @@ import numpy as np
 
 from autopilot.model import load_frame, load_vehicle
 from sitl.environment import OceanCurrent
-from sitl.link import LockstepServer, SensorEncoder
+from sitl.link import LockstepServer
 from sitl.plant import Plant
 from sitl.scenario import Scenario, load_scenario, merged, steps_per_tick
-from autopilot.hydrostatics import depth_from_pressure
-from sitl.sensors import PressureSample, SensorSuite, Truth
+from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
-from sitl.thruster_ports import THRUSTER_TYPES, CanPort, HilPort, SerialPort, echo_sequence
-from autopilot.messages import DvlVelocity, ImuSample, PositionFix
+from sitl.thruster_ports import THRUSTER_TYPES, CanPort, HilPort, SerialPort
+from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
 from autopilot.outputs.can import CanConfig
 from autopilot.outputs.config import load_output_config
 from config.loader import ConfigError, Section, open_config
@@ -122,29 +121,6 @@ class TickLog:
                  + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
         data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(names))
         np.savez_compressed(path, data=data, columns=np.array(names))
-
-
-def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[bytes, ImuSample]:
-    """The tick's messages: fixes and DVL first, HIL_SENSOR (the tick marker) last."""
-    out = []
-    imu = None
-    pressure = None
-    for s in samples:
-        if isinstance(s, ImuSample):       # one per tick: World runs the IMU at the tick rate
-            imu = s
-        elif isinstance(s, PressureSample):
-            pressure = s
-        elif isinstance(s, PositionFix):
-            out.append(enc.position(s, depth_m))
-        elif isinstance(s, DvlVelocity):
-            out.append(enc.dvl(s))
-    if imu is None:
-        raise RuntimeError("no IMU sample at this tick: the IMU rate must equal the control rate")
-    p_pa = pressure.abs_pressure_pa if pressure is not None else None
-    temp = pressure.temperature_c if pressure is not None else 15.0
-    d = depth_from_pressure(p_pa) if p_pa is not None else depth_m
-    out.append(enc.hil_sensor(imu, p_pa, d, temp))
-    return b"".join(out), imu
 
 
 class Lockstep:

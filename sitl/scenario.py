@@ -4,13 +4,13 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from autopilot.guidance.trajectory import REFERENCES as TRAJECTORIES
+from autopilot.messages import REFERENCE_NAMES
 from autopilot.model import COEFFICIENTS, Vec4
 from config.loader import ConfigError, Section, open_config
 from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance
 
-REFERENCES = TRAJECTORIES + ("none",)
+REFERENCES = REFERENCE_NAMES + ("none",)
 FAULT_KINDS = ("silent", "fault")
 
 

@@ -36,7 +36,8 @@ from typing import Union
 
 import numpy as np
 
-from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix, Vec3, Vec4
+from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix, PressureSample,
+                                Vec3, Vec4)
 from config.loader import ConfigError, Section, open_config
 
 SETTING = "a sensor setting"     # what an unknown key in a sensor file is not
@@ -56,13 +57,6 @@ class Truth:
     nu_r: Vec4                  # body velocity through the water (same units)
     accel_ned: Vec3             # vehicle acceleration over ground, NED (m/s^2), gravity NOT in it
     current_ned: Vec3           # water velocity, NED (m/s): for logs; the models use nu and nu_r
-
-
-@dataclass(slots=True)
-class PressureSample:
-    time_s: float
-    abs_pressure_pa: float      # absolute: atmosphere plus water column
-    temperature_c: float
 
 
 Sample = Union[ImuSample, PressureSample, DepthSample, PositionFix, DvlVelocity]

@@ -22,7 +22,6 @@ import time
 from typing import Sequence
 
 from autopilot.outputs.can import CanConfig
-from autopilot.outputs.hil import FLAG_EXTERNAL
 from sitl.battery import Battery, BatteryConfig, thruster_current_a
 from sitl.can_hub import SocketcandHub
 from sitl.esc_nodes import EscBus
@@ -30,11 +29,6 @@ from sitl.thruster_board import SimThrusterBoard, open_pty
 
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
 THRUSTER_TYPES = ("hil", "can", "serial")
-
-
-def echo_sequence(flags: int) -> int | None:
-    """The bus sequence number an echo names (None: a plain HIL echo carrying the values)."""
-    return (int(flags) >> 8) & 0xFF if int(flags) & FLAG_EXTERNAL else None
 
 
 class HilPort:

@@ -14,7 +14,8 @@ import pytest
 from autopilot.outputs import dronecan_codec as codec
 from autopilot.outputs.can import CanOutput
 from sitl.esc_nodes import EscBus
-from sitl.thruster_ports import MATCH_TIMEOUT_S, echo_sequence
+from autopilot.protocol.sitl_link import echo_sequence
+from sitl.thruster_ports import MATCH_TIMEOUT_S
 from sitl_helpers import Procs
 from pymavlink import mavutil
 

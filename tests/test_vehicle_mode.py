@@ -30,7 +30,7 @@ from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402
 
 from autopilot.messages import ImuSample  # noqa: E402
 from autopilot.model import load_frame  # noqa: E402
-from sitl.link import SITL_COMPID, SITL_SYSID, SensorEncoder  # noqa: E402
+from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID, SensorEncoder  # noqa: E402
 from autopilot.hydrostatics import pressure_from_depth  # noqa: E402
 from sitl.thruster_board import SimThrusterBoard, close_pty, open_pty  # noqa: E402
 

@@ -125,7 +125,7 @@ class Hold:
         return self.ref
 
 
-REFERENCES = ("helix", "comb", "hold")      # what a scenario's ``reference`` may name
+from autopilot.messages import REFERENCE_NAMES as REFERENCES  # noqa: E402  (the scenario schema's)
 
 
 def make_reference(kind: str, hold_eta=None):

@@ -2,14 +2,9 @@
 the echo that goes with a thruster bus (CAN, serial) when the SITL stands in for the ESCs."""
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
-MODE_ARMED = 128          # MAV_MODE_FLAG_SAFETY_ARMED, as PX4 sets it
-FLAG_LOCKSTEP = 1         # HIL_ACTUATOR_CONTROLS.flags bit 0: the simulation runs in lockstep
-FLAG_EXTERNAL = 2         # bit 1 (ours, docs/sitl_protocol.md): the commands are on the bus,
-                          # bits 8-15 the bus sequence number of this tick's command
-NAN16 = [math.nan] * 16
+from autopilot.protocol.sitl_link import MODE_ARMED, NAN16, echo_flags
 
 
 class HilOutput:
@@ -24,7 +19,7 @@ class HilOutput:
             controls[:self.n] = [float(c) for c in commands[:self.n]]
         self.last_time_s = time_s
         self.link.send_actuators(int(round(time_s * 1e6)), controls,
-                                 MODE_ARMED if armed else 0, FLAG_LOCKSTEP)
+                                 MODE_ARMED if armed else 0, echo_flags())
 
     def stop(self) -> None:
         self.send(self.last_time_s, [0.0] * self.n, armed=False)
@@ -50,7 +45,7 @@ class EchoedOutput:
 
     def send(self, time_s: float, commands: Sequence[float], armed: bool) -> None:
         self.output.send(time_s, commands, armed)
-        flags = FLAG_LOCKSTEP | FLAG_EXTERNAL | (self.output.last_sequence & 0xFF) << 8
+        flags = echo_flags(self.output.last_sequence)
         self.link.send_actuators(int(round(time_s * 1e6)), NAN16, MODE_ARMED if armed else 0,
                                  flags)
 

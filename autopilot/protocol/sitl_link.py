@@ -1,0 +1,224 @@
+"""The lockstep wire format (docs/sitl_protocol.md), both directions: the SITL's encoding of
+sensor samples and the autopilot's decoding of them (on the vehicle the same messages come from
+the sensor board), and the HIL_ACTUATOR_CONTROLS the autopilot answers each tick with.
+
+Message choices:
+- IMU, magnetometer, pressure: HIL_SENSOR (``fields_updated`` says which groups are fresh).
+  HIL_SENSOR is the last message of a tick: the autopilot runs one iteration on it and answers
+  HIL_ACTUATOR_CONTROLS echoing its ``time_usec``.
+- GPS: HIL_GPS (lat/lon around the scenario's home, eph in cm as PX4 reads it).
+- Acoustic (USBL) or ideal position fix: ODOMETRY, frame LOCAL_NED, position only.
+- DVL bottom track: ODOMETRY frame LOCAL_FRD -> child BODY_FRD, velocity only (what ArduPilot
+  accepts for a DVL); water track: ODOMETRY frame BODY_FRD -> BODY_FRD (our convention: there
+  is no common message for velocity through the water).
+- Ground truth: HIL_STATE_QUATERNION (for ground stations and the tlog; metrics use the SITL's
+  own exact log).
+- The answer: HIL_ACTUATOR_CONTROLS with the commands in ``controls`` (``flags`` FLAG_LOCKSTEP),
+  or, with the thrusters on a bus (CAN, serial), ``controls`` NaN and ``flags`` naming the bus
+  sequence number of the tick's command (``echo_flags`` / ``echo_sequence``).
+"""
+from __future__ import annotations
+
+import math
+
+from autopilot.geodesy import HomeFrame
+from autopilot.hydrostatics import depth_from_pressure
+from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
+                                PressureSample)
+from autopilot.model import finite
+from autopilot.protocol.mavlink_dialect import mavlink
+
+SITL_SYSID, SITL_COMPID = 1, 200
+NAN = float("nan")
+NAN4 = [NAN] * 4
+NAN21 = [NAN] + [0.0] * 20
+
+# HIL_SENSOR.fields_updated
+IMU_BITS = 0x7 | 0x38                  # accel, gyro
+MAG_BITS = 0x1C0
+ABS_PRESSURE_BIT = 0x200
+BARO_BITS = ABS_PRESSURE_BIT | 0x800 | 0x1000     # abs_pressure, pressure_alt, temperature
+
+# ODOMETRY frames: a position fix, DVL bottom track, water track (child frame BODY_FRD)
+MAV_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED        # 1
+MAV_FRAME_BODY_FRD = mavlink.MAV_FRAME_BODY_FRD          # 12
+MAV_FRAME_LOCAL_FRD = mavlink.MAV_FRAME_LOCAL_FRD        # 20
+
+# HIL_ACTUATOR_CONTROLS
+MODE_ARMED = 128          # MAV_MODE_FLAG_SAFETY_ARMED, as PX4 sets it
+FLAG_LOCKSTEP = 1         # HIL_ACTUATOR_CONTROLS.flags bit 0: the simulation runs in lockstep
+FLAG_EXTERNAL = 2         # bit 1 (ours, docs/sitl_protocol.md): the commands are on the bus,
+                          # bits 8-15 the bus sequence number of this tick's command
+NAN16 = [math.nan] * 16
+
+
+def echo_flags(sequence: int | None = None) -> int:
+    """The answer's ``flags``: lockstep, plus the bus and its command's sequence number when
+    the commands travel on a thruster bus (``sequence`` not None)."""
+    if sequence is None:
+        return FLAG_LOCKSTEP
+    return FLAG_LOCKSTEP | FLAG_EXTERNAL | (sequence & 0xFF) << 8
+
+
+def echo_sequence(flags: int) -> int | None:
+    """The bus sequence number an echo names (None: a plain HIL echo carrying the values)."""
+    return (int(flags) >> 8) & 0xFF if int(flags) & FLAG_EXTERNAL else None
+
+
+def _cov21(sigma: float) -> list[float]:
+    """Upper-triangular 6x6 covariance with sigma^2 on x, y, z (indices 0, 6, 11)."""
+    cov = [0.0] * 21
+    cov[0] = cov[6] = cov[11] = sigma * sigma
+    return cov
+
+
+class SensorEncoder:
+    """Sensor samples -> MAVLink messages, around a home position on the surface."""
+
+    def __init__(self, mav: mavlink.MAVLink, home_lat_deg: float, home_lon_deg: float):
+        self.mav = mav
+        self.home = HomeFrame(home_lat_deg, home_lon_deg)
+
+    def hil_sensor(self, imu: ImuSample, pressure_pa: float | None, depth_m: float,
+                   temperature_c: float) -> bytes:
+        bits = IMU_BITS
+        mx = my = mz = 0.0
+        if imu.mag_gauss is not None:
+            bits |= MAG_BITS
+            mx, my, mz = imu.mag_gauss
+        abs_hpa = 0.0
+        if pressure_pa is not None:
+            bits |= BARO_BITS
+            abs_hpa = pressure_pa / 100.0
+        (ax, ay, az), (gx, gy, gz) = imu.accel_mps2, imu.gyro_radps
+        msg = self.mav.hil_sensor_encode(int(round(imu.time_s * 1e6)), ax, ay, az, gx, gy, gz,
+                                         mx, my, mz, abs_hpa, 0.0, -depth_m, temperature_c,
+                                         bits, 0)
+        return msg.pack(self.mav)
+
+    def position(self, fix: PositionFix, depth_m: float) -> bytes:
+        t_us = int(round(fix.time_s * 1e6))
+        if fix.source == "gps" and fix.sigma_m > 0.0:   # an exact (ideal) fix must not be
+                                                        # quantised to HIL_GPS's 1e-7 deg
+            lat, lon, _ = self.home.to_geodetic(fix.north_m, fix.east_m)
+            eph_cm = min(65534, max(1, int(round(fix.sigma_m * 100))))
+            msg = self.mav.hil_gps_encode(t_us, 3, int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                          int(round(-depth_m * 1000)), eph_cm, 65535, 65535,
+                                          0, 0, 0, 65535, 10, 0, 0)
+        else:
+            msg = self.mav.odometry_encode(t_us, MAV_FRAME_LOCAL_NED,
+                                           MAV_FRAME_BODY_FRD, fix.north_m, fix.east_m,
+                                           NAN, NAN4, NAN, NAN, NAN, NAN, NAN, NAN,
+                                           _cov21(fix.sigma_m), NAN21, 0,
+                                           mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
+        return msg.pack(self.mav)
+
+    def dvl(self, s: DvlVelocity) -> bytes:
+        frame = MAV_FRAME_LOCAL_FRD if s.bottom_track else MAV_FRAME_BODY_FRD
+        vx, vy, vz = s.velocity_mps
+        msg = self.mav.odometry_encode(int(round(s.time_s * 1e6)), frame,
+                                       MAV_FRAME_BODY_FRD, NAN, NAN, NAN, NAN4,
+                                       vx, vy, vz, NAN, NAN, NAN, NAN21, _cov21(s.sigma_mps), 0,
+                                       mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
+        return msg.pack(self.mav)
+
+    def truth(self, time_s: float, eta, nu) -> bytes:
+        """HIL_STATE_QUATERNION: attitude from yaw, position around home, NED velocity."""
+        x, y, z, psi = eta
+        lat, lon, _ = self.home.to_geodetic(x, y)
+        c, s = math.cos(psi), math.sin(psi)
+        vn, ve = c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]
+        q = [math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)]
+        msg = self.mav.hil_state_quaternion_encode(
+            int(round(time_s * 1e6)), q, 0.0, 0.0, nu[3], int(round(lat * 1e7)),
+            int(round(lon * 1e7)), int(round(-z * 1000)), int(round(vn * 100)),
+            int(round(ve * 100)), int(round(nu[2] * 100)), 0, 0, 0, 0, 0)
+        return msg.pack(self.mav)
+
+
+def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[bytes, ImuSample]:
+    """The tick's messages: fixes and DVL first, HIL_SENSOR (the tick marker) last."""
+    out = []
+    imu = None
+    pressure = None
+    for s in samples:
+        if isinstance(s, ImuSample):       # one per tick: the IMU runs at the tick rate
+            imu = s
+        elif isinstance(s, PressureSample):
+            pressure = s
+        elif isinstance(s, PositionFix):
+            out.append(enc.position(s, depth_m))
+        elif isinstance(s, DvlVelocity):
+            out.append(enc.dvl(s))
+    if imu is None:
+        raise RuntimeError("no IMU sample at this tick: the IMU rate must equal the control rate")
+    p_pa = pressure.abs_pressure_pa if pressure is not None else None
+    temp = pressure.temperature_c if pressure is not None else 15.0
+    d = depth_from_pressure(p_pa) if p_pa is not None else depth_m
+    out.append(enc.hil_sensor(imu, p_pa, d, temp))
+    return b"".join(out), imu
+
+
+class SensorDecoder:
+    """Sensor input (DESIGN 4.1): MAVLink sensor messages -> typed samples, the inverse of
+    SensorEncoder (on the Pi the same messages come from the sensor board). Anything
+    malformed (NaN, a frame we do not know) decodes to nothing and is counted in ``rejected``,
+    never raised."""
+
+    def __init__(self, home_lat_deg: float, home_lon_deg: float):
+        self.home = HomeFrame(home_lat_deg, home_lon_deg)
+        self.rejected = 0
+
+    def _reject(self) -> list:
+        self.rejected += 1
+        return []
+
+    def hil_sensor(self, m) -> list:
+        t = m.time_usec * 1e-6
+        gyro = (m.xgyro, m.ygyro, m.zgyro)
+        accel = (m.xacc, m.yacc, m.zacc)
+        if not finite(*gyro, *accel):
+            return self._reject()
+        mag = None
+        if m.fields_updated & MAG_BITS == MAG_BITS and finite(m.xmag, m.ymag, m.zmag):
+            mag = (m.xmag, m.ymag, m.zmag)
+        out: list = [ImuSample(t, gyro, accel, mag)]
+        if m.fields_updated & ABS_PRESSURE_BIT:
+            if finite(m.abs_pressure) and m.abs_pressure > 0:
+                out.append(DepthSample(t, depth_from_pressure(m.abs_pressure * 100.0)))
+            else:
+                self.rejected += 1
+        return out
+
+    def hil_gps(self, m) -> list:
+        if m.fix_type < 3:
+            return []
+        north, east, _ = self.home.to_ned(m.lat * 1e-7, m.lon * 1e-7)
+        sigma = m.eph / 100.0 if m.eph not in (0, 65535) else 2.5
+        return [PositionFix(m.time_usec * 1e-6, north, east, sigma, "gps")]
+
+    def odometry(self, m) -> list:
+        t = m.time_usec * 1e-6
+        if m.frame_id == MAV_FRAME_LOCAL_NED:
+            sigma = math.sqrt(m.pose_covariance[0]) if finite(m.pose_covariance[0]) else 0.1
+            if not finite(m.x, m.y):
+                return self._reject()
+            return [PositionFix(t, m.x, m.y, sigma, "usbl")]
+        if m.frame_id in (MAV_FRAME_LOCAL_FRD, MAV_FRAME_BODY_FRD):
+            if not finite(m.vx, m.vy, m.vz) or m.quality == -1:
+                return self._reject()
+            cov = m.velocity_covariance[0]
+            sigma = math.sqrt(cov) if finite(cov) else 0.05
+            return [DvlVelocity(t, (m.vx, m.vy, m.vz), m.frame_id == MAV_FRAME_LOCAL_FRD, sigma)]
+        return self._reject()
+
+    def decode(self, m) -> list:
+        """Samples from one message (an empty list for messages that carry none)."""
+        kind = m.get_type()
+        if kind == "HIL_SENSOR":
+            return self.hil_sensor(m)
+        if kind == "HIL_GPS":
+            return self.hil_gps(m)
+        if kind == "ODOMETRY":
+            return self.odometry(m)
+        return []
