@@ -43,8 +43,8 @@ from typing import Callable
 import can
 import numpy as np
 
-from autopilot.outputs import dronecan_codec as codec
-from autopilot.outputs import serial_link
+from autopilot.protocol import dronecan_codec as codec
+from autopilot.protocol import serial_frames as serial_link
 from autopilot.outputs.config import SerialConfig
 from sitl.can_hub import RAW_GRACE_S
 from sitl.thruster_board import close_pty, open_pty

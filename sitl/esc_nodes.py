@@ -16,7 +16,7 @@ from typing import Sequence
 
 import can
 
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 
 FAILURES = ("silent", "fault", None)
 NODE_STATUS_PERIOD_S = 1.0     # uavcan.protocol.NodeStatus at 1 Hz

@@ -17,7 +17,7 @@ import os
 import tty
 from typing import Sequence
 
-from autopilot.outputs import serial_link as sl
+from autopilot.protocol import serial_frames as sl
 from sitl.esc_nodes import Periodic, Watchdog, check_failure
 
 _READ_CHUNK = 4096

@@ -9,7 +9,7 @@ import can
 import dronecan
 import pytest
 
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 from autopilot.tools import can_monitor as cm
 
 

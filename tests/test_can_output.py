@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 from autopilot.outputs.can import CanConfig, CanOutput
 from config.loader import ConfigError, Section
 

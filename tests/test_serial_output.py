@@ -10,9 +10,10 @@ import tty
 
 import pytest
 
-from autopilot.outputs.serial_link import (
+from autopilot.outputs.serial_link import SerialOutput
+from autopilot.protocol.serial_frames import (
     BOARD_FLAG_WATCHDOG, MSG_COMMAND, AckFrame, CommandFrame, FrameParser, NackFrame,
-    SerialOutput, StatusFrame, ThrusterStatus, crc16_ccitt_false, encode_ack, encode_command,
+    StatusFrame, ThrusterStatus, crc16_ccitt_false, encode_ack, encode_command,
     encode_frame, encode_nack, encode_status,
 )
 

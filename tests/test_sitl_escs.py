@@ -6,7 +6,7 @@ from __future__ import annotations
 import can
 import pytest
 
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 from autopilot.outputs.can import CanOutput
 from config.loader import ConfigError, Section
 from sitl.battery import Battery, BatteryConfig, thruster_current_a

@@ -8,7 +8,7 @@ import time
 import pytest
 import serial
 
-from autopilot.outputs import serial_link as sl
+from autopilot.protocol import serial_frames as sl
 from autopilot.outputs.serial_link import SerialOutput
 from sitl import thruster_board
 from sitl.thruster_board import SimThrusterBoard, close_pty, open_pty

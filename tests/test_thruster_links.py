@@ -11,7 +11,7 @@ import can
 import numpy as np
 import pytest
 
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 from autopilot.outputs.can import CanOutput
 from sitl.esc_nodes import EscBus
 from autopilot.protocol.sitl_link import echo_sequence

@@ -19,7 +19,7 @@ from typing import Sequence
 import can
 
 from autopilot.messages import ThrusterReport
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 from config.loader import Section
 
 NODE_STATUS_PERIOD_S = 1.0      # uavcan.protocol.NodeStatus.MAX_BROADCASTING_PERIOD_MS

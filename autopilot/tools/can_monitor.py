@@ -11,7 +11,7 @@ other types by name with all their fields (``name=value``). ``--json``: one JSON
 line instead (``t``, ``node``, ``type`` (full name), ``name`` (short), ``fields`` as DSDL
 defines them: esc.Status temperature in kelvin; NaN as null). ``--raw`` adds each CAN frame.
 At exit (``--count``, ``--duration``, Ctrl-C) a summary line: frames, transfers, CRC errors
-and the other drops of :class:`~autopilot.outputs.dronecan_codec.Reassembler`.
+and the other drops of :class:`~autopilot.protocol.dronecan_codec.Reassembler`.
 
 The bus opens as the autopilot opens it (:meth:`autopilot.outputs.can.CanConfig.open_bus`:
 socketcand with TCP_NODELAY, socketcan at the bitrate ``ip link`` set). ``udp_multicast`` is
@@ -32,7 +32,7 @@ from typing import Any, Callable, TextIO
 import can
 import dronecan
 
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 from autopilot.outputs.can import CanConfig
 
 REFUSED_INTERFACES = ("udp_multicast",)
