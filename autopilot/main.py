@@ -22,15 +22,13 @@ from pathlib import Path
 import can
 
 from autopilot.control import CONTROLLERS
-from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
 from autopilot.links.serial_sensor_link import SerialSensorLink
 from autopilot.links.sim_link import SimLink
-from autopilot.guidance.trajectory import REFERENCES
+from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
+from autopilot.messages import REFERENCE_NAMES
 from autopilot.model import load_frame
-from autopilot.outputs.can import CanConfig
-from autopilot.outputs.config import OUTPUT_TYPES, HilConfig, SerialConfig, load_output_config
-from autopilot.outputs.hil import EchoedOutput, HilOutput
-from autopilot.outputs.serial_link import SerialOutput, open_port
+from autopilot.outputs import OUTPUTS
+from autopilot.protocol.thruster_bus import OUTPUT_TYPES, load_output_config, with_overrides
 from autopilot.runtime import Runtime, Settings, log
 from autopilot.vehicle_config import load_vehicle_config
 from config.loader import ConfigError, open_config
@@ -43,7 +41,7 @@ def settings_from_scenario(name: str, controller: str | None = None) -> Settings
     chosen = controller or cfg.string("controller", "OSMC")
     if chosen.upper() not in {c.upper() for c in CONTROLLERS}:
         raise ConfigError(f"unknown controller '{chosen}' (choose from {', '.join(CONTROLLERS)})")
-    reference = cfg.string("reference", "none", choices=REFERENCES + ("none",))
+    reference = cfg.string("reference", "none", choices=REFERENCE_NAMES + ("none",))
     return Settings(
         vehicle=cfg.string("vehicle"), frame=cfg.string("frame", "direct4"),
         gains=cfg.string("gains"), controller=chosen,
@@ -63,12 +61,8 @@ def _address(text: str) -> tuple[str, int]:
 def output_config(args, n_thrusters: int):
     """The thruster output: config/outputs/<--output-config or --thrusters>.yaml, with the
     bus address the launcher passes (``--can-port``, ``--serial-device``) applied."""
-    cfg = load_output_config(args.output_config or args.thrusters, n_thrusters)
-    if isinstance(cfg, CanConfig) and args.can_port is not None:
-        cfg = dataclasses.replace(cfg, port=args.can_port)
-    if isinstance(cfg, SerialConfig) and args.serial_device is not None:
-        cfg = dataclasses.replace(cfg, device=args.serial_device)
-    return cfg
+    return with_overrides(load_output_config(args.output_config or args.thrusters, n_thrusters),
+                          args)
 
 
 class OpenedOutput:
@@ -76,18 +70,7 @@ class OpenedOutput:
     driver's final zero command."""
 
     def __init__(self, cfg, link, n_thrusters: int):
-        self.closer = None
-        if isinstance(cfg, HilConfig):
-            self.driver = HilOutput(link, n_thrusters)
-            return
-        if isinstance(cfg, CanConfig):
-            bus = cfg.open_bus()
-            self.closer = bus.shutdown
-            self.driver = EchoedOutput(cfg.make_output(bus), link)
-        else:
-            port = open_port(cfg.device, cfg.baudrate)
-            self.closer = port.close
-            self.driver = EchoedOutput(SerialOutput(port, n_thrusters), link)
+        self.driver, self.closer = OUTPUTS[cfg.type](cfg, link, n_thrusters)
 
     def close(self) -> None:
         if self.closer is not None:
@@ -186,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         runtime = Runtime(settings, link, output.driver, gcs, plan.state_dir,
                           out_cfg.status_timeout_s,
-                          "serial" if isinstance(out_cfg, SerialConfig) else "can",
+                          out_cfg.esc_bus,
                           keep_log=plan.log_dir is not None)
     except (ConfigError, ValueError) as exc:
         log(f"configuration error: {exc}")

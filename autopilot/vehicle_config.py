@@ -16,7 +16,7 @@ from pathlib import Path
 from autopilot.control import CONTROLLERS
 from autopilot.links.serial_sensor_link import DEFAULT_BAUDRATE
 from autopilot.model import load_frame
-from autopilot.outputs.config import HilConfig, OutputConfig, output_from_section
+from autopilot.protocol.thruster_bus import OutputConfig, output_from_section
 from autopilot.runtime import Settings
 from config.loader import ConfigError, Section, config_path, load_yaml
 
@@ -123,9 +123,9 @@ def _output(cfg: Section, n_thrusters: int) -> OutputConfig:
     else:
         raise cfg.fail("output", f"must be a mapping or the name of a YAML file, got {value!r}")
     out = output_from_section(section, n_thrusters)
-    if isinstance(out, HilConfig):
-        raise section.fail("type", "is hil, which drives the SITL's thrusters: on a vehicle use "
-                                   "can or serial")
+    if not out.on_vehicle:
+        raise section.fail("type", f"is {out.type}, which drives the SITL's thrusters: on a "
+                                   "vehicle use can or serial")
     return out
 
 

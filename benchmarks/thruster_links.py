@@ -45,7 +45,7 @@ import numpy as np
 
 from autopilot.protocol import dronecan_codec as codec
 from autopilot.protocol import serial_frames as serial_link
-from autopilot.outputs.config import SerialConfig
+from autopilot.protocol.thruster_bus import SerialConfig
 from sitl.can_hub import RAW_GRACE_S
 from sitl.thruster_board import close_pty, open_pty
 

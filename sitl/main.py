@@ -32,10 +32,8 @@ from sitl.plant import Plant
 from sitl.scenario import Scenario, load_scenario, merged, steps_per_tick
 from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
-from sitl.thruster_ports import THRUSTER_TYPES, CanPort, HilPort, SerialPort
+from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
 from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
-from autopilot.outputs.can import CanConfig
-from autopilot.outputs.config import load_output_config
 from config.loader import ConfigError, Section, open_config
 
 TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
@@ -353,14 +351,7 @@ def make_port(args, world: World):
         if f.thruster >= world.thrusters.count:
             raise ConfigError(f"thruster_faults: thruster {f.thruster} is not in the frame "
                               f"({world.thrusters.count} thrusters)")
-    if args.thrusters == "can":
-        config = load_output_config(args.can_config, world.thrusters.count)
-        if not isinstance(config, CanConfig):
-            raise ConfigError(f"--can-config {args.can_config}: not a CAN output config")
-        return CanPort(world.thrusters, config, args.can_port, world.scenario.battery)
-    if args.thrusters == "serial":
-        return SerialPort(world.thrusters, world.scenario.battery)
-    return HilPort()
+    return PORTS[args.thrusters](world.thrusters, world.scenario.battery, args)
 
 
 if __name__ == "__main__":

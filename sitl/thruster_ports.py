@@ -21,14 +21,14 @@ import select
 import time
 from typing import Sequence
 
-from autopilot.outputs.can import CanConfig
+from autopilot.protocol.thruster_bus import CanConfig, load_output_config
+from config.loader import ConfigError
 from sitl.battery import Battery, BatteryConfig, thruster_current_a
 from sitl.can_hub import SocketcandHub
 from sitl.esc_nodes import EscBus
 from sitl.thruster_board import SimThrusterBoard, open_pty
 
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
-THRUSTER_TYPES = ("hil", "can", "serial")
 
 
 class HilPort:
@@ -174,3 +174,25 @@ class SerialPort(_BusPort):
 
 def finite(commands) -> list[float]:
     return [c if math.isfinite(c) else 0.0 for c in commands]
+
+
+# The registry by the outputs' type names (autopilot/outputs/__init__.py: OUTPUTS): each opener
+# takes the simulated thrusters, the scenario's battery and the command-line options.
+def _hil_port(thrusters, battery: BatteryConfig | None, options) -> HilPort:
+    return HilPort()
+
+
+def _can_port(thrusters, battery: BatteryConfig | None, options) -> CanPort:
+    """The ESC wiring from ``--can-config`` (the file the autopilot reads), on ``--can-port``."""
+    config = load_output_config(options.can_config, thrusters.count)
+    if not isinstance(config, CanConfig):
+        raise ConfigError(f"--can-config {options.can_config}: not a CAN output config")
+    return CanPort(thrusters, config, options.can_port, battery)
+
+
+def _serial_port(thrusters, battery: BatteryConfig | None, options) -> SerialPort:
+    return SerialPort(thrusters, battery)
+
+
+PORTS = {"hil": _hil_port, "can": _can_port, "serial": _serial_port}
+THRUSTER_TYPES = tuple(PORTS)

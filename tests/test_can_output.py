@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.protocol import dronecan_codec as codec
-from autopilot.outputs.can import CanConfig, CanOutput
+from autopilot.outputs.can import CanOutput, make_output, open_bus
+from autopilot.protocol.thruster_bus import CanConfig
 from config.loader import ConfigError, Section
 
 
@@ -224,9 +225,9 @@ def test_config_from_section():
                                          scale=0.8))
     assert cfg.esc_map == (1, 0, 3, 2) and cfg.direction == (1, -1, 1, -1)
     assert cfg.scale == (0.8,) * 4 and cfg.bitrate == 1_000_000
-    bus = cfg.open_bus()
+    bus = open_bus(cfg)
     try:
-        out = cfg.make_output(bus)
+        out = make_output(cfg, bus)
         assert out.node_id == 11 and out.esc_map == (1, 0, 3, 2)
     finally:
         bus.shutdown()
@@ -301,7 +302,7 @@ def test_bus_server_gone_does_not_stop_the_loop():
         conn.close()                                   # then the server dies
     th = threading.Thread(target=serve)
     th.start()
-    bus = CanConfig(interface="socketcand", channel="can0", port=port).open_bus()
+    bus = open_bus(CanConfig(interface="socketcand", channel="can0", port=port))
     th.join()
     srv.close()
     try:

@@ -16,8 +16,7 @@ import yaml
 
 from autopilot.links.serial_sensor_link import SerialSensorLink
 from autopilot.model import load_frame
-from autopilot.outputs.can import CanConfig
-from autopilot.outputs.config import SerialConfig, output_from_section
+from autopilot.protocol.thruster_bus import CanConfig, SerialConfig, output_from_section
 from autopilot.vehicle_config import load_vehicle_config
 from config.loader import ConfigError, Section, load_yaml
 

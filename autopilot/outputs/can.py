@@ -4,7 +4,7 @@
 in tests): one RawCommand per ``send`` (zeros when disarmed), NodeStatus at 1 Hz on the caller's
 ``time_s`` clock, and ``poll`` to read the ESCs' Status into a per-ESC table that
 ``silent_escs`` and ``faulted_escs`` expose to the runtime's failure detection. The bus is the
-caller's: CanOutput never opens or shuts it (``CanConfig.open_bus`` opens one from config).
+caller's: CanOutput never opens or shuts it (``open_bus`` opens one from a ``CanConfig``).
 
 Thruster i is ESC ``esc_map[i]``, commanded ``direction[i] * scale[i] * commands[i]`` clipped to
 -1..1 and scaled to -8191..8191; ESC indices that no thruster maps to are sent 0.
@@ -20,7 +20,7 @@ import can
 
 from autopilot.messages import ThrusterReport
 from autopilot.protocol import dronecan_codec as codec
-from config.loader import Section
+from autopilot.protocol.thruster_bus import CanConfig
 
 NODE_STATUS_PERIOD_S = 1.0      # uavcan.protocol.NodeStatus.MAX_BROADCASTING_PERIOD_MS
 
@@ -238,89 +238,23 @@ class CanOutput:
                 return
 
 
-# python-can backends a vehicle or a bench uses (udp_multicast is left out on purpose: it
-# sends to a multicast group, off this machine's loopback).
-_INTERFACES = ("socketcan", "virtual", "slcan", "pcan", "kvaser", "vector", "gs_usb", "serial",
-               "socketcand")
+def open_bus(config: CanConfig) -> can.BusABC:
+    """The configured python-can bus (raises can.CanError / OSError if it cannot open)."""
+    if config.interface == "virtual":
+        return can.Bus(interface="virtual", channel=config.channel)
+    if config.interface == "socketcand":
+        # python-can's client warns on every TCP read that ends mid-message, which is
+        # ordinary stream behaviour; keep its errors only
+        logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+        # tcp_tune: TCP_NODELAY, else Nagle holds each small frame for the previous ACK
+        return can.Bus(interface="socketcand", channel=config.channel, host=config.host,
+                       port=config.port, tcp_tune=True)
+    if config.interface == "socketcan":
+        return can.Bus(interface="socketcan", channel=config.channel)   # bitrate: ip link
+    return can.Bus(interface=config.interface, channel=config.channel, bitrate=config.bitrate)
 
-
-@dataclass(frozen=True)
-class CanConfig:
-    interface: str = "socketcan"
-    channel: str = "can0"
-    bitrate: int = 1_000_000
-    node_id: int = 10
-    esc_map: tuple[int, ...] = ()
-    direction: tuple[int, ...] = ()
-    scale: tuple[float, ...] = ()
-    host: str = "127.0.0.1"          # socketcand only
-    port: int = 29536                # socketcand only
-    status_timeout_s: float = 0.5
-    max_new_errors: int = 1
-    require_status: bool = True      # False: ESCs without telemetry (or none, on a bench bus)
-
-    @classmethod
-    def from_section(cls, section: Section, n_thrusters: int | None = None) -> "CanConfig":
-        """Keys: interface, channel, bitrate, node_id, esc_map (required unless ``n_thrusters``
-        is given: then 0..n-1), direction (+1/-1 each, default all +1), scale (> 0 each or one
-        number for all, default 1); host and port (socketcand), status_timeout_s,
-        max_new_errors, require_status (false: the ESCs' Status is not used, so no thruster is
-        ever taken out and no ESC telemetry is sent: ESCs without telemetry, a bench bus)."""
-        interface = section.string("interface", "socketcan", choices=_INTERFACES)
-        channel = section.raw("channel", "can0")
-        if isinstance(channel, bool) or not isinstance(channel, (str, int)):
-            raise section.fail("channel", f"must be a string or an integer, got {channel!r}")
-        bitrate = section.integer("bitrate", 1_000_000, minimum=10_000)
-        if bitrate > 1_000_000:
-            raise section.fail("bitrate", f"must be <= 1000000 (classic CAN), got {bitrate}")
-        node_id = section.integer("node_id", 10, minimum=1)
-        if node_id > 127:
-            raise section.fail("node_id", f"must be <= 127, got {node_id}")
-
-        default_map = list(range(n_thrusters)) if n_thrusters is not None else ...
-        esc_map = section.raw("esc_map", default_map)
-        if not isinstance(esc_map, (list, tuple)) or not esc_map:
-            raise section.fail("esc_map", f"must be a non-empty list of ESC indices, got {esc_map!r}")
-        for i, e in enumerate(esc_map):
-            if isinstance(e, bool) or not isinstance(e, int) or not 0 <= e < codec.RAW_COMMAND_MAX_ESCS:
-                raise section.fail(f"esc_map[{i}]", f"must be an integer 0..19, got {e!r}")
-        if len(set(esc_map)) != len(esc_map):
-            raise section.fail("esc_map", f"must not repeat an ESC index, got {esc_map!r}")
-        n = len(esc_map)
-        if n_thrusters is not None and n != n_thrusters:
-            raise section.fail("esc_map", f"must have one entry per thruster ({n_thrusters}), got {n}")
-
-        direction = section.vector("direction", n, [1] * n)
-        for i, d in enumerate(direction):
-            if d not in (1.0, -1.0):
-                raise section.fail(f"direction[{i}]", f"must be 1 or -1, got {d!r}")
-        scale = section.vector("scale", n, [1.0] * n, positive=True)
-        host = section.string("host", "127.0.0.1")
-        port = section.integer("port", 29536, minimum=0)
-        if port > 65535:
-            raise section.fail("port", f"must be <= 65535, got {port}")
-        return cls(interface, str(channel), bitrate, node_id, tuple(esc_map),
-                   tuple(int(d) for d in direction), tuple(scale), host, port,
-                   section.number("status_timeout_s", 0.5, positive=True),
-                   section.integer("max_new_errors", 1, minimum=1),
-                   section.boolean("require_status", True))
-
-    def open_bus(self) -> can.BusABC:
-        """The configured python-can bus (raises can.CanError / OSError if it cannot open)."""
-        if self.interface == "virtual":
-            return can.Bus(interface="virtual", channel=self.channel)
-        if self.interface == "socketcand":
-            # python-can's client warns on every TCP read that ends mid-message, which is
-            # ordinary stream behaviour; keep its errors only
-            logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
-            # tcp_tune: TCP_NODELAY, else Nagle holds each small frame for the previous ACK
-            return can.Bus(interface="socketcand", channel=self.channel, host=self.host,
-                           port=self.port, tcp_tune=True)
-        if self.interface == "socketcan":
-            return can.Bus(interface="socketcan", channel=self.channel)   # bitrate: ip link
-        return can.Bus(interface=self.interface, channel=self.channel, bitrate=self.bitrate)
-
-    def make_output(self, bus: can.BusABC, **kwargs) -> CanOutput:
-        kwargs.setdefault("max_new_errors", self.max_new_errors)
-        kwargs.setdefault("require_status", self.require_status)
-        return CanOutput(bus, self.node_id, self.esc_map, self.direction, self.scale, **kwargs)
+def make_output(config: CanConfig, bus: can.BusABC, **kwargs) -> CanOutput:
+    """The driver on ``bus`` with the config's node id, wiring and fault rule."""
+    kwargs.setdefault("max_new_errors", config.max_new_errors)
+    kwargs.setdefault("require_status", config.require_status)
+    return CanOutput(bus, config.node_id, config.esc_map, config.direction, config.scale, **kwargs)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import struct
-from typing import Sequence
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
@@ -28,7 +27,34 @@ MAX_ESCS = 64                   # ESC_INFO.index: 0..60 in steps of 4
 INT16_MAX = 32767               # ESC_INFO.temperature: not supplied
 
 
-class MAVLink_esc_info_message(mavlink.MAVLink_message):
+class _CommonXmlMessage(mavlink.MAVLink_message):
+    """What mavgen's class for a message does: the constructor takes the fields in
+    ``fieldnames`` order, ``pack`` writes them in wire order (``ordered_fieldnames``, arrays
+    flattened) through ``unpacker``."""
+
+    def __init__(self, *values):
+        super().__init__(self.id, self.msgname)
+        self._fieldnames = self.fieldnames
+        self._instance_field = self.instance_field
+        self._instance_offset = self.instance_offset
+        if len(values) != len(self.fieldnames):
+            raise TypeError(f"{self.msgname} takes {len(self.fieldnames)} fields")
+        for name, value in zip(self.fieldnames, values):
+            setattr(self, name, value)
+
+    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
+        wire: list = []
+        for name, length in zip(self.ordered_fieldnames, self.array_lengths):
+            value = getattr(self, name)
+            if length:
+                wire.extend(value)
+            else:
+                wire.append(value)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(*wire),
+                          force_mavlink1=force_mavlink1)
+
+
+class MAVLink_esc_info_message(_CommonXmlMessage):
     """ESC_INFO (290), the class mavgen makes from common.xml: slow-changing data of 4 ESCs."""
 
     id = ESC_INFO
@@ -52,31 +78,8 @@ class MAVLink_esc_info_message(mavlink.MAVLink_message):
     instance_field = "index"
     instance_offset = 42
 
-    def __init__(self, index: int, time_usec: int, counter: int, count: int,
-                 connection_type: int, info: int, failure_flags: Sequence[int],
-                 error_count: Sequence[int], temperature: Sequence[int]):
-        super().__init__(self.id, self.msgname)
-        self._fieldnames = self.fieldnames
-        self._instance_field = self.instance_field
-        self._instance_offset = self.instance_offset
-        self.index = index
-        self.time_usec = time_usec
-        self.counter = counter
-        self.count = count
-        self.connection_type = connection_type
-        self.info = info
-        self.failure_flags = failure_flags
-        self.error_count = error_count
-        self.temperature = temperature
 
-    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
-        payload = self.unpacker.pack(self.time_usec, *self.error_count, self.counter,
-                                     *self.failure_flags, *self.temperature, self.index,
-                                     self.count, self.connection_type, self.info)
-        return self._pack(mav, self.crc_extra, payload, force_mavlink1=force_mavlink1)
-
-
-class MAVLink_esc_status_message(mavlink.MAVLink_message):
+class MAVLink_esc_status_message(_CommonXmlMessage):
     """ESC_STATUS (291), the class mavgen makes from common.xml: rpm, V, A of 4 ESCs."""
 
     id = ESC_STATUS
@@ -95,23 +98,6 @@ class MAVLink_esc_status_message(mavlink.MAVLink_message):
     unpacker = struct.Struct("<Q4i4f4fB")
     instance_field = "index"
     instance_offset = 56
-
-    def __init__(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float],
-                 current: Sequence[float]):
-        super().__init__(self.id, self.msgname)
-        self._fieldnames = self.fieldnames
-        self._instance_field = self.instance_field
-        self._instance_offset = self.instance_offset
-        self.index = index
-        self.time_usec = time_usec
-        self.rpm = rpm
-        self.voltage = voltage
-        self.current = current
-
-    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
-        payload = self.unpacker.pack(self.time_usec, *self.rpm, *self.voltage, *self.current,
-                                     self.index)
-        return self._pack(mav, self.crc_extra, payload, force_mavlink1=force_mavlink1)
 
 
 # the dialect's parser decodes by this table; a pymavlink that has the messages keeps its own

@@ -13,7 +13,7 @@ defines them: esc.Status temperature in kelvin; NaN as null). ``--raw`` adds eac
 At exit (``--count``, ``--duration``, Ctrl-C) a summary line: frames, transfers, CRC errors
 and the other drops of :class:`~autopilot.protocol.dronecan_codec.Reassembler`.
 
-The bus opens as the autopilot opens it (:meth:`autopilot.outputs.can.CanConfig.open_bus`:
+The bus opens as the autopilot opens it (:func:`autopilot.outputs.can.open_bus`:
 socketcand with TCP_NODELAY, socketcan at the bitrate ``ip link`` set). ``udp_multicast`` is
 refused: it sends every frame to a multicast group, off this machine. Exit codes: 0, 1 when the
 bus cannot be opened or fails, 2 for a usage error.
@@ -32,8 +32,9 @@ from typing import Any, Callable, TextIO
 import can
 import dronecan
 
+from autopilot.outputs.can import open_bus as open_can_bus
 from autopilot.protocol import dronecan_codec as codec
-from autopilot.outputs.can import CanConfig
+from autopilot.protocol.thruster_bus import CanConfig
 
 REFUSED_INTERFACES = ("udp_multicast",)
 POLL_S = 0.25                   # longest blocking read: a duration ends on time
@@ -249,7 +250,7 @@ def open_bus(args: argparse.Namespace) -> can.BusABC:
     level = retries.level
     retries.setLevel(logging.ERROR)
     try:
-        return config.open_bus()
+        return open_can_bus(config)
     finally:
         retries.setLevel(level)
 
