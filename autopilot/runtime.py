@@ -23,11 +23,11 @@ from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
-from autopilot.mavlink.sim_link import wait_readable
+from autopilot.protocol.transport import wait_readable
 from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
 from autopilot.mavlink.surface import GcsSurface
 from autopilot.model import load_frame, load_vehicle
-from autopilot.sensor_input import SensorDecoder
+from autopilot.protocol.sitl_link import SensorDecoder
 
 
 SENSOR_SILENT_S = 1.0     # wall time without a tick before the sensor link is called silent

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from autopilot.control import CONTROLLERS
-from autopilot.guidance.trajectory import REFERENCES
+from autopilot.messages import REFERENCE_NAMES
 from config.loader import ConfigError, open_config
 
 
@@ -32,7 +32,7 @@ def settings_from_scenario(name: str, controller: str | None = None) -> Settings
     chosen = controller or cfg.string("controller", "OSMC")
     if chosen.upper() not in {c.upper() for c in CONTROLLERS}:
         raise ConfigError(f"unknown controller '{chosen}' (choose from {', '.join(CONTROLLERS)})")
-    reference = cfg.string("reference", "none", choices=REFERENCES + ("none",))
+    reference = cfg.string("reference", "none", choices=REFERENCE_NAMES + ("none",))
     return Settings(
         vehicle=cfg.string("vehicle"), frame=cfg.string("frame", "direct4"),
         gains=cfg.string("gains"), controller=chosen,

@@ -79,6 +79,19 @@ class Section:
             raise self.fail(key, f"must be a mapping, got {type(value).__name__}")
         return Section(value, self.path, self._key(key) + ".")
 
+    def mappings(self, key: str, what: str) -> list["Section"]:
+        """The list of mappings under ``key`` (none when absent), each as a Section whose
+        errors name ``key[i]``; ``what`` describes one entry, e.g. "{t_s, speed_mps}"."""
+        items = self.raw(key, [])
+        if not isinstance(items, list):
+            raise self.fail(key, f"must be a list of {what}")
+        out = []
+        for i, item in enumerate(items):
+            if not isinstance(item, dict):
+                raise self.fail(f"{key}[{i}]", f"must be a mapping {what}")
+            out.append(Section(item, self.path, f"{self.prefix}{key}[{i}]."))
+        return out
+
     def number(self, key: str, default: Any = ..., *, minimum: float | None = None,
                maximum: float | None = None, positive: bool = False) -> float:
         return self._check_number(key, self.raw(key, default), minimum, maximum, positive)

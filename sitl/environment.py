@@ -36,14 +36,8 @@ class CurrentConfig:
 
     @classmethod
     def from_section(cls, sec: Section) -> "CurrentConfig":
-        steps = sec.raw("steps", [])
-        if not isinstance(steps, list):
-            raise sec.fail("steps", "must be a list of {t_s, speed_mps[, direction_deg]}")
         parsed = []
-        for i, item in enumerate(steps):
-            if not isinstance(item, dict):
-                raise sec.fail(f"steps[{i}]", "must be a mapping")
-            st = Section(item, sec.path, f"{sec.prefix}steps[{i}].")
+        for st in sec.mappings("steps", "{t_s, speed_mps[, direction_deg]}"):
             direction = st.number("direction_deg", None) if st.has("direction_deg") else None
             parsed.append(CurrentStep(st.number("t_s", minimum=0.0),
                                       st.number("speed_mps", minimum=0.0),

@@ -16,7 +16,7 @@ from typing import Sequence
 
 import can
 
-from autopilot.outputs import dronecan_codec as codec
+from autopilot.protocol import dronecan_codec as codec
 
 FAILURES = ("silent", "fault", None)
 NODE_STATUS_PERIOD_S = 1.0     # uavcan.protocol.NodeStatus at 1 Hz
@@ -28,6 +28,13 @@ def check_failure(kind: str | None) -> None:
     """Raise ValueError unless ``kind`` is one of FAILURES."""
     if kind not in FAILURES:
         raise ValueError(f"failure kind must be one of {FAILURES}, got {kind!r}")
+
+
+def status_period_s(status_rate_hz: float) -> float:
+    """The period of a status stream at ``status_rate_hz`` (ValueError unless > 0)."""
+    if not status_rate_hz > 0.0:
+        raise ValueError(f"status_rate_hz must be > 0, got {status_rate_hz}")
+    return 1.0 / status_rate_hz
 
 
 class Periodic:
@@ -165,13 +172,12 @@ class EscBus:
         if not indices or len(set(indices)) != len(indices) \
                 or not all(0 <= k < codec.RAW_COMMAND_MAX_ESCS for k in indices):
             raise ValueError(f"esc_indices must be distinct indices 0..19, got {indices}")
-        if not status_rate_hz > 0.0:
-            raise ValueError(f"status_rate_hz must be > 0, got {status_rate_hz}")
+        period_s = status_period_s(status_rate_hz)
         self.bus = bus
         self.esc_indices = indices
         self.autopilot_node_id = int(autopilot_node_id)
         self.escs = {k: SimEsc(k, node_id_base + k, watchdog_s) for k in indices}
-        self._nodes = [_Node(self.escs[k], 1.0 / status_rate_hz) for k in indices]
+        self._nodes = [_Node(self.escs[k], period_s) for k in indices]
         self.reassembler = codec.Reassembler()
         self.last_command_tid: int | None = None
         self.commands_received = 0

@@ -27,16 +27,13 @@ import numpy as np
 
 from autopilot.model import load_frame, load_vehicle
 from sitl.environment import OceanCurrent
-from sitl.link import LockstepServer, SensorEncoder
+from sitl.link import LockstepServer
 from sitl.plant import Plant
 from sitl.scenario import Scenario, load_scenario, merged, steps_per_tick
-from autopilot.hydrostatics import depth_from_pressure
-from sitl.sensors import PressureSample, SensorSuite, Truth
+from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
-from sitl.thruster_ports import THRUSTER_TYPES, CanPort, HilPort, SerialPort, echo_sequence
-from autopilot.messages import DvlVelocity, ImuSample, PositionFix
-from autopilot.outputs.can import CanConfig
-from autopilot.outputs.config import load_output_config
+from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
+from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
 from config.loader import ConfigError, Section, open_config
 
 TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
@@ -122,29 +119,6 @@ class TickLog:
                  + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
         data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(names))
         np.savez_compressed(path, data=data, columns=np.array(names))
-
-
-def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[bytes, ImuSample]:
-    """The tick's messages: fixes and DVL first, HIL_SENSOR (the tick marker) last."""
-    out = []
-    imu = None
-    pressure = None
-    for s in samples:
-        if isinstance(s, ImuSample):       # one per tick: World runs the IMU at the tick rate
-            imu = s
-        elif isinstance(s, PressureSample):
-            pressure = s
-        elif isinstance(s, PositionFix):
-            out.append(enc.position(s, depth_m))
-        elif isinstance(s, DvlVelocity):
-            out.append(enc.dvl(s))
-    if imu is None:
-        raise RuntimeError("no IMU sample at this tick: the IMU rate must equal the control rate")
-    p_pa = pressure.abs_pressure_pa if pressure is not None else None
-    temp = pressure.temperature_c if pressure is not None else 15.0
-    d = depth_from_pressure(p_pa) if p_pa is not None else depth_m
-    out.append(enc.hil_sensor(imu, p_pa, d, temp))
-    return b"".join(out), imu
 
 
 class Lockstep:
@@ -377,14 +351,7 @@ def make_port(args, world: World):
         if f.thruster >= world.thrusters.count:
             raise ConfigError(f"thruster_faults: thruster {f.thruster} is not in the frame "
                               f"({world.thrusters.count} thrusters)")
-    if args.thrusters == "can":
-        config = load_output_config(args.can_config, world.thrusters.count)
-        if not isinstance(config, CanConfig):
-            raise ConfigError(f"--can-config {args.can_config}: not a CAN output config")
-        return CanPort(world.thrusters, config, args.can_port, world.scenario.battery)
-    if args.thrusters == "serial":
-        return SerialPort(world.thrusters, world.scenario.battery)
-    return HilPort()
+    return PORTS[args.thrusters](world.thrusters, world.scenario.battery, args)
 
 
 if __name__ == "__main__":

@@ -4,13 +4,13 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from autopilot.guidance.trajectory import REFERENCES as TRAJECTORIES
+from autopilot.messages import REFERENCE_NAMES
 from autopilot.model import COEFFICIENTS, Vec4
 from config.loader import ConfigError, Section, open_config
 from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance
 
-REFERENCES = TRAJECTORIES + ("none",)
+REFERENCES = REFERENCE_NAMES + ("none",)
 FAULT_KINDS = ("silent", "fault")
 
 
@@ -79,14 +79,8 @@ def _mismatch(sec: Section) -> dict:
 
 
 def _faults(cfg: Section) -> tuple[ThrusterFault, ...]:
-    items = cfg.raw("thruster_faults", [])
-    if not isinstance(items, list):
-        raise cfg.fail("thruster_faults", "must be a list of {thruster, at_s, kind}")
     out = []
-    for i, item in enumerate(items):
-        if not isinstance(item, dict):
-            raise cfg.fail(f"thruster_faults[{i}]", "must be a mapping {thruster, at_s, kind}")
-        sec = Section(item, cfg.path, f"thruster_faults[{i}].")
+    for sec in cfg.mappings("thruster_faults", "{thruster, at_s, kind}"):
         out.append(ThrusterFault(sec.integer("thruster", minimum=0),
                                  sec.number("at_s", minimum=0.0),
                                  sec.string("kind", choices=FAULT_KINDS)))

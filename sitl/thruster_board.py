@@ -17,8 +17,8 @@ import os
 import tty
 from typing import Sequence
 
-from autopilot.outputs import serial_link as sl
-from sitl.esc_nodes import Periodic, Watchdog, check_failure
+from autopilot.protocol import serial_frames as sl
+from sitl.esc_nodes import Periodic, Watchdog, check_failure, status_period_s
 
 _READ_CHUNK = 4096
 _NOTHING_TO_READ = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EIO)
@@ -59,8 +59,7 @@ class SimThrusterBoard:
                  status_rate_hz: float = 50.0):
         if not 1 <= n_thrusters <= sl.MAX_STATUS_THRUSTERS:
             raise ValueError(f"n_thrusters must be 1..{sl.MAX_STATUS_THRUSTERS}, got {n_thrusters}")
-        if not status_rate_hz > 0.0:
-            raise ValueError(f"status_rate_hz must be > 0, got {status_rate_hz}")
+        period_s = status_period_s(status_rate_hz)
         self.fd = fd
         self.n = n_thrusters
         self.watchdog = Watchdog(watchdog_s)
@@ -72,7 +71,7 @@ class SimThrusterBoard:
         self.status_sent = 0
         self.write_errors = 0
         self.seq = 0                       # the board's own frame counter (STATUS and NACK)
-        self._status_due = Periodic(1.0 / status_rate_hz)
+        self._status_due = Periodic(period_s)
         self._values = [0.0] * n_thrusters
         self._armed = False
         self._trip_unreported = False      # a trip no STATUS has carried yet

@@ -14,10 +14,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from autopilot.mavlink.serial_sensor_link import SerialSensorLink
+from autopilot.links.serial_sensor_link import SerialSensorLink
 from autopilot.model import load_frame
-from autopilot.outputs.can import CanConfig
-from autopilot.outputs.config import SerialConfig, output_from_section
+from autopilot.protocol.thruster_bus import CanConfig, SerialConfig, output_from_section
 from autopilot.vehicle_config import load_vehicle_config
 from config.loader import ConfigError, Section, load_yaml
 
@@ -156,7 +155,7 @@ def _hil_sensor_bytes(mav, k: int) -> bytes:
 
 
 def _board_codec():
-    from pymavlink.dialects.v20 import common as mavlink
+    from autopilot.protocol.mavlink_dialect import mavlink
     return mavlink.MAVLink(None, 1, 200)
 
 

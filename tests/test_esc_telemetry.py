@@ -1,11 +1,10 @@
 """ESC_STATUS / ESC_INFO telemetry and the ESC rule of SYS_STATUS, packed and parsed back."""
 import math
-import os
 
 import pytest
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol import mavlink_dialect as dialect  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink  # noqa: E402
 from pymavlink.generator import mavparse  # noqa: E402
 
 from autopilot.mavlink import telemetry as tm  # noqa: E402
@@ -78,7 +77,7 @@ def snap(t=12.5, **kw):
 def test_definitions_match_common_xml(tmp_path):
     xml = tmp_path / "esc.xml"
     xml.write_text(COMMON_XML)
-    ours = {290: tm.MAVLink_esc_info_message, 291: tm.MAVLink_esc_status_message}
+    ours = {290: dialect.MAVLink_esc_info_message, 291: dialect.MAVLink_esc_status_message}
     for m in mavparse.MAVXML(str(xml), mavparse.PROTOCOL_2_0).message:
         cls = ours[m.id]
         assert (cls.msgname, cls.crc_extra) == (m.name, m.crc_extra)
@@ -86,6 +85,7 @@ def test_definitions_match_common_xml(tmp_path):
         assert cls.unpacker.size == m.wire_length
         assert mavlink.mavlink_map[m.id].crc_extra == m.crc_extra   # what the parser uses
     assert (tm.ESC_INFO, tm.ESC_STATUS) == (290, 291)
+    assert all(mavlink.mavlink_map[i] is ours[i] for i in ours)   # this pymavlink has none
 
 
 def test_esc_status_groups_of_four(ends):
@@ -103,17 +103,17 @@ def test_esc_info_fields(ends):
     s = snap(escs=escs(12.5), esc_bus="can")
     a, b = parsed(tel.build_all(tm.ESC_INFO, s), *ends)
     assert (a.index, a.count, b.index, b.count) == (0, 6, 4, 6)
-    assert a.connection_type == b.connection_type == tm.ESC_CONNECTION_TYPE_CAN
+    assert a.connection_type == b.connection_type == dialect.ESC_CONNECTION_TYPE_CAN
     assert a.info == 0b1011                      # ESC 2 silent
     assert b.info == 0b0001                      # ESC 5 never heard; 6, 7 do not exist
-    assert a.failure_flags == [0, tm.ESC_FAILURE_GENERIC, 0, 0] and b.failure_flags == [0] * 4
+    assert a.failure_flags == [0, dialect.ESC_FAILURE_GENERIC, 0, 0] and b.failure_flags == [0] * 4
     assert a.error_count == [0, 7, 14, 21] and b.error_count == [28, 35, 0, 0]
     assert a.temperature == [2026, 2126, 2226, 32767]      # cdegC; ESC 3: not supplied
     assert b.temperature == [2426, 2526, 32767, 32767]
     assert (a.counter, b.counter) == (0, 1)
     c, _ = parsed(tel.build_all(tm.ESC_INFO, snap(13.5, escs=escs(13.5), esc_bus="serial")),
                   *ends)
-    assert c.counter == 2 and c.connection_type == tm.ESC_CONNECTION_TYPE_SERIAL
+    assert c.counter == 2 and c.connection_type == dialect.ESC_CONNECTION_TYPE_SERIAL
 
 
 def test_esc_info_timeout_and_odd_values(ends):

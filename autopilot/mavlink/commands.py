@@ -39,18 +39,16 @@ Choices, with their sources:
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from typing import Callable
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.protocol.mavlink_dialect import mavlink
 
-from autopilot.mavlink import telemetry as tm  # noqa: E402
-from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
-from autopilot.mavlink.telemetry import statustext  # noqa: E402
-from autopilot.messages import Mode  # noqa: E402
-from autopilot.model import finite  # noqa: E402
+from autopilot.mavlink import telemetry as tm
+from autopilot.mavlink.gcs_link import addressed_to
+from autopilot.mavlink.telemetry import statustext
+from autopilot.messages import Mode
+from autopilot.model import finite
 
 MAGIC_FORCE_ARM = 21196.0
 DUPLICATE_WINDOW_S = 10.0     # > QGC's and MAVSDK's full retry span

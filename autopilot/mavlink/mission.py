@@ -69,23 +69,19 @@ src/MissionManager/PlanManager.cc, "QGC"):
 
 Each item is decoded and validated by autopilot/mavlink/mission_codec.py (the rules there).
 """
-
 from __future__ import annotations
 
 import logging
-import os
 from dataclasses import dataclass, field
 from typing import Callable
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-
-from autopilot.core.mission_items import (  # noqa: E402
+from autopilot.core.mission_items import (
     DEG_E7, MISSION_TYPE_MISSION, MissionItem, MissionStore)
-from autopilot.mavlink.gcs_link import addressed_to  # noqa: E402
-from autopilot.mavlink.mission_codec import (  # noqa: E402
+from autopilot.mavlink.gcs_link import addressed_to
+from autopilot.mavlink.mission_codec import (
     ACCEPTED, CANCELLED, DEFAULT_COMMANDS, DENIED, ERROR, GLOBAL_FRAMES, INVALID_SEQUENCE,
     MISSION_TYPE_ALL, NO_SPACE, TO_LEGACY_FRAME, UINT16_MAX, UNSUPPORTED, Refused, build_item)
+from autopilot.protocol.mavlink_dialect import mavlink
 
 log = logging.getLogger(__name__)
 

@@ -30,16 +30,13 @@ Validation (each refusal ends the upload with the MAV_MISSION_RESULT named):
 from __future__ import annotations
 
 import math
-import os
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-
-from autopilot.core.mission_items import (  # noqa: E402
+from autopilot.core.mission_items import (
     CMD_DO_SET_HOME, CMD_NAV_LAND, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM,
     CMD_NAV_WAYPOINT, DEG_E7, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
     POSITION_FRAMES, POSITIONAL_COMMANDS, MissionItem)
-from autopilot.model import finite  # noqa: E402
+from autopilot.model import finite
+from autopilot.protocol.mavlink_dialect import mavlink
 
 # --- MAVLink numbers used here -------------------------------------------------------------
 FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL                            # 0
