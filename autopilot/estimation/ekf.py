@@ -64,25 +64,20 @@ import numpy as np
 from autopilot.estimation.config import EstimatorConfig, load_estimator_config
 from autopilot.messages import DepthSample, DvlVelocity, Estimate, ImuSample, PositionFix, \
     VehicleState
+from autopilot.model import ssa
 
 STATE_NAMES = ("x", "y", "z", "psi", "u", "v", "w", "r", "vc_n", "vc_e",
                "b_gz", "b_ax", "b_ay", "b_az")
 N_STATES = len(STATE_NAMES)
 IX, IY, IZ, IPSI, IU, IV, IW, IR, IVCN, IVCE, IBG, IBAX, IBAY, IBAZ = range(N_STATES)
 
+# Headings already in [-pi, pi) are kept as they are (bit for bit: model.ssa's formula could
+# round them by an ulp, and on the hot path no call is made); only the others go through ssa.
 _PI = math.pi
-_TWO_PI = 2.0 * math.pi
 _isfinite = math.isfinite
 _cos = math.cos
 _sin = math.sin
 _sqrt = math.sqrt
-
-
-def _wrap(a: float) -> float:
-    """Wrap to [-pi, pi)."""
-    if -_PI <= a < _PI:
-        return a
-    return (a + _PI) % _TWO_PI - _PI
 
 
 class Estimator:
@@ -217,13 +212,15 @@ class Estimator:
             px, py, pz, psi, u, v, w, r, vcn, vce, bg, bax, bay, baz = x.tolist()
             r1 = gz - bg
             psi1 = psi + dt * r1
+            if not -_PI <= psi1 < _PI:
+                psi1 = ssa(psi1)
             pm = psi + 0.5 * dt * r1
             c = _cos(pm)
             s = _sin(pm)
             ax = fx - bax + r1 * v
             ay = fy - bay - r1 * u
             x[:] = (px + dt * (c * u - s * v), py + dt * (s * u + c * v), pz + dt * w,
-                    _wrap(psi1), u + dt * ax, v + dt * ay, w + dt * (fz - baz + g), r1,
+                    psi1, u + dt * ax, v + dt * ay, w + dt * (fz - baz + g), r1,
                     phi * vcn, phi * vce, bg, bax, bay, baz)
             # Jacobian of the step with respect to the state before it (in place).
             F[IX, IPSI] = -dt * (s * u + c * v)
@@ -283,7 +280,9 @@ class Estimator:
         self._input = (g2, f0, f1, f2)
         self._advance(t)
         if mag is not None:
-            psi_m = _wrap(math.atan2(-my, mx) + self._decl)
+            psi_m = math.atan2(-my, mx) + self._decl
+            if not -_PI <= psi_m < _PI:
+                psi_m = ssa(psi_m)
             sig = self._mag_noise / mh
             if sig < self._hdg_min:
                 sig = self._hdg_min
@@ -291,7 +290,10 @@ class Estimator:
                 self._init_states((IPSI,), (psi_m,), sig * sig)
                 self._heading_init = True
             else:
-                self._update_index(IPSI, _wrap(psi_m - self._x[IPSI]), sig * sig)
+                innov = psi_m - self._x[IPSI]
+                if not -_PI <= innov < _PI:
+                    innov = ssa(innov)
+                self._update_index(IPSI, innov, sig * sig)
 
     # ------------------------------------------------------------------ measurement updates
 
@@ -317,7 +319,7 @@ class Estimator:
         np.multiply(k[:, None], ph, out=T)
         P -= T
         if not -_PI <= x.item(IPSI) < _PI:
-            x[IPSI] = _wrap(x[IPSI])
+            x[IPSI] = ssa(x[IPSI])
 
     def _update_row(self, innov: float, var: float) -> None:
         """Scalar update with the measurement row in ``self._h`` (cleared afterwards)."""
@@ -335,7 +337,7 @@ class Estimator:
         P -= T
         h[:] = 0.0
         if not -_PI <= x.item(IPSI) < _PI:
-            x[IPSI] = _wrap(x[IPSI])
+            x[IPSI] = ssa(x[IPSI])
 
     def update_depth(self, s: DepthSample) -> None:
         d = s.depth_m

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import math
 
-from autopilot.estimation.ekf import _wrap
 from autopilot.messages import DepthSample, DvlVelocity, Estimate, ImuSample, PositionFix, \
     VehicleState
+from autopilot.model import ssa
 
+_PI = math.pi
 _isfinite = math.isfinite
 
 
@@ -63,7 +64,8 @@ class PassThrough:
         self._advance(imu.time_s)
         self._r = g[2]
         if m is not None:
-            self._psi = _wrap(math.atan2(-m[1], m[0]))
+            psi = math.atan2(-m[1], m[0])
+            self._psi = psi if -_PI <= psi < _PI else ssa(psi)   # in range: as is (the EKF's)
 
     def update_depth(self, s: DepthSample) -> None:
         if not _isfinite(s.time_s + s.depth_m):
