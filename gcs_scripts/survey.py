@@ -38,7 +38,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot.geodesy import HomeFrame
-from autopilot.guidance.dubins import DubinsLegs
+from autopilot.guidance.dubins_legs import DubinsLegs
 from gcs_scripts.mission_files import (
     CMD_CONDITION_DELAY, CMD_CONDITION_YAW, CMD_DO_CHANGE_SPEED, CMD_NAV_LAND,
     CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_WAYPOINT,

@@ -6,7 +6,8 @@ import time
 import numpy as np
 import pytest
 
-from autopilot.guidance.dubins import TURN_SIGN, WORDS, DubinsLegs, DubinsPath, all_words
+from autopilot.guidance.dubins import TURN_SIGN, WORDS, DubinsPath, all_words
+from autopilot.guidance.dubins_legs import DubinsLegs
 
 PI = math.pi
 MIRROR = str.maketrans("LR", "RL")

@@ -17,7 +17,7 @@ from bisect import bisect_right
 from dataclasses import dataclass
 
 from autopilot.geodesy import HomeFrame
-from autopilot.guidance.dubins import DubinsLegs
+from autopilot.guidance.dubins_legs import DubinsLegs
 from autopilot.guidance.trajectory import Hold
 from autopilot.messages import Reference
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.guidance.dubins import DubinsLegs
+from autopilot.guidance.dubins_legs import DubinsLegs
 from autopilot.messages import Reference, Vec4
 from autopilot.vehicle import Mode
 
