@@ -10,7 +10,8 @@
     rov-mission start [--no-arm] [--no-follow]
 
 The vehicle commands talk MAVLink 2 to ``--connect`` (default udpin:127.0.0.1:14540: the
-autopilot sends there and answers whoever talks to it) through gcs_scripts/mission_client.py.
+autopilot sends there and answers whoever talks to it) through gcs_scripts/mission_client.py
+(the link) and the modules on it (mission_transfer, vehicle_commands, mission_follow).
 ``start`` downloads the mission (to know its last item), sets item 1 current (``--resume``
 keeps the vehicle's), arms (retrying while the vehicle answers TEMPORARILY_REJECTED, up to
 ``--arm-wait``), sets AUTO, sends MISSION_START and follows MISSION_CURRENT /
@@ -26,6 +27,7 @@ import math
 import sys
 
 from gcs_scripts import mission_client as mc
+from gcs_scripts import mission_follow, mission_transfer, vehicle_commands
 from gcs_scripts.mission_files import (MissionFileError, format_wpl, read_mission, write_mission,
                                        write_plan, write_wpl)
 
@@ -97,8 +99,9 @@ def cmd_build(a) -> int:
     wps = s.waypoints()
     depths = [w[2] for w in wps]
     speed = f"speed {s.speed_mps:g} m/s, " if s.speed_mps else ""
-    say(f"{len(items)} items: home, {speed}{len(wps)} waypoints on {len(s.passes())} passes, depth {min(depths):.2f}.."
-        f"{max(depths):.2f} m{', surface at the end' if s.surface_at_end else ''}")
+    say(f"{len(items)} items: home, {speed}{len(wps)} waypoints on {len(s.passes())} passes, "
+        f"depth {min(depths):.2f}..{max(depths):.2f} m"
+        f"{', surface at the end' if s.surface_at_end else ''}")
     cruise = s.speed_mps or sv.DEFAULT_SPEED_MPS
     if s.turn_radius_m != sv.DEFAULT_TURN_RADIUS_M:
         say(f"turn radius {s.turn_radius_m:g} m: a mission item cannot carry it; set the "
@@ -189,15 +192,16 @@ def cmd_upload(a) -> int:
         say(str(e))
         return EXIT_USAGE
     with _connect(a) as conn:
-        result = mc.upload(conn, items, LINE.counter("uploaded"), a.msg_timeout,
-                           a.retries)
+        result = mission_transfer.upload(conn, items, LINE.counter("uploaded"),
+                                         a.msg_timeout, a.retries)
     say(f"{result}: {len(items)} items (home + {max(0, len(items) - 1)})")
     return EXIT_OK
 
 
 def cmd_download(a) -> int:
     with _connect(a) as conn:
-        items = mc.download(conn, LINE.counter("downloaded"), a.msg_timeout, a.retries)
+        items = mission_transfer.download(conn, LINE.counter("downloaded"), a.msg_timeout,
+                                          a.retries)
     write_mission(a.file, items)
     say(f"wrote {a.file}: {len(items)} items")
     return EXIT_OK
@@ -205,13 +209,14 @@ def cmd_download(a) -> int:
 
 def cmd_clear(a) -> int:
     with _connect(a) as conn:
-        say(mc.clear(conn, a.msg_timeout, a.retries) + ": mission cleared")
+        say(mission_transfer.clear(conn, a.msg_timeout, a.retries) + ": mission cleared")
     return EXIT_OK
 
 
 def cmd_set_current(a) -> int:
     with _connect(a) as conn:
-        say(f"current item: {mc.set_current(conn, a.seq, a.msg_timeout, a.retries)}")
+        seq = mission_transfer.set_current(conn, a.seq, a.msg_timeout, a.retries)
+        say(f"current item: {seq}")
     return EXIT_OK
 
 
@@ -221,7 +226,7 @@ def cmd_start(a) -> int:
 
 
 def _start(a, conn) -> int:
-    items = mc.download(conn, None, a.msg_timeout, a.retries)
+    items = mission_transfer.download(conn, None, a.msg_timeout, a.retries)
     if len(items) <= 1:
         say("no mission on the vehicle: upload one first (rov-mission upload FILE)")
         return EXIT_FAIL
@@ -229,22 +234,22 @@ def _start(a, conn) -> int:
     if not a.resume:
         # from the first item: a vehicle that resumes at its current item (ArduPilot does
         # unless the mission had completed) would otherwise carry on where it stopped
-        mc.set_current(conn, 1, a.msg_timeout, a.retries)
+        mission_transfer.set_current(conn, 1, a.msg_timeout, a.retries)
     if not a.no_arm:
-        mc.arm(conn, a.force_arm, a.msg_timeout, a.retries, wait_s=a.arm_wait)
+        vehicle_commands.arm(conn, a.force_arm, a.msg_timeout, a.retries, wait_s=a.arm_wait)
         say("armed")
-    mc.set_mode(conn, mc.AUTO, a.msg_timeout, a.retries)
+    vehicle_commands.set_mode(conn, mc.AUTO, a.msg_timeout, a.retries)
     say("mode AUTO")
-    mc.start(conn, 0, 0, a.msg_timeout, a.retries)
+    vehicle_commands.start(conn, 0, 0, a.msg_timeout, a.retries)
     say(f"mission started: {last} items")
     if a.no_follow:
         return EXIT_OK
 
     def bar(current, reached, last_seq):
-        LINE.show(mc.progress_bar(current, reached, last_seq))
+        LINE.show(mission_follow.progress_bar(current, reached, last_seq))
 
     try:
-        res = mc.follow(conn, last, bar, a.follow_timeout)
+        res = mission_follow.follow(conn, last, bar, a.follow_timeout)
     except KeyboardInterrupt:
         say("stopped following; the vehicle carries on with its mission")
         return 130

@@ -150,7 +150,7 @@ def test_spec_only_gcs_flies_a_mission(vehicle):
 import random  # noqa: E402
 import threading  # noqa: E402
 
-from gcs_scripts import mission_client  # noqa: E402  (pymavlink-only client)
+from gcs_scripts import mission_client, mission_transfer  # noqa: E402  (pymavlink-only client)
 from gcs_scripts.mission_files import MissionItem  # noqa: E402
 
 
@@ -234,9 +234,9 @@ def lossy_vehicle(tmp_path):
 def test_200_item_mission_survives_20_percent_loss_both_ways(lossy_vehicle):
     conn, proxy = lossy_vehicle
     items = _survey(200)
-    assert mission_client.upload(conn, items, timeout_s=0.3, retries=12) == \
+    assert mission_transfer.upload(conn, items, timeout_s=0.3, retries=12) == \
         "MAV_MISSION_ACCEPTED"
-    back = mission_client.download(conn, timeout_s=0.2, retries=12)
+    back = mission_transfer.download(conn, timeout_s=0.2, retries=12)
     _same_items(items, back)
     assert proxy.dropped > 50        # the loss really happened
 
@@ -246,7 +246,7 @@ def test_hostile_input_leaves_mission_and_parameters_intact(vehicle):
     _wait(conn, "HEARTBEAT", 60, lambda m: m.get_srcSystem() == 1, beat)
     conn.target_system, conn.target_component = 1, 1
     items = _survey(5)
-    assert mission_client.upload(conn, items) == "MAV_MISSION_ACCEPTED"
+    assert mission_transfer.upload(conn, items) == "MAV_MISSION_ACCEPTED"
     conn.mav.param_set_send(1, 1, b"WPNAV_SPEED", 55.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
     _wait(conn, "PARAM_VALUE", 10, lambda m: m.param_id == "WPNAV_SPEED", beat)
 
@@ -276,7 +276,7 @@ def test_hostile_input_leaves_mission_and_parameters_intact(vehicle):
         beat()
     # Still alive, still the same mission and parameter.
     _wait(conn, "HEARTBEAT", 20, lambda m: m.get_srcSystem() == 1, beat)
-    back = mission_client.download(conn)
+    back = mission_transfer.download(conn)
     _same_items(items, back)
     conn.mav.param_request_read_send(1, 1, b"WPNAV_SPEED", -1)
     pv = _wait(conn, "PARAM_VALUE", 10, lambda m: m.param_id == "WPNAV_SPEED", beat)

@@ -19,6 +19,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from gcs_scripts import mission as cli  # noqa: E402
 from gcs_scripts import mission_client as mc  # noqa: E402
+from gcs_scripts import mission_follow, mission_transfer, vehicle_commands  # noqa: E402
 from gcs_scripts import plot as rov_plot  # noqa: E402
 from gcs_scripts import survey as sv  # noqa: E402
 from gcs_scripts.mission_files import (  # noqa: E402
@@ -410,7 +411,7 @@ def test_upload_mission_item_int(vehicle_link):
     sub, conn, _ = vehicle_link()
     items = _comb_items()
     seen = []
-    assert mc.upload(conn, items, progress=lambda k, n: seen.append((k, n))) \
+    assert mission_transfer.upload(conn, items, progress=lambda k, n: seen.append((k, n))) \
         == "MAV_MISSION_ACCEPTED"
     assert seen[-1] == (len(items), len(items)) and len(seen) == len(items)
     up = sub.uploaded
@@ -429,21 +430,21 @@ def test_upload_mission_item_int(vehicle_link):
 def test_upload_legacy_request_gets_mission_item(vehicle_link):
     sub, conn, _ = vehicle_link(legacy=True)
     items = _comb_items()[:6]
-    assert mc.upload(conn, items) == "MAV_MISSION_ACCEPTED"
+    assert mission_transfer.upload(conn, items) == "MAV_MISSION_ACCEPTED"
     assert all(m.get_type() == "MISSION_ITEM" for m in sub.uploaded)
     assert sub.uploaded[3].x == pytest.approx(items[3].x, abs=1e-5)      # float degrees
 
 
 def test_upload_retries_the_count(vehicle_link):
     sub, conn, _ = vehicle_link(drop_counts=2)
-    assert mc.upload(conn, _comb_items()[:4], timeout_s=0.1) == "MAV_MISSION_ACCEPTED"
+    assert mission_transfer.upload(conn, _comb_items()[:4], timeout_s=0.1) == "MAV_MISSION_ACCEPTED"
     assert sub.counts[:3] == [4, 4, 4]
 
 
 def test_upload_gives_up_after_the_retries(vehicle_link):
     sub, conn, _ = vehicle_link(drop_counts=100)
     with pytest.raises(mc.ProtocolTimeout, match="MISSION_REQUEST for item 0.*2 retries"):
-        mc.upload(conn, _comb_items()[:4], timeout_s=0.05, retries=2)
+        mission_transfer.upload(conn, _comb_items()[:4], timeout_s=0.05, retries=2)
     assert sub.counts == [4, 4, 4]
     time.sleep(0.05)
     assert mavlink.MAV_MISSION_OPERATION_CANCELLED in sub.acks           # the cancel
@@ -452,14 +453,14 @@ def test_upload_gives_up_after_the_retries(vehicle_link):
 def test_upload_refusal_is_named(vehicle_link):
     sub, conn, _ = vehicle_link(refuse=(3, mavlink.MAV_MISSION_INVALID_PARAM7))
     with pytest.raises(mc.MissionRefused, match="MAV_MISSION_INVALID_PARAM7.*item 3") as e:
-        mc.upload(conn, _comb_items())
+        mission_transfer.upload(conn, _comb_items())
     assert e.value.result == mavlink.MAV_MISSION_INVALID_PARAM7
 
 
 def test_download_and_clear(vehicle_link, tmp_path):
     items = _comb_items()
     sub, conn, _ = vehicle_link(mission=items)
-    got = mc.download(conn)
+    got = mission_transfer.download(conn)
     assert len(got) == len(items)
     for a, b in zip(items, got):
         assert (a.seq, a.frame, a.command) == (b.seq, b.frame, b.command)   # 6 -> 3, 5 -> 0
@@ -467,8 +468,8 @@ def test_download_and_clear(vehicle_link, tmp_path):
         assert b.z == pytest.approx(a.z, abs=1e-5)
     time.sleep(0.05)
     assert sub.acks[-1] == mavlink.MAV_MISSION_ACCEPTED
-    assert mc.clear(conn) == "MAV_MISSION_ACCEPTED" and sub.mission == []
-    assert mc.download(conn) == []
+    assert mission_transfer.clear(conn) == "MAV_MISSION_ACCEPTED" and sub.mission == []
+    assert mission_transfer.download(conn) == []
 
 
 def test_cli_download_writes_wpl_or_plan(vehicle_link, tmp_path):
@@ -495,7 +496,7 @@ def test_cli_upload(vehicle_link, tmp_path, capsys):
 def test_arm_refusal_carries_the_statustext(vehicle_link):
     sub, conn, _ = vehicle_link(arm_reason="Arm: no position estimate")
     with pytest.raises(mc.CommandRefused, match="MAV_RESULT_FAILED: Arm: no position estimate"):
-        mc.arm(conn)
+        vehicle_commands.arm(conn)
     assert sub.commands[-1] == (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0)
 
 
@@ -514,12 +515,12 @@ def test_start_arms_sets_auto_and_follows(vehicle_link):
 def test_follow_ends_when_the_vehicle_surfaces_on_the_last_item(vehicle_link):
     items = _comb_items()
     sub, conn, _ = vehicle_link(mission=items, end_mode=9)
-    mc.arm(conn)
-    mc.set_mode(conn, "AUTO")
-    mc.start(conn)
+    vehicle_commands.arm(conn)
+    vehicle_commands.set_mode(conn, "AUTO")
+    vehicle_commands.start(conn)
     seen = []
-    res = mc.follow(conn, len(items) - 1, lambda c, r, n: seen.append((c, r, n)),
+    res = mission_follow.follow(conn, len(items) - 1, lambda c, r, n: seen.append((c, r, n)),
                     timeout_s=8)
     assert res.completed and "SURFACE" in res.detail
     assert res.reached == len(items) - 2 and seen[-1][2] == len(items) - 1
-    assert "#" in mc.progress_bar(*seen[-1])
+    assert "#" in mission_follow.progress_bar(*seen[-1])
