@@ -120,14 +120,25 @@ def cmd_build(a) -> int:
     return EXIT_OK
 
 
-def cmd_preview(a) -> int:
-    from gcs_scripts import survey as sv
+def _read(path):
+    """The items of a mission file, or None once its error is said."""
     try:
-        items = read_mission(a.file)
+        return read_mission(path)
     except MissionFileError as e:
         say(str(e))
+        return None
+
+
+def cmd_preview(a) -> int:
+    from gcs_scripts import survey as sv
+    items = _read(a.file)
+    if items is None:
         return EXIT_USAGE
-    tr = sv.preview(items, a.out, a.turn_radius, a.speed)
+    try:
+        tr = sv.preview(items, a.out, a.turn_radius, a.speed)
+    except ValueError as e:          # nothing to fly, or an item the vehicle would refuse
+        say(str(e))
+        return EXIT_USAGE
     say(f"wrote {a.out}: {len(items)} items, path {tr.length_m:.1f} m, "
         f"about {tr.duration_s:.0f} s")
     return EXIT_OK
@@ -186,10 +197,8 @@ class _connect:
 
 
 def cmd_upload(a) -> int:
-    try:
-        items = read_mission(a.file)
-    except MissionFileError as e:
-        say(str(e))
+    items = _read(a.file)
+    if items is None:
         return EXIT_USAGE
     with _connect(a) as conn:
         result = mission_transfer.upload(conn, items, LINE.counter("uploaded"),

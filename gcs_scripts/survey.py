@@ -39,12 +39,19 @@ from dataclasses import dataclass
 
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.dubins_legs import DubinsLegs
+from autopilot.guidance.mission import (NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_WAYPOINT,
+                                        SURFACE_COMMANDS, MissionPlan, PlanSettings)
+from autopilot.guidance.trajectory import Hold
+# The vehicle's MissionItem, the one import of it in gcs_scripts: it moves to
+# autopilot/core/mission_items.py (docs/architecture.md), this line with it.
+from autopilot.mavlink.mission import MissionItem as HeldItem
 from gcs_scripts.mission_files import (
-    CMD_CONDITION_DELAY, CMD_CONDITION_YAW, CMD_DO_CHANGE_SPEED, CMD_NAV_LAND,
-    CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_WAYPOINT,
-    FRAME_GLOBAL_RELATIVE_ALT, FRAME_MISSION, GLOBAL_FRAMES, MissionItem, home_item, renumber)
+    CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_MISSION,
+    GLOBAL_FRAMES, MissionItem, home_item, renumber)
+from gcs_scripts.mission_wire import wire_xy
 
 HOME = (36.07, 120.38)          # config/scenarios/*.yaml home (Qingdao)
+POSITION_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LOITER_UNLIM)   # a Dubins run's points
 NAN = float("nan")
 
 # Eq. 45's terrain (erratum 8.9: the offset makes z continuous with the 6 m dive at t = 30 s)
@@ -200,95 +207,73 @@ class PreviewTrack:
     speeds_mps: list           # the horizontal speeds flown (default, then DO_CHANGE_SPEED)
 
 
+def held_items(items) -> list[HeldItem]:
+    """``items`` as the vehicle holds them once uploaded: seq = position in the list (what
+    ``upload`` sends), x, y as MISSION_ITEM_INT carries them (degE7 for global frames). A
+    waypoint or loiter in a frame without latitude / longitude is refused, as the vehicle
+    refuses it (ValueError)."""
+    out = []
+    for seq, it in enumerate(items):
+        if seq > 0 and it.command in POSITION_COMMANDS and it.frame not in GLOBAL_FRAMES:
+            raise ValueError(f"item {seq}: frame {it.frame} has no latitude / longitude; the "
+                             "vehicle flies waypoints and loiters in global frames only")
+        x, y = wire_xy(it)
+        out.append(HeldItem(seq, it.frame, it.command, it.current, it.autocontinue, it.param1,
+                            it.param2, it.param3, it.param4, x, y, float(it.z)))
+    return out
+
+
 def plan_track(items, turn_radius_m: float = DEFAULT_TURN_RADIUS_M,
                speed_mps: float = DEFAULT_SPEED_MPS,
                vertical_rate_mps: float = DEFAULT_VERTICAL_RATE_MPS,
                accel_mps2: float = DEFAULT_ACCEL_MPS2, start=(0.0, 0.0, 0.0, 0.0),
                home=None) -> PreviewTrack:
-    """The path the autopilot's mission planner flies through ``items`` (its rules:
-    runs of NAV_WAYPOINT are one ``DubinsLegs`` from the pose where the run starts, heading
-    param4 or the bisector; DO_CHANGE_SPEED, loiters and delays end a run; NAV_LAND / RTL climb
-    to the surface where the vehicle is). ``start`` = (north, east, depth, heading rad) of the
-    vehicle when the mission starts: by default at home, on the surface, heading north.
-    ``home`` (lat, lon) defaults to item 0's position."""
+    """The path the vehicle flies through ``items``: its own ``MissionPlan`` (built from the
+    items as it holds them, ``held_items``), walked segment by segment: each Dubins run sampled
+    in time, holds adding time only, a surfacing its point on the surface. ``start`` =
+    (north, east, depth, heading rad) of the vehicle when the mission starts: by default at
+    home, on the surface, heading north. ``home`` (lat, lon) defaults to item 0's position."""
     items = list(items)
     if not items:
         raise ValueError("no mission items")
     lat0, lon0 = home if home is not None else (items[0].x, items[0].y)
-    frame = HomeFrame(lat0, lon0, 0.0)
+    held = held_items(items)
     pose = tuple(float(v) for v in start)
-    xs, ys, zs = [pose[0]], [pose[1]], [pose[2]]
-    wps = []
-    run: list = []
-    state = {"pose": pose, "len": 0.0, "dur": 0.0, "speed": float(speed_mps), "speeds": []}
-    next_yaw = None
+    plan = MissionPlan(held, HomeFrame(lat0, lon0, 0.0), pose,
+                       PlanSettings(float(speed_mps), turn_radius_m, vertical_rate_mps,
+                                    accel_mps2))
+    tr = PreviewTrack([pose[0]], [pose[1]], [pose[2]], [], 0.0, 0.0, [])
+    points = (it.seq for it in held[1:] if it.command in POSITION_COMMANDS)
+    for seg in plan.segments:
+        ref = seg.reference
+        if isinstance(ref, DubinsLegs):
+            _sample(ref, tr)
+            tr.waypoints += [(next(points), n, e, d) for n, e, d, _ in ref.waypoints[1:]]
+        elif not isinstance(ref, Hold):             # surfacing, where the vehicle is
+            x, y, z, _ = ref(seg.t1 - seg.t0).eta_d
+            tr.x.append(x)
+            tr.y.append(y)
+            tr.z.append(z)
+            seq = next(it.seq for it in held if it.command in SURFACE_COMMANDS)
+            tr.waypoints.append((seq, x, y, z))
+    if plan.segments:
+        last = plan.segments[-1]
+        tr.duration_s = last.t1 if math.isfinite(last.t1) else last.t0   # a hold for ever
+    return tr
 
-    def ned(it):
-        if it.frame in GLOBAL_FRAMES:
-            n, e, _ = frame.to_ned(round(it.x * 1e7) / 1e7, round(it.y * 1e7) / 1e7)
-        else:
-            n, e = state["pose"][0], state["pose"][1]
-        depth = -it.z if it.frame in (3, 6) else frame.alt0 - it.z
-        return n, e, depth
 
-    def flush():
-        if not run:
-            return
-        p = state["pose"]
-        legs = DubinsLegs([p] + run, turn_radius_m, state["speed"], vertical_rate_mps,
-                          accel_mps2)
-        if state["speed"] not in state["speeds"]:
-            state["speeds"].append(state["speed"])
-        n = int(min(20000, max(200, legs.length_m / 0.02)))
-        for i in range(n + 1):                 # samples in time: vertical legs included
-            eta = legs(legs.duration_s * i / n).eta_d
-            xs.append(eta[0])
-            ys.append(eta[1])
-            zs.append(eta[2])
-        end = legs(legs.duration_s).eta_d
-        state["pose"] = tuple(end)
-        state["len"] += sum(leg.length_m for leg in legs.paths if leg is not None)
-        state["dur"] += legs.duration_s
-        run.clear()
-
-    for it in items[1:]:
-        c = it.command
-        if c == CMD_NAV_WAYPOINT:
-            n, e, d = ned(it)
-            yaw = next_yaw if next_yaw is not None else (
-                math.radians(it.param4) if math.isfinite(it.param4) else None)
-            next_yaw = None
-            run.append((n, e, d, yaw))
-            wps.append((it.seq, n, e, d))
-        elif c in (CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM):
-            n, e, d = ned(it)
-            run.append((n, e, d, next_yaw))
-            next_yaw = None
-            wps.append((it.seq, n, e, d))
-            flush()
-            if c == CMD_NAV_LOITER_UNLIM:
-                break
-            state["dur"] += max(0.0, it.param1)
-        elif c == CMD_CONDITION_DELAY:
-            flush()
-            state["dur"] += max(0.0, it.param1)
-        elif c == CMD_CONDITION_YAW:
-            next_yaw = math.radians(it.param1)
-        elif c == CMD_DO_CHANGE_SPEED:
-            flush()
-            if math.isfinite(it.param2) and it.param2 > 0:
-                state["speed"] = it.param2
-        elif c in (CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH):
-            flush()
-            x, y, z, _ = state["pose"]
-            xs.append(x)
-            ys.append(y)
-            zs.append(0.0)
-            wps.append((it.seq, x, y, 0.0))
-            state["dur"] += max(0.0, z) / vertical_rate_mps
-            break
-    flush()
-    return PreviewTrack(xs, ys, zs, wps, state["len"], state["dur"], state["speeds"])
+def _sample(legs: DubinsLegs, tr: PreviewTrack) -> None:
+    """A Dubins run into the track: samples in time (vertical legs included), its length and
+    speed."""
+    n = int(min(20000, max(200, legs.length_m / 0.02)))
+    for i in range(n + 1):
+        eta = legs(legs.duration_s * i / n).eta_d
+        tr.x.append(eta[0])
+        tr.y.append(eta[1])
+        tr.z.append(eta[2])
+    tr.length_m += sum(leg.length_m for leg in legs.paths if leg is not None)
+    if legs.speed_mps not in tr.speeds_mps:
+        tr.speeds_mps.append(legs.speed_mps)
 
 
 def preview(items, path, turn_radius_m: float = DEFAULT_TURN_RADIUS_M,

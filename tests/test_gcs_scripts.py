@@ -26,6 +26,7 @@ from gcs_scripts.mission_files import (  # noqa: E402
     MissionFileError, MissionItem, format_wpl, parse_plan, parse_wpl, read_mission, read_wpl,
     write_plan, write_wpl)
 from autopilot.geodesy import HomeFrame  # noqa: E402
+from autopilot.guidance.mission import MissionPlan, PlanSettings  # noqa: E402
 
 mavlink = mavutil.mavlink
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -161,6 +162,20 @@ def test_preview_follows_the_dubins_path(tmp_path):
     # surfaced at the end; deepest at Eq. 45's 10.755 m less the DubinsLegs blend at the joint
     assert z[-1] == 0.0 and z.max() == pytest.approx(10.755, abs=0.05)
     assert tr.speeds_mps == [0.2]
+
+
+def test_preview_is_the_vehicles_plan():
+    """plan_track walks the vehicle's own MissionPlan, built from the items as it holds them."""
+    items = sv.comb_preset().items()
+    tr = sv.plan_track(items, speed_mps=0.2)
+    plan = MissionPlan(sv.held_items(items), HomeFrame(*sv.HOME, 0.0), (0.0, 0.0, 0.0, 0.0),
+                       PlanSettings(0.2, 1.0, 0.3, 0.2))
+    assert tr.duration_s == plan.duration_s and plan.ends_at_surface
+    assert (tr.x[-1], tr.y[-1], tr.z[-1]) == tuple(plan(plan.duration_s).eta_d[:3])
+    assert [seq for seq, *_ in tr.waypoints] == list(range(2, len(items)))
+    local = MissionItem(2, 0, 1, 16, 0, 0, 0, NAN, 3.0, 4.0, -2.0, 1)      # MAV_FRAME_LOCAL_NED
+    with pytest.raises(ValueError, match="item 2: frame 1 has no latitude"):
+        sv.plan_track(items[:2] + [local])
 
 
 def test_wpl_round_trip_and_errors(tmp_path):
