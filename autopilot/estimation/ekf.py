@@ -80,6 +80,13 @@ _sin = math.sin
 _sqrt = math.sqrt
 
 
+def _variance(sigma: float, floor: float) -> float:
+    """sigma squared, sigma raised to ``floor`` first."""
+    if sigma < floor:
+        sigma = floor
+    return sigma * sigma
+
+
 class Estimator:
     """The EKF. Pure and clock-free: its time is the last sample's (see the module doc)."""
 
@@ -339,12 +346,19 @@ class Estimator:
         if not -_PI <= x.item(IPSI) < _PI:
             x[IPSI] = ssa(x[IPSI])
 
+    def _admit(self, time_s: float, total: float) -> bool:
+        """False (counted in ``rejected``) for a sample with a NaN or inf, ``total`` being the
+        sum of its numbers; else the filter is brought to its time."""
+        if not _isfinite(total):
+            self.rejected += 1
+            return False
+        self._advance(time_s)
+        return True
+
     def update_depth(self, s: DepthSample) -> None:
         d = s.depth_m
-        if not _isfinite(s.time_s + d):
-            self.rejected += 1
+        if not self._admit(s.time_s, s.time_s + d):
             return
-        self._advance(s.time_s)
         if not self._depth_init:
             self._init_states((IZ,), (d,), self._depth_var)
             self._depth_init = True
@@ -353,13 +367,9 @@ class Estimator:
 
     def update_position(self, s: PositionFix) -> None:
         n, e, sig = s.north_m, s.east_m, s.sigma_m
-        if not _isfinite(s.time_s + n + e + sig):
-            self.rejected += 1
+        if not self._admit(s.time_s, s.time_s + n + e + sig):
             return
-        self._advance(s.time_s)
-        if sig < self._pos_min:
-            sig = self._pos_min
-        var = sig * sig
+        var = _variance(sig, self._pos_min)
         if not self._position_init:
             self._init_states((IX, IY), (n, e), var)
             self._position_init = True
@@ -389,13 +399,9 @@ class Estimator:
     def update_dvl(self, s: DvlVelocity) -> None:
         v0, v1, v2 = s.velocity_mps
         sig = s.sigma_mps
-        if not _isfinite(s.time_s + v0 + v1 + v2 + sig):
-            self.rejected += 1
+        if not self._admit(s.time_s, s.time_s + v0 + v1 + v2 + sig):
             return
-        self._advance(s.time_s)
-        if sig < self._dvl_min:
-            sig = self._dvl_min
-        var = sig * sig
+        var = _variance(sig, self._dvl_min)
         x = self._x
         if s.bottom_track:
             self._update_index(IU, v0 - x[IU], var)
