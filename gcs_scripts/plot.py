@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs_scripts import figures
+
 MAX_POINTS = 20000
 
 
@@ -114,10 +116,6 @@ def _thin(*arrays, n=MAX_POINTS):
 
 
 def plot_run(run_dir, out=None, title: str | None = None) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     run_dir = Path(run_dir)
     d = load_run(run_dir)
     out = Path(out) if out is not None else run_dir / "run.png"
@@ -128,10 +126,30 @@ def plot_run(run_dir, out=None, title: str | None = None) -> Path:
     rmse = float(np.sqrt(np.mean(e3 ** 2)))
     est_rmse = float(np.sqrt(np.mean(est_e3 ** 2)))
 
-    fig, axs = plt.subplots(2, 3, figsize=(17, 9.5))
+    fig, axs = figures.pyplot().subplots(2, 3, figsize=(17, 9.5))
     (a_top, a_depth, a_err), (a_psi, a_thr, a_cur) = axs
-    tt, rr, uu, ee = _thin(t, ref, tru, est)
+    _track(a_top, a_depth, *_thin(t, ref, tru, est))
+    te, ex, e3t, ee3 = _thin(t, err, e3, est_e3)
+    for k, name in enumerate("xyz"):
+        a_err.plot(te, ex[:, k], lw=0.8, label=f"{name}_d - {name}")
+    a_err.plot(te, e3t, "k", lw=1.2, label=f"|reference - true| (RMSE {rmse:.3f} m)")
+    a_err.plot(te, ee3, "C1", lw=0.8, ls=":", label=f"|estimate - true| (RMSE {est_rmse:.3f} m)")
+    a_err.set_xlabel("t (s)")
+    a_err.set_ylabel("m")
+    a_err.set_title("position errors")
+    a_err.legend(fontsize=7)
+    _heading(a_psi, d)
+    _thrust(a_thr, d)
+    _current(a_cur, d)
+    for ax in axs.flat:
+        ax.grid(alpha=0.3)
+    figures.save(fig, out, title or f"{run_dir.name}: {t[-1] - t[0]:.1f} s, RMSE {rmse:.4f} m "
+                 f"(from {d['source']})", 100)
+    return out
 
+
+def _track(a_top, a_depth, tt, rr, uu, ee) -> None:
+    """Reference, true and estimated track: from above, and depth over time."""
     a_top.plot(rr[:, 1], rr[:, 0], "k--", lw=1.2, label="reference (planned)")
     a_top.plot(uu[:, 1], uu[:, 0], "C0", lw=1.2, label="true")
     a_top.plot(ee[:, 1], ee[:, 0], "C1", lw=0.8, alpha=0.8, label="estimated")
@@ -151,16 +169,9 @@ def plot_run(run_dir, out=None, title: str | None = None) -> Path:
     a_depth.set_title("depth")
     a_depth.legend(fontsize=8)
 
-    te, ex, e3t, ee3 = _thin(t, err, e3, est_e3)
-    for k, name in enumerate("xyz"):
-        a_err.plot(te, ex[:, k], lw=0.8, label=f"{name}_d - {name}")
-    a_err.plot(te, e3t, "k", lw=1.2, label=f"|reference - true| (RMSE {rmse:.3f} m)")
-    a_err.plot(te, ee3, "C1", lw=0.8, ls=":", label=f"|estimate - true| (RMSE {est_rmse:.3f} m)")
-    a_err.set_xlabel("t (s)")
-    a_err.set_ylabel("m")
-    a_err.set_title("position errors")
-    a_err.legend(fontsize=7)
 
+def _heading(a_psi, d: dict) -> None:
+    t = d["t"]
     if d["psi"] is not None:
         tp, pr, pt, pe = _thin(t, np.degrees(np.unwrap(d["psi_ref"])), np.degrees(d["psi"]),
                                np.degrees(np.unwrap(d["psi_est"])))
@@ -176,6 +187,9 @@ def plot_run(run_dir, out=None, title: str | None = None) -> Path:
         a_psi.set_title("heading")
     a_psi.set_xlabel("t (s)")
 
+
+def _thrust(a_thr, d: dict) -> None:
+    """Each thruster's actual and allocated thrust, or tau when the run has no thrusters."""
     if d["thrust"]:
         for k, (name, (tn, f)) in enumerate(d["thrust"].items()):
             tn, f = _thin(tn, f)
@@ -187,7 +201,7 @@ def plot_run(run_dir, out=None, title: str | None = None) -> Path:
         a_thr.set_title("thrust per thruster")
         a_thr.legend(fontsize=7, ncol=2)
     elif d["tau"] is not None:
-        tn, tau = _thin(t, d["tau"])
+        tn, tau = _thin(d["t"], d["tau"])
         for k, name in enumerate(("X (N)", "Y (N)", "Z (N)", "N (N m)")):
             a_thr.plot(tn, tau[:, k], lw=0.8, label=name)
         a_thr.set_ylabel("tau")
@@ -195,7 +209,9 @@ def plot_run(run_dir, out=None, title: str | None = None) -> Path:
         a_thr.legend(fontsize=7)
     a_thr.set_xlabel("t (s)")
 
-    tc, cu, ce = _thin(t, d["current"], d["current_est"])
+
+def _current(a_cur, d: dict) -> None:
+    tc, cu, ce = _thin(d["t"], d["current"], d["current_est"])
     a_cur.plot(tc, cu[:, 0], "C0", lw=1.2, label="true north")
     a_cur.plot(tc, cu[:, 1], "C2", lw=1.2, label="true east")
     a_cur.plot(tc, ce[:, 0], "C0", lw=0.8, ls="--", label="estimated north")
@@ -204,15 +220,6 @@ def plot_run(run_dir, out=None, title: str | None = None) -> Path:
     a_cur.set_ylabel("m/s")
     a_cur.set_title("ocean current")
     a_cur.legend(fontsize=7)
-
-    for ax in axs.flat:
-        ax.grid(alpha=0.3)
-    fig.suptitle(title or f"{run_dir.name}: {t[-1] - t[0]:.1f} s, RMSE {rmse:.4f} m "
-                 f"(from {d['source']})")
-    fig.tight_layout()
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
 
 
 def main(argv=None) -> int:

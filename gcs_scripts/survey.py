@@ -45,6 +45,7 @@ from autopilot.guidance.trajectory import Hold
 # The vehicle's MissionItem, the one import of it in gcs_scripts: it moves to
 # autopilot/core/mission_items.py (docs/architecture.md), this line with it.
 from autopilot.mavlink.mission import MissionItem as HeldItem
+from gcs_scripts import figures
 from gcs_scripts.mission_files import (
     CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_MISSION,
     GLOBAL_FRAMES, MissionItem, home_item, renumber)
@@ -283,15 +284,12 @@ def preview(items, path, turn_radius_m: float = DEFAULT_TURN_RADIUS_M,
             start=(0.0, 0.0, 0.0, 0.0)) -> PreviewTrack:
     """Write a PNG: top view (east right, north up) of the waypoints and the Dubins path the
     autopilot flies through them, and the depth profile along the path."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
     tr = plan_track(items, turn_radius_m, speed_mps, vertical_rate_mps, accel_mps2, start)
     x, y, z = np.asarray(tr.x), np.asarray(tr.y), np.asarray(tr.z)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
-    fig, (ax, axd) = plt.subplots(1, 2, figsize=(13, 5.5),
+    fig, (ax, axd) = figures.pyplot().subplots(1, 2, figsize=(13, 5.5),
                                   gridspec_kw={"width_ratios": [1, 1.4]})
     if rectangle:
         cx = [c[1] for c in rectangle] + [rectangle[0][1]]
@@ -329,9 +327,6 @@ def preview(items, path, turn_radius_m: float = DEFAULT_TURN_RADIUS_M,
     axd.set_title("depth profile")
     n_items = len(list(items))
     speeds = ", ".join(f"{v:g}" for v in tr.speeds_mps) or f"{speed_mps:g}"
-    fig.suptitle(title or f"{n_items} items: path {tr.length_m:.1f} m, about "
-                 f"{tr.duration_s:.0f} s at {speeds} m/s, turn radius {turn_radius_m:g} m")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    figures.save(fig, path, title or f"{n_items} items: path {tr.length_m:.1f} m, about "
+                 f"{tr.duration_s:.0f} s at {speeds} m/s, turn radius {turn_radius_m:g} m", 110)
     return tr
