@@ -269,11 +269,8 @@ def _start(a, conn) -> int:
 
 # ------------------------------------------------------------------------ parser
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="rov-mission", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="cmd", required=True)
-
+def _add_build(sub) -> None:
+    """The build subcommand's arguments."""
     b = sub.add_parser("build", help="build a survey mission (WPL, .plan, preview PNG)")
     b.add_argument("--preset", choices=["comb"],
                    help="the paper's comb cruise (Eq. 45): dive, 3 passes, surface")
@@ -307,6 +304,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--plan", help="write a QGroundControl .plan here")
     b.add_argument("--preview", metavar="PNG", help="draw waypoints and Dubins path here")
     b.set_defaults(func=cmd_build)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rov-mission", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    _add_build(sub)
 
     v = sub.add_parser("preview", help="draw a mission file's Dubins path")
     v.add_argument("file")
