@@ -14,6 +14,7 @@ import yaml
 from autopilot.estimation import (ESTIMATORS, Estimator, PassThrough, load_estimator_config,
                                   make_estimator)
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
+from autopilot.model import ssa
 from config import CONFIG_DIR
 from config.loader import ConfigError
 
@@ -52,7 +53,8 @@ class Truth:
 
 
 def ssa_array(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+    """model.ssa over an array."""
+    return np.vectorize(ssa, otypes=[float])(a)
 
 
 @dataclass
