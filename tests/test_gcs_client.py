@@ -28,6 +28,17 @@ mavlink = mavutil.mavlink
 NAN = float("nan")
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _mavlink2():
+    """pymavlink's dialect is per process, chosen when mavutil is first imported: a module
+    imported before MAVLINK20 is set (dronecan, by test_can_monitor) leaves it at MAVLink 1,
+    which has no mission_type. A MAVLink 2 packet received switches it (pymavlink's
+    auto_mavlink_version), which test_gcs_interop's real vehicle used to do before these tests
+    ran; these tests' vehicle is pymavlink too, so select MAVLink 2 here."""
+    os.environ["MAVLINK20"] = "1"
+    mavutil.set_dialect(mavutil.current_dialect)
+
+
 def same(a, b):
     return (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)) \
         or a == b
