@@ -64,6 +64,12 @@ def test_sitl_takes_only_the_protocol_layer_and_the_shared_model_from_the_autopi
     assert _offending(["sitl"], ["autopilot"], allowed) == []
 
 
+def test_ground_scripts_take_only_what_a_ground_station_shares_with_the_vehicle():
+    allowed = SHARED_MODEL + ("autopilot.guidance", "autopilot.core.mission_items",
+                              "autopilot.protocol.mavlink_dialect")
+    assert _offending(["gcs_scripts"], ["autopilot"], allowed) == []
+
+
 @pytest.mark.parametrize("where", ["autopilot/core", *STAGES, *(
     m.replace(".", "/") + ".py" for m in SHARED_MODEL)])
 def test_the_core_the_stages_and_the_shared_model_do_no_io(where):

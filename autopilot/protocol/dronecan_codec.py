@@ -23,7 +23,11 @@ from dataclasses import dataclass, field
 from typing import Any, Iterable, Iterator, NamedTuple, Sequence
 
 import can
-import dronecan
+
+# MAVLink 2 before dronecan: dronecan imports pymavlink.mavutil, whose dialect is chosen once
+# per process, at its first import.
+from autopilot.protocol import mavlink_dialect  # noqa: F401
+import dronecan  # noqa: E402
 from dronecan.transport import Frame, Transfer, TransferError
 
 RAW_COMMAND = "uavcan.equipment.esc.RawCommand"

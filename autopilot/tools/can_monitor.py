@@ -30,7 +30,11 @@ from dataclasses import asdict
 from typing import Any, Callable, TextIO
 
 import can
-import dronecan
+
+# MAVLink 2 before dronecan: dronecan imports pymavlink.mavutil, whose dialect is chosen once
+# per process, at its first import.
+from autopilot.protocol import mavlink_dialect  # noqa: F401
+import dronecan  # noqa: E402
 
 from autopilot.outputs.can import open_bus as open_can_bus
 from autopilot.protocol import dronecan_codec as codec
