@@ -143,9 +143,14 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError, can.CanError) as exc:
         log(f"cannot open the thruster output ({type(out_cfg).__name__}): {exc}")
         return 1
-    gcs = None if args.no_gcs else GcsLink(
-        peers=plan.gcs_peers, bind=plan.gcs_bind,
-        tlog=plan.log_dir / "gcs.tlog" if plan.log_dir else None)
+    try:
+        gcs = None if args.no_gcs else GcsLink(
+            peers=plan.gcs_peers, bind=plan.gcs_bind, state_dir=plan.state_dir,
+            tlog=plan.log_dir / "gcs.tlog" if plan.log_dir else None)
+    except ValueError as exc:                   # a broken signing key file
+        log(f"configuration error: {exc}")
+        output.close()
+        return 2
     try:
         runtime = Runtime(settings, link, output.driver, gcs, plan.state_dir,
                           out_cfg.status_timeout_s,

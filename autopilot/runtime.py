@@ -123,7 +123,8 @@ class Runtime:
         self.link = sim_link
         self.output = output
         self.gcs = gcs
-        self.surface = GcsSurface(gcs.mav, self.core, esc_bus) if gcs is not None else None
+        self.surface = (GcsSurface(gcs.mav, self.core, esc_bus, getattr(gcs, "signing", None))
+                        if gcs is not None else None)
         self.pending: list = []
         self.log = RunLog()
         self.keep_log = keep_log               # off on a vehicle without a log folder: the rows

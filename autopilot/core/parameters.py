@@ -22,7 +22,6 @@ import logging
 import math
 import os
 import struct
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
@@ -31,6 +30,7 @@ from config import CONFIG_DIR
 from config.loader import ConfigError, Section, load_yaml
 
 from autopilot.control.gains import GainSet
+from autopilot.core.persist import write_atomic
 from autopilot.control.parameters import AXES, AXIS_NAMES, GAIN_LAYOUT, POSITIVE_GAINS
 
 log = logging.getLogger(__name__)
@@ -275,35 +275,8 @@ class ParameterStore:
         self._corrupt_file = False
         text = json.dumps({"format": PERSIST_FORMAT, "version": PERSIST_VERSION,
                            "params": self.snapshot()}, indent=1, allow_nan=False)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as f:
-                f.write(text + "\n")
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
-        _fsync_dir(path.parent)
+        write_atomic(path, text + "\n")
         self.dirty = False
-
-
-def _fsync_dir(directory: Path) -> None:
-    """Make the rename durable (POSIX); best effort where directories cannot be opened."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 # ---------------------------------------------------------------------- the parameter table

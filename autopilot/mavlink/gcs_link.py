@@ -1,6 +1,13 @@
 """The autopilot's ground-station transport: MAVLink 2 over UDP to 127.0.0.1:14550
-(QGroundControl) and :14540 (APIs), answering whoever speaks to it, with a .tlog of both
-directions. What is said over it lives in the protocol modules beside this one.
+(QGroundControl) and :14540 (APIs), answering whoever speaks to it (autopilot/mavlink/peers.py),
+signed once a key is set (autopilot/mavlink/signing.py), with a .tlog of both directions. What
+is said over it lives in the protocol modules beside this one.
+
+Garbage cannot jam it: a MAVLink frame never spans UDP datagrams, so each datagram is parsed on
+its own (a truncated frame or a stray ``fd ff`` swallows nothing after it), and each ``read``
+takes a bounded share of the socket (``MAX_DATAGRAMS_PER_READ``) and of it at most
+``MAX_PER_SENDER`` datagrams from one sender, so one sender starves neither the loop nor the
+others. The rest of a flood waits in the socket for the next loop, or is dropped (counted).
 """
 from __future__ import annotations
 
@@ -9,10 +16,21 @@ import struct
 import time
 from pathlib import Path
 
+from autopilot.mavlink.peers import PeerTable
+from autopilot.mavlink.signing import KEY_FILE_NAME, KeyFile, VehicleSigning
 from autopilot.protocol.mavlink_dialect import mavlink
 
 
 DEFAULT_PEERS = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
+MAX_DATAGRAMS_PER_READ = 256    # per loop: a flood cannot hold the loop (~1 ms of parsing)
+MAX_PER_SENDER = 32             # per sender and loop: more is dropped unparsed
+
+
+def parse_datagram(data: bytes) -> list:
+    """The MAVLink messages of one datagram, without state carried to the next one."""
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    return [m for m in parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
 
 
 def addressed_to(msg, sysid: int, compid: int) -> bool:
@@ -38,15 +56,21 @@ class TlogWriter:
 
 class GcsLink:
     def __init__(self, peers=DEFAULT_PEERS, tlog: Path | None = None, sysid: int = 1,
-                 compid: int = 1, bind: tuple[str, int] = ("127.0.0.1", 0)):
+                 compid: int = 1, bind: tuple[str, int] = ("127.0.0.1", 0),
+                 state_dir: Path | None = None, clock=time.time):
         """``bind``: the local address; on the vehicle ("0.0.0.0", 14555) so that a ground
-        station on the tether can also reach it first (config/pi/autopilot.yaml)."""
+        station on the tether can also reach it first (config/pi/autopilot.yaml).
+        ``state_dir``: where the signing key persists (None: a key lives until exit). A
+        broken key file raises ValueError."""
+        self.mav = mavlink.MAVLink(None, sysid, compid)      # packs (and signs) what is sent
+        self.signing = VehicleSigning(
+            self.mav, KeyFile(state_dir / KEY_FILE_NAME) if state_dir is not None else None,
+            clock)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind)
         self.sock.setblocking(False)
-        self.peers = list(peers)
-        self.mav = mavlink.MAVLink(None, sysid, compid)
-        self.mav.robust_parsing = True
+        self.peers = PeerTable(peers)
+        self.dropped = 0                 # datagrams over a sender's budget
         self.tlog = TlogWriter(tlog) if tlog is not None else None
         self.wall0_us = int(time.time() * 1e6)
         self.sim_time_s = 0.0
@@ -71,24 +95,42 @@ class GcsLink:
             self.tlog.write(self._stamp(), packet)
 
     def read(self) -> list:
-        """Drain the socket; a new sender becomes a peer (it is answered from now on)."""
-        out = []
-        while True:
+        """What the socket holds (a bounded share of it), each accepted message with
+        ``source_addr`` = (host, port) of its sender; a sender of an accepted message becomes
+        a peer (it is answered from now on)."""
+        self.signing.poll()
+        now = time.monotonic()
+        out: list = []
+        taken: dict = {}
+        for _ in range(MAX_DATAGRAMS_PER_READ):
             try:
                 data, addr = self.sock.recvfrom(65536)
             except (BlockingIOError, OSError):
-                return out
-            if addr not in self.peers:
-                self.peers.append(addr)
-            for m in self.mav.parse_buffer(data) or []:
-                if m.get_type() == "BAD_DATA":
-                    continue
-                if self.tlog is not None:
-                    self.tlog.write(self._stamp(), m.get_msgbuf())
-                out.append(m)
+                break
+            taken[addr] = taken.get(addr, 0) + 1
+            if taken[addr] > MAX_PER_SENDER:
+                self.dropped += 1
+                continue
+            out += self._accept(data, addr, now)
+        self.peers.expire(now)
+        return out
 
+    def _accept(self, data: bytes, addr, now: float) -> list:
+        """One datagram's messages that pass signing (the rest dropped and counted there)."""
+        out = []
+        for m in parse_datagram(data):
+            if not self.signing.accept(m):
+                continue
+            m.source_addr = addr
+            if self.tlog is not None:
+                self.tlog.write(self._stamp(), m.get_msgbuf())
+            out.append(m)
+        if out:
+            self.peers.heard(addr, now)
+        return out
 
     def close(self) -> None:
+        self.signing.flush()
         if self.tlog is not None:
             self.tlog.close()
         self.sock.close()

@@ -14,6 +14,7 @@ from autopilot.core.vehicle import SEVERITY_INFO
 from autopilot.core.vehicle_core import CurrentItem, GroundInput, ItemReached, Text, VehicleCore
 from autopilot.guidance.modes import PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
+from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.mission import MissionProtocol
 from autopilot.mavlink.params import ParamProtocol
 from autopilot.mavlink.telemetry import (HEARTBEAT, GcsHeartbeatMonitor, NavOutput, Snapshot,
@@ -21,8 +22,9 @@ from autopilot.mavlink.telemetry import (HEARTBEAT, GcsHeartbeatMonitor, NavOutp
 
 
 class GcsSurface:
-    def __init__(self, mav, core: VehicleCore, esc_bus: str = "can"):
+    def __init__(self, mav, core: VehicleCore, esc_bus: str = "can", signing=None):
         self.mav = mav
+        self.signing = signing                 # VehicleSigning of the GCS link, or None
         self.core = core
         self.esc_bus = esc_bus                 # "can" | "serial": ESC_INFO's connection type
         # 10 re-requests per item (the spec leaves the count open): a lossy acoustic or tether
@@ -62,6 +64,10 @@ class GcsSurface:
             self.pilot = PilotInput.from_manual_control(msg.x, msg.y, msg.z, msg.r, sim_s)
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             self.core.guided_target(sim_s, msg.x, msg.y, msg.z, msg.yaw, msg.type_mask)
+        elif kind == "SETUP_SIGNING" and self.signing is not None \
+                and addressed_to(msg, self.mav.srcSystem, self.mav.srcComponent):
+            out = self.telemetry.statustext(
+                *self.signing.handle_setup(msg, self.core.vehicle.armed))
         elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
             north, east, _ = self.core.home.to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
             self.core.guided_target(sim_s, north, east, -msg.alt, msg.yaw, msg.type_mask)
