@@ -76,7 +76,7 @@ def test_without_a_key_everything_is_taken_and_nothing_signed(link):
 def test_a_key_set_refuses_unsigned_and_wrong_keys_and_takes_signed(link, tmp_path):
     gcs, conn, clock = link
     text, _ = _setup(gcs)
-    assert text.startswith("Signing on, key ")
+    assert text.startswith("Signing on (key ")
     conn.write(_arm(conn))                                  # unsigned
     assert _read(gcs) == []
     wire.setup_signing(conn, OTHER_KEY, clock())

@@ -4,10 +4,9 @@ signed once a key is set (autopilot/mavlink/signing.py), with a .tlog of both di
 is said over it lives in the protocol modules beside this one.
 
 Garbage cannot jam it: a MAVLink frame never spans UDP datagrams, so each datagram is parsed on
-its own (a truncated frame or a stray ``fd ff`` swallows nothing after it), and each ``read``
-takes a bounded share of the socket (``MAX_DATAGRAMS_PER_READ``) and of it at most
-``MAX_PER_SENDER`` datagrams from one sender, so one sender starves neither the loop nor the
-others. The rest of a flood waits in the socket for the next loop, or is dropped (counted).
+its own (a truncated frame or a stray ``fd ff`` swallows nothing after it); each ``read`` takes
+at most ``MAX_DATAGRAMS_PER_READ`` from the socket and parses a bounded, per-sender fair share
+of them (autopilot/mavlink/inbox.py), so one sender starves neither the loop nor the others.
 """
 from __future__ import annotations
 
@@ -16,14 +15,14 @@ import struct
 import time
 from pathlib import Path
 
+from autopilot.mavlink.inbox import Inbox
 from autopilot.mavlink.peers import PeerTable
 from autopilot.mavlink.signing import KEY_FILE_NAME, KeyFile, VehicleSigning
 from autopilot.protocol.mavlink_dialect import mavlink
 
 
 DEFAULT_PEERS = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
-MAX_DATAGRAMS_PER_READ = 256    # per loop: a flood cannot hold the loop (~1 ms of parsing)
-MAX_PER_SENDER = 32             # per sender and loop: more is dropped unparsed
+MAX_DATAGRAMS_PER_READ = 1024   # read off the socket per loop (cheap; parsing is in Inbox)
 
 
 def parse_datagram(data: bytes) -> list:
@@ -70,10 +69,19 @@ class GcsLink:
         self.sock.bind(bind)
         self.sock.setblocking(False)
         self.peers = PeerTable(peers)
-        self.dropped = 0                 # datagrams over a sender's budget
+        self.inbox = Inbox()
         self.tlog = TlogWriter(tlog) if tlog is not None else None
         self.wall0_us = int(time.time() * 1e6)
         self.sim_time_s = 0.0
+
+    @property
+    def dropped(self) -> int:
+        """Datagrams dropped unparsed: their sender's backlog was full."""
+        return self.inbox.dropped
+
+    def pending(self) -> bool:
+        """Datagrams read but not parsed yet (the next ``read`` serves them)."""
+        return len(self.inbox) > 0
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -100,17 +108,14 @@ class GcsLink:
         a peer (it is answered from now on)."""
         self.signing.poll()
         now = time.monotonic()
-        out: list = []
-        taken: dict = {}
         for _ in range(MAX_DATAGRAMS_PER_READ):
             try:
                 data, addr = self.sock.recvfrom(65536)
             except (BlockingIOError, OSError):
                 break
-            taken[addr] = taken.get(addr, 0) + 1
-            if taken[addr] > MAX_PER_SENDER:
-                self.dropped += 1
-                continue
+            self.inbox.put(addr, data)
+        out: list = []
+        for addr, data in self.inbox.take():
             out += self._accept(data, addr, now)
         self.peers.expire(now)
         return out

@@ -36,6 +36,7 @@ MAX_STREAMS = 16                                  # MAVLINK_MAX_SIGNING_STREAMS
 SEVERITY_WARNING = 4
 SEVERITY_INFO = 6
 REFUSED_WHEN_ARMED = "ERROR: Won't setup signing when armed"     # ArduPilot's words
+FAILED_TO_SAVE = "ERROR: Failed to save signing key"
 
 
 class KeyFile:
@@ -161,7 +162,8 @@ class VehicleSigning:
         return False
 
     def handle_setup(self, msg, armed: bool) -> tuple[str, int]:
-        """SETUP_SIGNING addressed to us: (text, severity) for the STATUSTEXT that answers.
+        """SETUP_SIGNING addressed to us: (text, severity) for the STATUSTEXT that answers
+        (at most 50 characters: one STATUSTEXT).
         It arrived through ``accept``: once signing is on, only signed with the current key."""
         if armed:
             return REFUSED_WHEN_ARMED, SEVERITY_WARNING
@@ -171,14 +173,15 @@ class VehicleSigning:
         if self.key_file is not None:
             try:
                 self.key_file.save(new, stamp)
-            except OSError as exc:
-                return f"ERROR: Failed to save signing key: {exc.strerror}", SEVERITY_WARNING
+            except OSError:
+                self.counts["save_errors"] += 1
+                return FAILED_TO_SAVE, SEVERITY_WARNING
         self._apply(new, stamp)
         self.saved_at = self.clock()
-        where = "" if self.key_file is not None else " (not saved: no --state folder)"
+        where = "" if self.key_file is not None else ", not saved: no --state"
         if new is None:
-            return f"Signing off: unsigned messages accepted{where}", SEVERITY_INFO
-        return f"Signing on, key {key_id(new)}: unsigned messages refused{where}", SEVERITY_INFO
+            return f"Signing off{where}", SEVERITY_INFO
+        return f"Signing on (key {key_id(new)}){where}", SEVERITY_INFO
 
     # ------------------------------------------------------------------ the clock and saving
     def poll(self) -> None:

@@ -1,0 +1,142 @@
+"""The ground-station socket (autopilot/mavlink/gcs_link.py) against garbage and crowds, over
+real UDP sockets on 127.0.0.1: a datagram's garbage swallows nothing after it, one sender's
+flood does not crowd out another, and the telemetry peers stay few and expire."""
+import random
+import socket
+import time
+
+import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
+from autopilot.mavlink import inbox
+from autopilot.mavlink.gcs_link import GcsLink, parse_datagram
+from autopilot.mavlink.peers import EXPIRE_S, MAX_LEARNED, PeerTable
+from autopilot.protocol.mavlink_dialect import mavlink
+from benchmarks.link_attacks import hostile_datagrams
+
+GCS = mavlink.MAVLink(None, 255, 190)
+
+
+def _command(seq: int) -> bytes:
+    return mavlink.MAVLink_command_long_message(1, 1, 400, seq, 1, 0, 0, 0, 0, 0, 0).pack(GCS)
+
+
+def _sock() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    return s
+
+
+def _drain(gcs: GcsLink, want: int, timeout_s: float = 5.0) -> list:
+    got, deadline = [], time.monotonic() + timeout_s
+    while len(got) < want and time.monotonic() < deadline:
+        got += gcs.read()
+        time.sleep(0.002)
+    return got
+
+
+def test_fd_ff_from_anyone_swallows_no_real_datagram():
+    gcs = GcsLink(peers=[])
+    jam, real = _sock(), _sock()
+    target = gcs.sock.getsockname()
+    try:
+        got = []
+        for seq in range(200):
+            jam.sendto(b"\xfd\xff", target)
+            real.sendto(_command(seq % 250), target)
+            if seq % 20 == 19:              # the loop reads meanwhile (the kernel's buffer)
+                got += gcs.read()
+        got += _drain(gcs, 200 - len(got))
+        assert [m.confirmation for m in got] == [seq % 250 for seq in range(200)]
+        assert {m.source_addr for m in got} == {real.getsockname()}
+    finally:
+        jam.close(), real.close(), gcs.close()
+
+
+def test_every_kind_of_garbage_is_dropped_and_the_real_messages_all_come_through():
+    gcs = GcsLink(peers=[])
+    jam, real = _sock(), _sock()
+    target = gcs.sock.getsockname()
+    garbage = hostile_datagrams(random.Random(1))
+    try:
+        got = []
+        for seq in range(300):
+            for _ in range(3):
+                jam.sendto(next(garbage), target)
+            real.sendto(_command(seq % 250), target)
+            if seq % 20 == 19:
+                got += gcs.read()
+        got += _drain(gcs, 300 - len(got))
+        real_ones = [m for m in got if m.source_addr == real.getsockname()]
+        assert [m.confirmation for m in real_ones] == [seq % 250 for seq in range(300)]
+    finally:
+        jam.close(), real.close(), gcs.close()
+
+
+def test_a_datagram_with_several_frames_and_a_truncated_tail_gives_the_whole_frames():
+    frames = _command(1) + _command(2) + _command(3)[:9]
+    assert [m.confirmation for m in parse_datagram(frames)] == [1, 2]
+
+
+def test_one_senders_burst_is_served_in_shares_and_the_other_sender_is_heard_first():
+    gcs = GcsLink(peers=[])
+    flood, real = _sock(), _sock()
+    target = gcs.sock.getsockname()
+    try:
+        for seq in range(inbox.PER_SENDER * 3):
+            flood.sendto(_command(seq % 250), target)
+        real.sendto(_command(7), target)
+        time.sleep(0.1)
+        got = gcs.read()
+        assert len([m for m in got if m.source_addr == flood.getsockname()]) == inbox.PER_SENDER
+        assert [m.confirmation for m in got if m.source_addr == real.getsockname()] == [7]
+        assert gcs.pending()
+        rest = gcs.read() + gcs.read()
+        assert [m.confirmation for m in got + rest if m.source_addr == flood.getsockname()] \
+            == list(range(inbox.PER_SENDER * 3))
+        assert gcs.dropped == 0 and not gcs.pending()
+    finally:
+        flood.close(), real.close(), gcs.close()
+
+
+def test_a_flood_beyond_its_backlog_is_dropped_and_memory_stays_bounded():
+    box = inbox.Inbox()
+    for i in range(inbox.BACKLOG_PER_SENDER + 10):
+        box.put(("10.0.0.1", 1), b"x" * 100)
+    assert box.dropped == 10 and len(box) == inbox.BACKLOG_PER_SENDER
+    for port in range(20_000):
+        box.put(("10.0.0.2", port), b"y" * 1000)
+    assert box.bytes <= inbox.BACKLOG_BYTES and len(box.queues) < 2000
+    assert len(box.take()) == inbox.PER_READ
+
+
+def test_many_senders_learn_at_most_max_learned_peers_and_configured_peers_stay():
+    configured = ("127.0.0.1", 9)
+    gcs = GcsLink(peers=[configured])
+    target = gcs.sock.getsockname()
+    try:
+        for seq in range(3 * MAX_LEARNED):
+            s = _sock()
+            s.sendto(_command(seq), target)
+            s.close()
+        _drain(gcs, 3 * MAX_LEARNED)
+        peers = list(gcs.peers)
+        assert len(peers) == 1 + MAX_LEARNED and peers[0] == configured
+    finally:
+        gcs.close()
+
+
+def test_learned_peers_expire_when_silent_garbage_senders_are_never_learned():
+    table = PeerTable([("127.0.0.1", 14550)])
+    table.heard(("10.0.0.1", 1000), 0.0)
+    table.heard(("10.0.0.2", 1000), EXPIRE_S - 1.0)
+    table.expire(EXPIRE_S + 0.5)
+    assert list(table) == [("127.0.0.1", 14550), ("10.0.0.2", 1000)]
+    table.expire(2 * EXPIRE_S)
+    assert list(table) == [("127.0.0.1", 14550)]
+    gcs = GcsLink(peers=[])
+    jam = _sock()
+    try:
+        jam.sendto(b"\xfd\xff", gcs.sock.getsockname())
+        time.sleep(0.05)
+        assert gcs.read() == [] and len(gcs.peers) == 0
+    finally:
+        jam.close(), gcs.close()

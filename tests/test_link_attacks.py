@@ -1,0 +1,67 @@
+"""The ground-station link of a real `rov-sitl` run under attack (issue 10's acceptance, in CI
+size; benchmarks/link_attacks.py has the long forms and the figures): commands get through a
+jammed link, and a signed vehicle takes only its key's messages, before and after a restart."""
+import stat
+import time
+
+import pytest
+
+from benchmarks.link_attacks import (ARM, Gcs, Jammer, Vehicle, _effects, _flood, acked_commands,
+                                     free_udp_port, install_key, survey)
+from autopilot.protocol import signing as wire
+from gcs_scripts import mission_client
+
+KEY = wire.key_from_passphrase("test_link_attacks")
+
+
+@pytest.fixture()
+def session(tmp_path):
+    made = []
+
+    def start(gcs=None):
+        gcs = gcs or Gcs(free_udp_port())
+        vehicle = Vehicle(tmp_path / "state", gcs.conn.port.getsockname()[1],
+                          tmp_path / f"log{len(made)}")
+        made.append((vehicle, gcs))
+        return vehicle, gcs
+    yield start
+    for vehicle, gcs in made:
+        vehicle.stop()
+        gcs.close()
+
+
+def test_a_jammed_link_delivers_every_command_and_a_mission(session):
+    vehicle, gcs = session()
+    jammer = Jammer(gcs.connect())
+    jammer.start()
+    try:
+        burst = lambda: [jammer.send_one() for _ in range(3)]    # noqa: E731
+        assert acked_commands(gcs, 200, burst) == 200
+        assert mission_client.upload(gcs.conn, survey(50), timeout_s=0.5, retries=10) == \
+            "MAV_MISSION_ACCEPTED"
+    finally:
+        jammer.stop()
+    assert jammer.sent >= 600
+
+
+def test_signed_vehicle_refuses_strangers_and_keeps_its_key_across_a_restart(session, tmp_path):
+    vehicle, gcs = session()
+    address = gcs.connect()
+    said = install_key(gcs, KEY)
+    assert said is not None and said.text.startswith("Signing on")
+    assert gcs.wait("HEARTBEAT", 10.0) is not None       # signed: this connection checks
+    _flood(address, None, 400)
+    _flood(address, wire.key_from_passphrase("wrong"), 400)
+    assert _effects(gcs, 2.0) == 0
+    assert gcs.set_param(b"WPNAV_SPEED", 55.0) is not None
+    key_file = tmp_path / "state" / "signing.json"
+    assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
+    stale = gcs.conn.mav.param_set_encode(1, 1, b"WPNAV_SPEED", 77.0, 9).pack(gcs.conn.mav)
+    vehicle.stop()
+
+    vehicle, gcs2 = session()
+    wire.setup_signing(gcs2.conn, KEY, time.time())
+    address = gcs2.connect()                             # only a signed HEARTBEAT gets here
+    gcs2.conn.port.sendto(stale, address)                # signed with the key, but from before
+    assert gcs2.wait("PARAM_VALUE", 2.0, lambda m: m.param_id == "WPNAV_SPEED") is None
+    assert gcs2.command(ARM, 0.0) is not None            # a fresh signed command is heard
