@@ -15,6 +15,9 @@ readonly ETC=/etc/osmc-rov
 readonly UNIT_DIR=/etc/systemd/system
 readonly USER_NAME=rov
 readonly UNITS=(osmc-rov-can.service osmc-rov-autopilot.service)
+readonly STATE=/var/lib/osmc-rov
+readonly KEY_FILE=$STATE/signing.json
+readonly PASSPHRASE_FILE=$STATE/signing-passphrase
 REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 readonly REPO
 
@@ -71,6 +74,30 @@ vehicle_config() {
     done
 }
 
+# MAVLink 2 signing on by default: a random passphrase, its SHA-256 as the key (what
+# QGroundControl and MAVProxy make of a passphrase), in the autopilot's state folder, 0600.
+# An existing key file is kept, also one that says signing is off ("key": null).
+signing_key() {
+    install -d -m 0750 -o "$USER_NAME" -g "$USER_NAME" "$STATE"
+    if [[ -e $KEY_FILE ]]; then
+        say "keeping $KEY_FILE"
+        return
+    fi
+    local passphrase key
+    passphrase=$(od -An -N16 -tx1 /dev/urandom | tr -d ' \n')
+    key=$(printf '%s' "$passphrase" | sha256sum | cut -d' ' -f1)
+    (
+        umask 077
+        printf '%s\n' "$passphrase" >"$PASSPHRASE_FILE"
+        printf '{"format": "osmc-rov signing key", "version": 1, "key": "%s", "timestamp": 0}\n' \
+            "$key" >"$KEY_FILE"
+    )
+    chown "$USER_NAME:$USER_NAME" "$KEY_FILE" "$PASSPHRASE_FILE"
+    say "signing on: a new key in $KEY_FILE; its passphrase is in $PASSPHRASE_FILE"
+    say "give the passphrase to QGroundControl (Application Settings, MAVLink signing key) or"
+    say "to MAVProxy (signing key PASSPHRASE); read it with: sudo cat $PASSPHRASE_FILE"
+}
+
 systemd_units() {
     local unit
     for unit in "${UNITS[@]}"; do
@@ -87,6 +114,7 @@ main() {
     service_user
     python_env
     vehicle_config
+    signing_key
     systemd_units
     say "done. Edit $ETC/autopilot.yaml, then: sudo systemctl start osmc-rov-can osmc-rov-autopilot"
     say "and follow it with: journalctl -u osmc-rov-autopilot -f"
