@@ -99,11 +99,9 @@ class Jammer(threading.Thread):
 
 # ------------------------------------------------------------------ the vehicle and a GCS
 def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 class Vehicle:
@@ -227,8 +225,8 @@ def jamming(tmp: Path, n_commands: int, mission_items: int) -> dict:
     vehicle, gcs, address = _session(tmp)
     jammer = Jammer(address)
     jammer.start()
-    try:
-        acked = acked_commands(gcs, n_commands)
+    try:                                 # 1 kB/s, and 3 hostile datagrams before each command
+        acked = acked_commands(gcs, n_commands, lambda: [jammer.send_one() for _ in range(3)])
         upload = (mission_client.upload(gcs.conn, survey(mission_items), timeout_s=0.5,
                                         retries=10) if mission_items else None)
     finally:
@@ -320,8 +318,13 @@ def spoofed(tmp: Path, senders: int, window_s: float = 10.0) -> dict:
     vehicle, gcs, address = _session(tmp)
     try:
         pid = vehicle.autopilot_pid()
-        pump = threading.Thread(target=lambda: gcs.wait("NO_SUCH", 60.0 + 2 * window_s),
-                                daemon=True)
+        stop = threading.Event()
+
+        def keep_beating():
+            while not stop.is_set():
+                gcs.beat()
+                time.sleep(0.1)
+        pump = threading.Thread(target=keep_beating, daemon=True)
         pump.start()                         # the real GCS keeps beating meanwhile
         idle = _cpu_share(pid, window_s)
         beat = MAV.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(MAV.MAVLink(None, 200, 1))
@@ -336,6 +339,8 @@ def spoofed(tmp: Path, senders: int, window_s: float = 10.0) -> dict:
         during = _cpu_share(pid, window_s, flood)
         time.sleep(30.0)
         after = _cpu_share(pid, window_s)
+        stop.set()
+        pump.join()
     finally:
         vehicle.stop()
         gcs.close()
