@@ -216,14 +216,15 @@ class Runtime:
                     lost = True
                 if not self.link.connect(0.0 if self.gcs is not None else reconnect_s):
                     if self.gcs is not None:      # keep the ground station served meanwhile
-                        select.select([self.gcs], [], [], 0.1)
+                        select.select([self.gcs], [], [], 0.0 if self.gcs.pending() else 0.1)
                         self._serve_gcs()
                         self._idle_heartbeat()
                     continue
                 log("sensor link up")
                 lost = False
             fds = [self.link] + ([self.gcs] if self.gcs is not None else [])
-            ready = wait_readable(fds, 0.2, spin_s)
+            queued = self.gcs is not None and self.gcs.pending()   # datagrams left to serve
+            ready = wait_readable(fds, 0.0 if queued else 0.2, spin_s)
             if self.gcs is not None:
                 self._serve_gcs()
             if self.link in ready:
