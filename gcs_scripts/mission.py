@@ -25,8 +25,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
+from autopilot.protocol.signing import read_key
 from gcs_scripts import mission_client as mc
+from gcs_scripts import signing_setup
 from gcs_scripts import mission_follow, mission_transfer, vehicle_commands
 from gcs_scripts.mission_files import (MissionFileError, format_wpl, read_mission, write_mission,
                                        write_plan, write_wpl)
@@ -178,6 +181,33 @@ def _show_text(severity: int, text: str) -> None:
     print(f"[vehicle {name}] {text}", file=sys.stderr, flush=True)
 
 
+def _signing_key(a) -> bytes | None:
+    if not a.signing_key:
+        return None
+    try:
+        return read_key(a.signing_key)
+    except (OSError, ValueError) as e:
+        raise mc.MavlinkError(f"--signing-key: {e}") from None
+
+
+def cmd_signing(a) -> int:
+    if a.action == "setup" and not a.key_file:
+        say("error: signing setup needs --key-file (where the new key is kept)")
+        return 2
+    with _connect(a) as conn:
+        if a.action == "setup":
+            key = signing_setup.setup(conn, Path(a.key_file), a.passphrase)
+            say(f"signing on: key {key[:8]}... in {a.key_file} (mode 0600); use it with "
+                f"--signing-key {a.key_file}")
+            say("QGroundControl / MAVProxy: give them the same passphrase"
+                if a.passphrase is not None else
+                f"MAVProxy: signing key {key} (hex); QGroundControl takes the 64 hex digits")
+        else:
+            signing_setup.remove(conn, Path(a.key_file) if a.key_file else None)
+            say("signing off")
+    return 0
+
+
 class _connect:
     """``with _connect(args) as conn``: the link to the vehicle, closed on the way out."""
 
@@ -187,7 +217,8 @@ class _connect:
     def __enter__(self):
         a = self.a
         say(f"waiting for the vehicle on {a.connect} ...")
-        self.conn = mc.connect(a.connect, a.timeout, on_text=_show_text)
+        self.conn = mc.connect(a.connect, a.timeout, on_text=_show_text,
+                               signing_key=_signing_key(a))
         say(f"vehicle: system {self.conn.target_system}, component {self.conn.target_component}")
         return self.conn
 
@@ -329,6 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="protocol timeout per answer (default 1.5, mavlink.io)")
         sp.add_argument("--retries", type=int, default=mc.RETRIES,
                         help="protocol retries (default 5, mavlink.io)")
+        sp.add_argument("--signing-key", default=None, metavar="FILE|HEX",
+                        help="sign with this MAVLink 2 key (a key file or 64 hex digits)")
         return sp
 
     u = link(sub.add_parser("upload", help="upload a WPL or .plan file"))
@@ -342,6 +375,15 @@ def build_parser() -> argparse.ArgumentParser:
     sc = link(sub.add_parser("set-current", help="set the current mission item"))
     sc.add_argument("seq", type=int)
     sc.set_defaults(func=cmd_set_current)
+    g = link(sub.add_parser("signing", help="MAVLink 2 signing: install a key on the "
+                                            "vehicle and in a key file, or remove it"))
+    g.add_argument("action", choices=["setup", "remove"])
+    g.add_argument("--key-file", default=None, metavar="FILE",
+                   help="setup: where the new key goes (JSON, 0600); remove: marked off")
+    g.add_argument("--passphrase", default=None,
+                   help="setup: the key is SHA-256 of this (as MAVProxy and QGC make it; "
+                        "default: a random key)")
+    g.set_defaults(func=cmd_signing)
     s = link(sub.add_parser("start", help="arm, AUTO, MISSION_START, follow the progress"))
     s.add_argument("--no-arm", action="store_true", help="do not arm (already armed)")
     s.add_argument("--resume", action="store_true",

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2, before mavutil)
 from pymavlink import mavutil  # noqa: E402
 
+from autopilot.protocol.signing import setup_signing  # noqa: E402
+
 mavlink = mavutil.mavlink
 
 DEFAULT_URL = "udpin:127.0.0.1:14540"
@@ -179,16 +181,34 @@ def receive(conn, types, timeout_s: float):
             return m
 
 
+def wait_text(conn, prefixes: tuple[str, ...], timeout_s: float) -> str | None:
+    """The first STATUSTEXT from the vehicle that starts with one of ``prefixes`` within
+    ``timeout_s`` (None: none came)."""
+    st = _state(conn)
+    seen = len(st.texts)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        receive(conn, ("STATUSTEXT",), min(0.2, max(0.0, deadline - time.monotonic())))
+        for _, _, text in list(st.texts)[seen:]:
+            if text.startswith(prefixes):
+                return text
+        seen = len(st.texts)
+    return None
+
+
 def connect(url: str = DEFAULT_URL, timeout: float = 10.0, source_system: int = GCS_SYSTEM,
-            source_component: int = GCS_COMPONENT, on_text=None):
+            source_component: int = GCS_COMPONENT, on_text=None, signing_key: bytes | None = None):
     """Open ``url`` (pymavlink syntax: udpin:HOST:PORT, udpout:..., tcp:...) and wait for a
-    submarine's HEARTBEAT; the connection then targets that vehicle."""
+    submarine's HEARTBEAT; the connection then targets that vehicle. With ``signing_key``
+    everything sent is signed and unsigned input refused (MAVLink 2 signing)."""
     try:
         conn = mavutil.mavlink_connection(url, source_system=source_system,
                                           source_component=source_component)
     except OSError as e:
         raise MavlinkError(f"cannot open {url}: {e.strerror or e} (another ground station on "
                            "that port? choose another with --connect)") from None
+    if signing_key is not None:
+        setup_signing(conn, signing_key, time.time())
     conn.target_system, conn.target_component = 0, 0
     st = _state(conn)
     st.on_text = on_text

@@ -66,7 +66,7 @@ def test_sitl_takes_only_the_protocol_layer_and_the_shared_model_from_the_autopi
 
 def test_ground_scripts_take_only_what_a_ground_station_shares_with_the_vehicle():
     allowed = SHARED_MODEL + ("autopilot.guidance", "autopilot.core.mission_items",
-                              "autopilot.protocol.mavlink_dialect")
+                              "autopilot.protocol.mavlink_dialect", "autopilot.protocol.signing")
     assert _offending(["gcs_scripts"], ["autopilot"], allowed) == []
 
 

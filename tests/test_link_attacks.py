@@ -65,3 +65,29 @@ def test_signed_vehicle_refuses_strangers_and_keeps_its_key_across_a_restart(ses
     gcs2.conn.port.sendto(stale, address)                # signed with the key, but from before
     assert gcs2.wait("PARAM_VALUE", 2.0, lambda m: m.param_id == "WPNAV_SPEED") is None
     assert gcs2.command(ARM, 0.0) is not None            # a fresh signed command is heard
+
+
+def test_rov_mission_installs_a_key_signs_with_it_and_removes_it(tmp_path):
+    """`rov-mission signing setup` puts a passphrase's key on the vehicle and in a 0600 key
+    file; then only `--signing-key` uploads get through, until `signing remove`."""
+    from gcs_scripts import mission as cli
+    port = free_udp_port()
+    vehicle = Vehicle(tmp_path / "state", port, tmp_path / "log")
+    url = f"udpin:127.0.0.1:{port}"
+    link = ["--connect", url, "--timeout", "60"]
+    quick = ["--msg-timeout", "0.3", "--retries", "1"]
+    key_file, plan = tmp_path / "gcs.key", tmp_path / "comb.waypoints"
+    try:
+        assert cli.main(["build", "--preset", "comb", "--wpl", str(plan)]) == 0
+        assert cli.main(["signing", "setup", "--key-file", str(key_file), "--passphrase", "pw",
+                         *link]) == 0
+        assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
+        assert wire.key_from_file(key_file) == wire.key_from_passphrase("pw")
+        assert cli.main(["upload", str(plan), *link, *quick]) != 0          # unsigned: unheard
+        assert cli.main(["upload", str(plan), *link, "--signing-key", str(key_file)]) == 0
+        assert cli.main(["signing", "remove", "--signing-key", str(key_file),
+                         "--key-file", str(key_file), *link]) == 0
+        assert wire.key_from_file(key_file) is None
+        assert cli.main(["upload", str(plan), *link]) == 0                  # signing off again
+    finally:
+        vehicle.stop()
