@@ -8,6 +8,9 @@ Choices, with their sources:
   (broadcast) and target_component is ours or 0; anything else is ignored, without an ACK.
 - Every processed command gets exactly one COMMAND_ACK addressed to its sender, ``progress`` 0
   and ``result_param2`` 0 (none of these commands is long-running, so never IN_PROGRESS).
+- Parameters: every handled command's seven are checked against common.xml first
+  (autopilot/mavlink/command_params.py: inf never, NaN only where the spec gives it a meaning
+  or the parameter is empty); a failure is DENIED before any handler runs.
 - MAV_RESULT (common.xml): UNSUPPORTED for unknown commands; DENIED for invalid parameter
   values (NaN, out of range, an unknown mode, param1 of ARM_DISARM not 0/1, ...);
   TEMPORARILY_REJECTED when waiting can fix it ("can't arm because have not got GPS lock": no
@@ -44,6 +47,7 @@ from typing import Callable
 
 from autopilot.protocol.mavlink_dialect import mavlink
 
+from autopilot.mavlink import command_params
 from autopilot.mavlink import telemetry as tm
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.telemetry import statustext
@@ -154,6 +158,8 @@ class CommandProtocol:
         handler = self._handlers.get(cmd.command)
         if handler is None:
             res = _Result(UNSUPPORTED)
+        elif not command_params.valid(cmd.command, cmd.p[1:]):
+            res = _Result(DENIED)                # common.xml: invalid parameters, nothing done
         else:
             res = self._guard(lambda: handler(cmd, now_s))
         out = self._answer(cmd.command, res, cmd.src)
