@@ -28,16 +28,32 @@ src/MissionManager/PlanManager.cc, "QGC"):
   one duplicated request from doubling every later item.
 - Lost final ACK: a repeat of the last item from the same sender right after completion is
   answered with ACCEPTED again (the sender resends because it never saw the ACK).
-- Another sender during an upload: MAV_MISSION_DENIED for its MISSION_COUNT, items and clear
-  (ArduPilot: the uploader holds a mutex over the mission). The same sender's new
-  MISSION_COUNT restarts the upload (ArduPilot; it is also a GCS's retry when our
-  MISSION_REQUEST_INT(0) was lost). A MISSION_ACK with an error from the uploader cancels
-  the upload (the spec, "Canceling Operations"); no reply.
+- A transfer belongs to its sender: (system id, component id, UDP address) of the message that
+  started it (the address from the link's ``msg.source_addr``; None without one). Nothing from
+  another sender restarts it, holds it open or ends it: its MISSION_COUNT, items and clear get
+  MAV_MISSION_DENIED (ArduPilot: the uploader holds a mutex over the mission), its MISSION_ACK
+  ends only its own download.
+- The owner's new MISSION_COUNT restarts the upload (ArduPilot; it is also a GCS's retry when
+  our MISSION_REQUEST_INT(0) was lost), but only an item is progress: a COUNT repeated before
+  any item keeps the retry budget and the time of the last progress, so a sender that only
+  ever sends MISSION_COUNT holds the upload (max_retries + 1) item timeouts at most, then it
+  ends with MISSION_ACK(OPERATION_CANCELLED).
+- A stalled upload gives way: another sender's MISSION_COUNT takes over an upload whose owner
+  has sent no item for ``item_timeout_s`` (we are re-requesting), or none yet for
+  ``first_item_grace_s`` = 50 ms after its start (a GCS answers MISSION_REQUEST_INT(0) within a
+  round trip; no grace at all for a sender whose last upload ended without one item: the last
+  16 such senders are remembered). The old owner gets MISSION_ACK(OPERATION_CANCELLED). Without this a stray
+  MISSION_COUNT every 0.5 s (an abandoned script, a second GCS) kept the vehicle busy and the
+  real GCS's uploads were DENIED; ArduPilot's only escape is its 8 s upload timeout.
+- A MISSION_ACK with an error from the uploader cancels the upload (the spec, "Canceling
+  Operations"); no reply.
 - Download: MISSION_REQUEST_LIST -> MISSION_COUNT (item 0, home, included; 0 for an empty
   mission); MISSION_REQUEST_INT(n) -> MISSION_ITEM_INT(n); a seq out of range ->
   MISSION_ACK(INVALID_SEQUENCE) (ArduPilot). Each requester is served from the mission as it
   was at its MISSION_REQUEST_LIST, so a download never mixes two missions. Downloads are
   served during an upload (the new mission is on the side; ArduPilot denies them instead).
+  A download ends with the requester's MISSION_ACK or ``download_timeout_s`` = 5 s after its
+  last request (its snapshot dropped); at most 8 are held, the oldest dropped first.
 - Legacy MISSION_REQUEST is answered with a legacy MISSION_ITEM (float lat/lon, the non-INT
   frame), as ArduPilot does and as clients that still send MISSION_REQUEST (dronekit, old
   pymavlink scripts) expect. The current spec text says to answer with MISSION_ITEM_INT;
@@ -88,11 +104,12 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class _Upload:
-    partner: tuple[int, int]
+    partner: tuple            # (sysid, compid, address)
     count: int
     items: list = field(default_factory=list)
     last_request_s: float = 0.0
     retries: int = 0
+    progress_s: float = 0.0   # the start, then the last item accepted
 
     @property
     def expected(self) -> int:
@@ -112,7 +129,8 @@ class MissionProtocol:
     def __init__(self, mav=None, store: MissionStore | None = None, sysid: int = 1,
                  compid: int = 1, max_items: int = 1000, max_depth_m: float = 100.0,
                  supported_commands=DEFAULT_COMMANDS, item_timeout_s: float = 0.25,
-                 max_retries: int = 5,
+                 max_retries: int = 5, first_item_grace_s: float = 0.05,
+                 download_timeout_s: float = 5.0,
                  on_new_mission: Callable[[list], None] | None = None,
                  legacy_request_reply: str = "MISSION_ITEM"):
         if legacy_request_reply not in ("MISSION_ITEM", "MISSION_ITEM_INT"):
@@ -125,11 +143,14 @@ class MissionProtocol:
         self.supported_commands = frozenset(supported_commands)
         self.item_timeout_s = item_timeout_s
         self.max_retries = max_retries
+        self.first_item_grace_s = first_item_grace_s
+        self.download_timeout_s = download_timeout_s
         self.on_new_mission = on_new_mission
         self.legacy_request_reply = legacy_request_reply
         self.upload: _Upload | None = None
-        self._completed: tuple[tuple[int, int], int] | None = None   # (partner, last seq)
-        self._snapshots: dict[tuple[int, int], tuple] = {}
+        self._completed: tuple[tuple, int] | None = None   # (partner, last seq)
+        self._snapshots: dict[tuple, tuple] = {}           # sender -> (items, last request s)
+        self._silent: dict[tuple, None] = {}   # senders whose last upload ended with no item
         self.internal_errors = 0
         self.last_error: Exception | None = None
         self._handlers = {
@@ -137,8 +158,8 @@ class MissionProtocol:
             "MISSION_ITEM_INT": lambda m, t: self._on_item(m, t, legacy=False),
             "MISSION_ITEM": lambda m, t: self._on_item(m, t, legacy=True),
             "MISSION_REQUEST_LIST": self._on_request_list,
-            "MISSION_REQUEST_INT": lambda m, t: self._on_request(m, legacy=False),
-            "MISSION_REQUEST": lambda m, t: self._on_request(m, legacy=True),
+            "MISSION_REQUEST_INT": lambda m, t: self._on_request(m, t, legacy=False),
+            "MISSION_REQUEST": lambda m, t: self._on_request(m, t, legacy=True),
             "MISSION_ACK": self._on_ack,
             "MISSION_CLEAR_ALL": self._on_clear,
             "MISSION_SET_CURRENT": lambda m, t: self.set_current(m.seq),
@@ -161,7 +182,9 @@ class MissionProtocol:
             return []
 
     def poll(self, now_s: float) -> list:
-        """Upload timeouts: re-request the missing item; after max_retries, cancel."""
+        """Upload timeouts: re-request the missing item; after max_retries, cancel. Downloads
+        silent for download_timeout_s end."""
+        self._expire_downloads(now_s)
         up = self.upload
         if up is None or now_s - up.last_request_s < self.item_timeout_s:
             return []
@@ -170,6 +193,7 @@ class MissionProtocol:
             up.last_request_s = now_s
             return [self._request(up)]
         self.upload = None
+        self._ended(up)
         return [self._ack(up.partner, CANCELLED),
                 self._text(mavlink.MAV_SEVERITY_WARNING,
                            f"Mission upload timeout at item {up.expected}")]
@@ -213,8 +237,27 @@ class MissionProtocol:
         return addressed_to(msg, self.sysid, self.compid)
 
     @staticmethod
-    def _sender(msg) -> tuple[int, int]:
-        return (msg.get_srcSystem(), msg.get_srcComponent())
+    def _sender(msg) -> tuple:
+        """Who a transfer belongs to: (sysid, compid, UDP address or None)."""
+        return (msg.get_srcSystem(), msg.get_srcComponent(), getattr(msg, "source_addr", None))
+
+    def _expire_downloads(self, now_s: float) -> None:
+        for sender in [s for s, (_, t) in self._snapshots.items()
+                       if now_s - t > self.download_timeout_s]:
+            del self._snapshots[sender]
+
+    def _stalled(self, up: _Upload, now_s: float) -> bool:
+        """May another sender take this upload over (the module docstring)?"""
+        if up.expected > 0:
+            return now_s - up.progress_s > self.item_timeout_s
+        return up.partner in self._silent or now_s - up.progress_s > self.first_item_grace_s
+
+    def _ended(self, up: _Upload) -> None:
+        """An upload timed out or was taken over: remember a sender that never sent an item."""
+        if up.expected == 0:
+            self._silent[up.partner] = None
+            while len(self._silent) > 16:
+                self._silent.pop(next(iter(self._silent)))
 
     def _ack(self, to, result: int, mission_type: int = MISSION_TYPE_MISSION):
         return self.mav.mission_ack_encode(to[0], to[1], result, mission_type)
@@ -246,19 +289,28 @@ class MissionProtocol:
         mission_type = msg.mission_type
         if mission_type != MISSION_TYPE_MISSION:
             return [self._ack(sender, UNSUPPORTED, mission_type)]
-        if self.upload is not None and self.upload.partner != sender:
-            return [self._ack(sender, DENIED)]
-        self.upload = None                         # the uploader restarts, or a new upload
+        out, up = [], self.upload
+        if up is not None and up.partner != sender:
+            if not self._stalled(up, now_s):
+                return [self._ack(sender, DENIED)]
+            out.append(self._ack(up.partner, CANCELLED))   # a stalled upload gives way
+            self._ended(up)
+            up = None
+        self.upload = None                         # the owner restarts, or a new upload
         self._completed = None
         if msg.count > self.max_items:
-            return [self._ack(sender, NO_SPACE),
-                    self._text(mavlink.MAV_SEVERITY_WARNING,
-                               f"Only {self.max_items} mission items are supported")]
+            return out + [self._ack(sender, NO_SPACE),
+                          self._text(mavlink.MAV_SEVERITY_WARNING,
+                                     f"Only {self.max_items} mission items are supported")]
         if msg.count == 0:
             self._swap([])
-            return [self._ack(sender, ACCEPTED)]
-        self.upload = _Upload(sender, int(msg.count), last_request_s=now_s)
-        return [self._request(self.upload)]
+            return out + [self._ack(sender, ACCEPTED)]
+        fresh = _Upload(sender, int(msg.count), last_request_s=now_s, progress_s=now_s)
+        if up is not None and up.expected == 0:    # the owner's COUNT again before any item:
+            fresh.retries, fresh.progress_s = up.retries, up.progress_s        # no progress
+            fresh.last_request_s = up.last_request_s
+        self.upload = fresh
+        return out + [self._request(fresh)]
 
     def _on_item(self, msg, now_s: float, legacy: bool) -> list:
         sender = self._sender(msg)
@@ -290,6 +342,8 @@ class MissionProtocol:
                     self._text(mavlink.MAV_SEVERITY_WARNING,
                                f"Item {msg.seq}: {refusal.reason}")]
         up.items.append(item)
+        up.progress_s = now_s
+        self._silent.pop(sender, None)
         if up.expected < up.count:
             up.retries = 0
             up.last_request_s = now_s
@@ -318,15 +372,18 @@ class MissionProtocol:
             return [self._ack(sender, UNSUPPORTED, msg.mission_type)]
         if sender not in self._snapshots and len(self._snapshots) >= self.MAX_DOWNLOAD_SNAPSHOTS:
             self._snapshots.pop(next(iter(self._snapshots)))
-        self._snapshots[sender] = self.store.items
+        self._snapshots[sender] = (self.store.items, now_s)
         return [self.mav.mission_count_encode(sender[0], sender[1], len(self.store.items),
                                               MISSION_TYPE_MISSION)]
 
-    def _on_request(self, msg, legacy: bool) -> list:
+    def _on_request(self, msg, now_s: float, legacy: bool) -> list:
         sender = self._sender(msg)
         if msg.mission_type != MISSION_TYPE_MISSION:
             return [self._ack(sender, UNSUPPORTED, msg.mission_type)]
-        items = self._snapshots.get(sender, self.store.items)
+        items = self.store.items
+        if sender in self._snapshots:
+            items = self._snapshots[sender][0]
+            self._snapshots[sender] = (items, now_s)
         seq = msg.seq
         if not 0 <= seq < len(items):
             return [self._ack(sender, INVALID_SEQUENCE)]
