@@ -13,6 +13,19 @@ settings:
     max: 255
     description: MAVLink system id of this vehicle (ArduSub 4.5's name; ArduPilot master renames it MAV_SYSID)
     reboot_required: true
+  SYSID_MYGCS:
+    type: INT32
+    default: 255       # ArduSub 4.5's default: QGroundControl's and MAVProxy's system id
+    min: 1
+    max: 255
+    description: "System id of the ground station in command (ArduSub 4.5's name; master renames it MAV_GCS_SYSID): only its HEARTBEAT and MANUAL_CONTROL feed the GCS failsafe and the pilot input, and with SYSID_ENFORCE only it commands"
+  SYSID_ENFORCE:
+    type: INT32
+    default: 0         # ArduSub 4.5's default: commands from every system id are taken
+    min: 0
+    max: 1
+    values: [0, 1]
+    description: "1: commands, parameter and mission writes, MANUAL_CONTROL, SET_POSITION_TARGET_* and stream-rate changes only from SYSID_MYGCS; others still get telemetry and can read parameters and the mission (autopilot/mavlink/gcs_filter.py)"
   FRAME_CONFIG:
     type: INT32
     default: 1

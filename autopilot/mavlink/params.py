@@ -158,6 +158,12 @@ class ParamProtocol:
             out += self._statustext(now_s, f"{name} {format_value(value)} refused: {problem}")
         return out
 
+    def current_value(self, msg) -> list:
+        """The unchanged PARAM_VALUE for a refused PARAM_SET (autopilot/mavlink/gcs_filter.py);
+        nothing for a name the vehicle does not have."""
+        name = decode_param_id(getattr(msg, "param_id", None))
+        return [self.value_message(self.store.index_of(name))] if name in self.store else []
+
     def _changed(self, name: str, _value: float) -> None:
         if name != self._setting:
             index = self.store.index_of(name)

@@ -14,6 +14,7 @@ from autopilot.core.vehicle import SEVERITY_INFO
 from autopilot.core.vehicle_core import CurrentItem, GroundInput, ItemReached, Text, VehicleCore
 from autopilot.guidance.modes import PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
+from autopilot.mavlink.gcs_filter import GcsFilter
 from autopilot.mavlink.mission import MissionProtocol
 from autopilot.mavlink.params import ParamProtocol
 from autopilot.mavlink.telemetry import (HEARTBEAT, GcsHeartbeatMonitor, NavOutput, Snapshot,
@@ -35,7 +36,8 @@ class GcsSurface:
                              change_speed=core.change_speed)
         self.commands = CommandProtocol(mav, core.vehicle, hooks, telemetry=self.telemetry)
         self.params = ParamProtocol(mav, core.params)
-        self.heartbeats = GcsHeartbeatMonitor()
+        self.gate = GcsFilter(core.params)     # SYSID_MYGCS / SYSID_ENFORCE
+        self.heartbeats = GcsHeartbeatMonitor(self.gate.my_gcs())
         self.pilot = PilotInput()
         self.nav = NavOutput()
         self.saturated_last = False
@@ -46,9 +48,14 @@ class GcsSurface:
         return GroundInput(self.pilot, self.heartbeats.age(wall_s))
 
     def handle(self, msg, wall_s: float, sim_s: float) -> list:
+        """The answers to one ground-station message, after the SYSID_MYGCS / SYSID_ENFORCE
+        filter (autopilot/mavlink/gcs_filter.py)."""
+        if not self.gate.allows(msg):
+            return self.gate.refusal(msg, self.mav, self.params, self.mission)
         kind = msg.get_type()
         out: list = []
         if kind == "HEARTBEAT":
+            self.heartbeats.gcs_sysid = self.gate.my_gcs()
             self.heartbeats.handle(msg, wall_s)
         elif kind.startswith("PARAM_"):
             out = self.params.handle(msg, wall_s)
@@ -59,13 +66,18 @@ class GcsSurface:
         elif kind == "REQUEST_DATA_STREAM":
             out = self.telemetry.handle(msg, wall_s)
         elif kind == "MANUAL_CONTROL" and msg.target in (0, 1):
+            self.heartbeats.seen(wall_s)        # ArduSub: it counts as the GCS's heartbeat
             self.pilot = PilotInput.from_manual_control(msg.x, msg.y, msg.z, msg.r, sim_s)
-        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+        elif kind.startswith("SET_POSITION_TARGET_"):
+            self._position_target(kind, msg, sim_s)
+        return out + self._drain()
+
+    def _position_target(self, kind: str, msg, sim_s: float) -> None:
+        if kind == "SET_POSITION_TARGET_LOCAL_NED":
             self.core.guided_target(sim_s, msg.x, msg.y, msg.z, msg.yaw, msg.type_mask)
         elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
             north, east, _ = self.core.home.to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
             self.core.guided_target(sim_s, north, east, -msg.alt, msg.yaw, msg.type_mask)
-        return out + self._drain()
 
     def _set_current(self, seq: int):
         if not self.mission.can_set_current(seq):

@@ -240,19 +240,25 @@ class Telemetry:
 
 
 class GcsHeartbeatMonitor:
-    """Age of the last HEARTBEAT from a ground station (MAV_TYPE_GCS), for the GCS failsafe.
-    ``gcs_sysid`` restricts it to one GCS (ArduSub's SYSID_MYGCS); None accepts any GCS
-    (QGroundControl and MAVProxy use 255, MAVSDK 245)."""
+    """Age of the last HEARTBEAT from the ground station, for the GCS failsafe. ``gcs_sysid``
+    names it (ArduSub's SYSID_MYGCS: its heartbeat counts, whatever its MAV_TYPE, as in
+    ArduPilot's ``handle_heartbeat``); None accepts any MAV_TYPE_GCS heartbeat. ``seen``: other
+    traffic from that GCS that counts as a heartbeat (ArduSub: MANUAL_CONTROL)."""
 
     def __init__(self, gcs_sysid: int | None = None):
         self.gcs_sysid = gcs_sysid
         self.last_s: float | None = None
 
     def handle(self, msg, now_s: float) -> list:
-        if (msg.get_type() == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS
-                and (self.gcs_sysid is None or msg.get_srcSystem() == self.gcs_sysid)):
-            self.last_s = now_s
+        if msg.get_type() != "HEARTBEAT":
+            return []
+        if (msg.get_srcSystem() == self.gcs_sysid if self.gcs_sysid is not None
+                else msg.type == mavlink.MAV_TYPE_GCS):
+            self.seen(now_s)
         return []
+
+    def seen(self, now_s: float) -> None:
+        self.last_s = now_s
 
     def age(self, now_s: float) -> float | None:
         return None if self.last_s is None else max(0.0, now_s - self.last_s)
