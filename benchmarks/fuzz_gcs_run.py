@@ -131,8 +131,10 @@ def run(args) -> dict:
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                             start_new_session=True)
     try:
-        if gcs.wait("HEARTBEAT", 60.0, lambda m: m.get_srcSystem() == 1) is None:
-            raise RuntimeError("no vehicle")
+        flying = gcs.wait("HEARTBEAT", 60.0, lambda m: m.get_srcSystem() == 1
+                          and m.custom_mode == 3 and m.base_mode & ARMED)
+        if flying is None:                 # the scripted flight first: an upload before its
+            raise RuntimeError("no vehicle flying AUTO")   # AUTO entry would fly our mission
         gcs.ask(gcs.mav.param_set_encode(1, 1, b"SYSID_ENFORCE", 1, 6), "PARAM_VALUE",
                 lambda m: m.param_id == "SYSID_ENFORCE" and m.param_value == 1)
         upload(gcs, (36.07, 120.38))
