@@ -67,13 +67,18 @@ class Gcs:
 
 
 def params(gcs: Gcs) -> dict:
+    """Every parameter: the list stream, then the ones it lost read one by one by index."""
     gcs.send(gcs.mav.param_request_list_encode(1, 1))
     seen, count, end = {}, None, time.monotonic() + 10.0
     while (count is None or len(seen) < count) and time.monotonic() < end:
         for m in gcs.recv(0.2):
             if m.get_type() == "PARAM_VALUE":
-                count, seen[m.param_id] = m.param_count, m.param_value
-    return seen
+                count, seen[m.param_index] = m.param_count, (m.param_id, m.param_value)
+    for i in sorted(set(range(count or 0)) - set(seen)):
+        m = gcs.ask(gcs.mav.param_request_read_encode(1, 1, b"", i), "PARAM_VALUE",
+                    lambda m, i=i: m.param_index == i)
+        seen[i] = (m.param_id, m.param_value)
+    return dict(seen.values())
 
 
 def download(gcs: Gcs) -> list:
