@@ -221,13 +221,13 @@ def _session(tmp: Path, speedup: str = "4"):
 
 
 def jamming(tmp: Path, n_commands: int, mission_items: int) -> dict:
-    from gcs_scripts import mission_client
+    from gcs_scripts import mission_transfer
     vehicle, gcs, address = _session(tmp)
     jammer = Jammer(address)
     jammer.start()
     try:                                 # 1 kB/s, and 3 hostile datagrams before each command
         acked = acked_commands(gcs, n_commands, lambda: [jammer.send_one() for _ in range(3)])
-        upload = (mission_client.upload(gcs.conn, survey(mission_items), timeout_s=0.5,
+        upload = (mission_transfer.upload(gcs.conn, survey(mission_items), timeout_s=0.5,
                                         retries=10) if mission_items else None)
     finally:
         jammer.stop()

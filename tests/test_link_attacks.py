@@ -9,7 +9,7 @@ import pytest
 from benchmarks.link_attacks import (ARM, Gcs, Jammer, Vehicle, _effects, _flood, acked_commands,
                                      free_udp_port, install_key, survey)
 from autopilot.protocol import signing as wire
-from gcs_scripts import mission_client
+from gcs_scripts import mission_transfer
 
 KEY = wire.key_from_passphrase("test_link_attacks")
 
@@ -37,7 +37,7 @@ def test_a_jammed_link_delivers_every_command_and_a_mission(session):
     try:
         burst = lambda: [jammer.send_one() for _ in range(3)]    # noqa: E731
         assert acked_commands(gcs, 200, burst) == 200
-        assert mission_client.upload(gcs.conn, survey(50), timeout_s=0.5, retries=10) == \
+        assert mission_transfer.upload(gcs.conn, survey(50), timeout_s=0.5, retries=10) == \
             "MAV_MISSION_ACCEPTED"
     finally:
         jammer.stop()
