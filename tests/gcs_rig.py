@@ -32,9 +32,9 @@ class Station:
 
 
 class Rig:
-    def __init__(self, scenario: str = "default", enforce: int = 0):
+    def __init__(self, scenario: str = "default", enforce: int = 0, state_dir=None):
         settings = settings_from_scenario(scenario)
-        self.core = VehicleCore(Pipeline(settings), settings)
+        self.core = VehicleCore(Pipeline(settings), settings, state_dir)
         self.vehicle_mav = mavlink.MAVLink(None, 1, 1)
         self.vehicle_mav.robust_parsing = True
         self.surface = GcsSurface(self.vehicle_mav, self.core)

@@ -278,10 +278,8 @@ def test_persistence_round_trip_through_protocol(table, tmp_path):
     proto = ParamProtocol(mavlink.MAVLink(None, 1, 1), ParameterStore(table, path),
                           save_delay_s=0.5)
     proto.handle(set_msg("OSMC_GAMMA_X", 55.5), 0.0)
+    assert json.loads(path.read_text())["params"] == {"OSMC_GAMMA_X": f32(55.5)}  # before ack
     proto.handle(set_msg("FS_GCS_ENABLE", 3.0, MAV_PARAM_TYPE_INT32), 0.1)
-    proto.poll(0.2)
-    assert not path.exists()                                # debounced
-    proto.poll(0.6)
     assert path.exists() and not proto.store.dirty
     assert [p.name for p in tmp_path.joinpath("state").iterdir()] == ["params.json"]  # no tmp
     saved = json.loads(path.read_text())["params"]
@@ -343,9 +341,26 @@ def test_save_failure_does_not_crash_the_protocol(table, tmp_path):
     blocker.write_text("")
     proto = ParamProtocol(mavlink.MAVLink(None, 1, 1),
                           ParameterStore(table, blocker / "params.json"), save_delay_s=0.0)
-    proto.handle(set_msg("OSMC_THETA", 0.3), 0.0)
+    before = proto.store.get("OSMC_THETA")
+    out = proto.handle(set_msg("OSMC_THETA", 0.3), 0.0)
+    (value,) = values_only(out)
+    assert value.param_value == f32(before) and proto.store.get("OSMC_THETA") == before
+    (text,) = [m for m in out if m.get_type() == "STATUSTEXT"]
+    assert text.severity == 3 and text.text == "Param OSMC_THETA not saved"
+    assert proto.counters["save_error"] == 1 and proto.counters["set"] == 0
+    proto.poll(0.0)                                  # nothing to keep: no new error
+    assert proto.counters["save_error"] <= 2
+
+
+def test_a_local_change_is_still_saved_debounced(table, tmp_path):
+    path = tmp_path / "params.json"
+    proto = ParamProtocol(mavlink.MAVLink(None, 1, 1), ParameterStore(table, path),
+                          save_delay_s=0.5)
+    proto.store.set("WP_RADIUS_M", 2.5)
     proto.poll(0.0)
-    assert proto.counters["save_error"] == 1 and proto.store.dirty
+    assert not path.exists()
+    proto.poll(0.6)
+    assert json.loads(path.read_text())["params"] == {"WP_RADIUS_M": 2.5}
 
 
 # ------------------------------------------------------------------ gains

@@ -92,6 +92,7 @@ class MissionStore:
         self.current = self._first_current()
         self.state: int | None = None
         self.mission_mode = 0
+        self.on_save = None        # callable(items): persists them, OSError if it cannot
 
     @property
     def count(self) -> int:
@@ -111,10 +112,14 @@ class MissionStore:
                            y=int(round(self.home.lon0 * DEG_E7)), z=float(self.home.alt0))
 
     def replace(self, items: Iterable[MissionItem]) -> None:
+        """Hold ``items`` (item 0 becomes home). With ``on_save`` set they are saved first: an
+        OSError from it propagates and the held mission stays as it was."""
         items = tuple(items)
         home = self.home_item()
         if items and home is not None:
             items = (home,) + items[1:]
+        if self.on_save is not None:
+            self.on_save(items)
         self.items = items
         self.current = self._first_current()
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from autopilot.control import load_gains, make_controller
 from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
                                           gains_from_parameters)
+from autopilot.core.mission_file import MISSION_FILE_NAME, MissionFile
 from autopilot.core.mission_items import MissionStore
 from autopilot.core.parameters import ParameterStore, build_parameters
 from autopilot.core.vehicle import SEVERITY_INFO, SEVERITY_WARNING, Vehicle, VehicleSettings
@@ -95,6 +96,9 @@ class VehicleCore:
         self.vehicle = Vehicle(VehicleSettings.from_params(self.params.get),
                                has_mission=self.has_mission)
         self.missions = MissionStore(self.home)
+        self.mission_file = (MissionFile(state_dir / MISSION_FILE_NAME)
+                             if state_dir is not None else None)
+        self._restore_mission()
         self.guidance = ModeGuidance(self._guidance_settings(), pipeline.reference)
         names = [t.name for t in pipeline.frame.thrusters]
         self.health = ThrusterHealth(len(names), status_timeout_s, names)
@@ -197,6 +201,21 @@ class VehicleCore:
         if self.vehicle.mode == Mode.AUTO and self.guidance.mission is not None:
             self._pending.append(Text("New mission: restart AUTO to fly it"))
 
+    def _restore_mission(self) -> None:
+        """The mission and home the last run saved (a restart comes back disarmed with them)."""
+        if self.mission_file is None:
+            return
+        saved, warnings = self.mission_file.load()
+        self.warnings += warnings
+        if saved.home_lat_lon is not None:
+            self.home_lat_lon = saved.home_lat_lon
+        self.missions.replace(saved.items)
+        self.missions.on_save = self._save_mission
+
+    def _save_mission(self, items, home_lat_lon=None) -> None:
+        """OSError propagates: the caller refuses what could not be kept."""
+        self.mission_file.save(items, home_lat_lon or self.home_lat_lon)
+
     def mission_start(self) -> bool:
         self._restart_mission = True
         return True
@@ -209,6 +228,11 @@ class VehicleCore:
             lat, lon, _ = self.home.to_geodetic(est.state.eta[0], est.state.eta[1])
         if lat is None or lon is None or not (math.isfinite(lat) and math.isfinite(lon)):
             return (False, "home needs a latitude and longitude")
+        if self.mission_file is not None:
+            try:
+                self._save_mission(self.missions.items, (lat, lon))
+            except OSError as exc:
+                return (False, f"home not saved: {exc.strerror or exc}")
         self.home_lat_lon = (lat, lon)     # reported as HOME_POSITION; the NED origin stays
         return True
 

@@ -152,6 +152,7 @@ class MissionProtocol:
         self._snapshots: dict[tuple, tuple] = {}           # sender -> (items, last request s)
         self._silent: dict[tuple, None] = {}   # senders whose last upload ended with no item
         self.internal_errors = 0
+        self.save_errors = 0
         self.last_error: Exception | None = None
         self._handlers = {
             "MISSION_COUNT": self._on_count,
@@ -279,9 +280,25 @@ class MissionProtocol:
             self.last_error = exc
             log.exception("on_new_mission: %s", exc)
 
-    def _swap(self, items: list) -> None:
-        self.store.replace(items)
+    def _swap(self, items: list) -> str | None:
+        """Hold ``items``; the reason when they could not be saved (the old mission stays)."""
+        try:
+            self.store.replace(items)
+        except OSError as exc:
+            self.save_errors += 1
+            log.error("saving the mission failed: %s", exc)
+            return f"Mission not saved: {exc.strerror or exc}"
         self._publish(list(self.store.items))
+        return None
+
+    def _swap_ack(self, sender, items: list, mission_type: int = MISSION_TYPE_MISSION) -> list:
+        """MISSION_ACK(ACCEPTED) once held and saved; MAV_MISSION_ERROR and a STATUSTEXT ERROR
+        when the save failed (ArduPilot answers a failed storage write with MAV_MISSION_ERROR)."""
+        failed = self._swap(items)
+        if failed is None:
+            return [self._ack(sender, ACCEPTED, mission_type)]
+        return [self._ack(sender, ERROR, mission_type),
+                self._text(mavlink.MAV_SEVERITY_ERROR, failed)]
 
     # --- upload ---------------------------------------------------------------------------
     def _on_count(self, msg, now_s: float) -> list:
@@ -303,8 +320,7 @@ class MissionProtocol:
                           self._text(mavlink.MAV_SEVERITY_WARNING,
                                      f"Only {self.max_items} mission items are supported")]
         if msg.count == 0:
-            self._swap([])
-            return out + [self._ack(sender, ACCEPTED)]
+            return out + self._swap_ack(sender, [])
         fresh = _Upload(sender, int(msg.count), last_request_s=now_s, progress_s=now_s)
         if up is not None and up.expected == 0:    # the owner's COUNT again before any item:
             fresh.retries, fresh.progress_s = up.retries, up.progress_s        # no progress
@@ -349,9 +365,9 @@ class MissionProtocol:
             up.last_request_s = now_s
             return [self._request(up)]
         self.upload = None
-        self._completed = (sender, up.count - 1)
-        self._swap(up.items)
-        return [self._ack(sender, ACCEPTED)]
+        out = self._swap_ack(sender, up.items)
+        self._completed = (sender, up.count - 1) if len(out) == 1 else None
+        return out
 
     def _on_ack(self, msg, now_s: float) -> list:
         sender = self._sender(msg)
@@ -417,8 +433,7 @@ class MissionProtocol:
                 return [self._ack(sender, DENIED, mission_type)]
             self.upload = None                     # the uploader gave up and clears
         self._completed = None
-        self._swap([])
-        return [self._ack(sender, ACCEPTED, mission_type)]
+        return self._swap_ack(sender, [], mission_type)
 
 
 __all__ = ["MissionItem", "MissionStore", "MissionProtocol", "Refused", "build_item",

@@ -3,7 +3,8 @@
 ``ParamProtocol`` turns PARAM_REQUEST_LIST, PARAM_REQUEST_READ and PARAM_SET into outgoing
 pymavlink message objects (not packed: the link packs, sends to every peer and logs them) over
 the vehicle core's ``ParameterStore`` (autopilot/core/parameters.py: the table, validation and
-persistence); ``poll`` paces the PARAM_VALUE stream of a list request and debounces the saves.
+persistence); ``poll`` paces the PARAM_VALUE stream of a list request and debounces the saves of changes
+made outside PARAM_SET.
 
 Protocol choices (sources: mavlink.io/en/services/parameter.html, ArduPilot
 libraries/GCS_MAVLink/GCS_Param.cpp, QGroundControl src/FactSystem/ParameterManager.cc and
@@ -21,6 +22,12 @@ APMFirmwarePlugin.cc):
   index and a set or read-by-name answer on the name, so the real index satisfies both.
 - PARAM_SET is always answered with a PARAM_VALUE: the new value when accepted, the current
   one when refused (out of range, not finite, not integral for INT32, not an allowed value).
+- An accepted PARAM_SET is saved (atomically, with ``--state``) before its PARAM_VALUE goes
+  out, so an acknowledged value survives a kill -9. If the save fails the value held before
+  is put back, the PARAM_VALUE carries it and a STATUSTEXT ERROR "Param NAME not saved"
+  follows. ArduPilot keeps the new value in RAM and queues the write (AP_Param::save), so
+  its GCS shows a value the next boot loses; here the GCS is never told of a value the vehicle
+  could not keep, and the table a GCS holds is the one the vehicle restarts with.
   A PARAM_SET for an unknown name gets no PARAM_VALUE: echoing a name the vehicle does not
   have would make a GCS add it to its table (QGC creates a Fact for any PARAM_VALUE name), and
   ArduPilot drops it silently (``handle_param_set``: ``if (vp == nullptr) return;``).
@@ -43,6 +50,7 @@ from autopilot.mavlink.gcs_link import addressed_to
 
 log = logging.getLogger(__name__)
 
+MAV_SEVERITY_ERROR = 3
 MAV_SEVERITY_WARNING = 4
 
 
@@ -142,21 +150,29 @@ class ParamProtocol:
             self.counters["set_unknown"] += 1
             return self._statustext(now_s, f"Unknown param {name}")
         value = msg.param_value
-        self._setting = name
-        try:
-            accepted = self.store.set(name, value)
-        finally:
-            self._setting = None
+        before = self.store.get(name)
+        accepted = self._write(name, value)
+        failed = accepted and not self.flush(now_s)
+        if failed:                                 # not kept: the value held before stands
+            self._write(name, before)
         out = [self.value_message(self.store.index_of(name))]
-        if accepted:
+        if failed:
+            out.append(self.mav.statustext_encode(
+                MAV_SEVERITY_ERROR, f"Param {name} not saved".encode("ascii", "replace")[:50]))
+        elif accepted:
             self.counters["set"] += 1
-            if self.store.dirty and self._save_due is None:
-                self._save_due = now_s + self.save_delay_s
         else:
             self.counters["set_refused"] += 1
             _, problem = self.store.check(name, value)
             out += self._statustext(now_s, f"{name} {format_value(value)} refused: {problem}")
         return out
+
+    def _write(self, name: str, value) -> bool:
+        self._setting = name
+        try:
+            return self.store.set(name, value)
+        finally:
+            self._setting = None
 
     def current_value(self, msg) -> list:
         """The unchanged PARAM_VALUE for a refused PARAM_SET (autopilot/mavlink/gcs_filter.py);
