@@ -13,13 +13,17 @@ a configuration error, 1 a link or bus that cannot be opened.
 """
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import signal
 import sys
-from pathlib import Path
 
-import can
+if __name__ == "__main__":      # Ctrl-C (the launcher aborting) while still importing: quiet
+    signal.signal(signal.SIGINT, lambda *_: sys.exit(130))
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import can  # noqa: E402
 
 from autopilot.links.serial_sensor_link import SerialSensorLink
 from autopilot.links.sim_link import SimLink
@@ -30,12 +34,8 @@ from autopilot.protocol.thruster_bus import OUTPUT_TYPES, load_output_config, wi
 from autopilot.runtime import Runtime, log
 from autopilot.settings import Settings, settings_from_scenario
 from autopilot.vehicle_config import load_vehicle_config
+from config import arguments
 from config.loader import ConfigError
-
-
-def _address(text: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(":")
-    return host or "127.0.0.1", int(port)
 
 
 def output_config(args, n_thrusters: int):
@@ -98,18 +98,31 @@ def plan_from_args(args) -> Plan:
                 n_thrusters, peers, state_dir=args.state, log_dir=args.log)
 
 
+def make_folders(plan: Plan) -> None:
+    """Create --log and --state; ConfigError when one is a file (or /dev/null) or cannot be."""
+    for option, folder in (("--log", plan.log_dir), ("--state", plan.state_dir)):
+        if folder is None:
+            continue
+        if folder.exists() and not folder.is_dir():
+            raise ConfigError(f"{option} {folder}: not a folder")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"{option} {folder}: cannot create it ({exc.strerror})") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description="osmc-rov autopilot")
     ap.add_argument("--scenario", default="helix")
     ap.add_argument("--vehicle-config", type=Path, default=None,
                     help="the vehicle's config (config/pi/autopilot.yaml): sensor board, "
                          "thrusters and ground station instead of a SITL scenario")
-    ap.add_argument("--sitl", type=_address, default=("127.0.0.1", 4560),
+    ap.add_argument("--sitl", type=arguments.address, default=("127.0.0.1", 4560),
                     help="SITL lockstep address host:port")
     ap.add_argument("--controller", default=None, help="SMC, DSMC, OSMC or PID")
     ap.add_argument("--log", type=Path, default=None, help="folder for autopilot.npz and gcs.tlog")
     ap.add_argument("--no-gcs", action="store_true", help="no ground-station link")
-    ap.add_argument("--gcs-peer", action="append", type=_address, metavar="HOST:PORT",
+    ap.add_argument("--gcs-peer", action="append", type=arguments.address, metavar="HOST:PORT",
                     help="send telemetry there (repeatable; default 127.0.0.1:14550 and :14540)")
     ap.add_argument("--state", type=Path, default=None,
                     help="folder where parameters persist across runs (params-<gains>.json)")
@@ -119,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "(DroneCAN ESCs), serial (thruster board); config/outputs/NAME.yaml")
     ap.add_argument("--output-config", default=None,
                     help="config/outputs/NAME.yaml or a YAML path (default: --thrusters')")
-    ap.add_argument("--can-port", type=int, default=None, help="socketcand port override")
+    ap.add_argument("--can-port", type=arguments.port, default=None, help="socketcand port override")
     ap.add_argument("--serial-device", default=None, help="thruster board device override")
     ap.add_argument("--spin-ms", type=float, default=0.0,
                     help="poll the SITL link this long before sleeping (faster-than-real-time "
@@ -134,9 +147,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError) as exc:
         log(f"configuration error: {exc}")
         return 2
-    for folder in (plan.log_dir, plan.state_dir):
-        if folder is not None:
-            folder.mkdir(parents=True, exist_ok=True)
+    try:
+        make_folders(plan)
+    except ConfigError as exc:
+        log(f"configuration error: {exc}")
+        return 2
     settings, link, out_cfg, n_thrusters = plan.settings, plan.link, plan.output, plan.n_thrusters
     try:
         output = OpenedOutput(out_cfg, link, n_thrusters)
@@ -164,11 +179,16 @@ def main(argv: list[str] | None = None) -> int:
         log(f"parameters: {warning}")
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
-    if not link.connect(args.connect_timeout):
-        log(f"no {plan.where} after {args.connect_timeout:g} s")
+    try:
+        connected = link.connect(args.connect_timeout)
+    except KeyboardInterrupt:                   # stopped while waiting for the link
+        connected = None
+    if not connected:
+        if connected is not None:
+            log(f"no {plan.where} after {args.connect_timeout:g} s")
         runtime.shutdown()
         output.close()
-        return 1
+        return 1 if connected is not None else 130
     if settings.start_armed:
         log(f"flying '{plan.name}' with {settings.controller}, estimator {settings.estimator}")
     else:

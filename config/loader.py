@@ -6,7 +6,9 @@ load with a message such as ``config/vehicles/lingrui.yaml: key 'mass_kg' is mis
 """
 from __future__ import annotations
 
+import difflib
 import math
+import re
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -19,6 +21,21 @@ class ConfigError(ValueError):
     """A configuration file is missing, malformed, or holds an invalid value."""
 
 
+class Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader (YAML 1.1) with YAML 1.2's floats: ``1.0e9`` and ``1e9`` are
+    numbers (1.1 wants a sign in the exponent and reads them as strings)."""
+
+
+Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                 |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                 |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                 |[-+]?\.(?:inf|Inf|INF)
+                 |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
 def load_yaml(path: str | Path) -> dict:
     """Read one YAML mapping; a missing file or a non-mapping document is a ConfigError."""
     path = Path(path)
@@ -27,7 +44,7 @@ def load_yaml(path: str | Path) -> dict:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=Yaml12Loader)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
     if not isinstance(data, dict):
@@ -133,7 +150,9 @@ class Section:
         """Refuse a key not in ``allowed`` (a misspelt key must not fall back to a default)."""
         for key in self.data:
             if key not in allowed:
-                raise self.fail(str(key), f"is not {what} (known: {', '.join(allowed)})")
+                near = difflib.get_close_matches(str(key), allowed, n=1)
+                hint = f"did you mean '{self._key(near[0])}'? " if near else ""
+                raise self.fail(str(key), f"is not {what} ({hint}known: {', '.join(allowed)})")
 
     def boolean(self, key: str, default: Any = ...) -> bool:
         value = self.raw(key, default)

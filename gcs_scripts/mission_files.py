@@ -180,6 +180,28 @@ def _read_text(p: Path) -> str:
         return p.read_text()
     except OSError as e:
         raise MissionFileError(f"{p}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise MissionFileError(f"{p}: not a text file (a .waypoints or .plan file is "
+                               "text)") from None
+
+
+MAX_ITEMS = 65535                   # MISSION_COUNT.count is a uint16
+
+
+def check_items(items, source: str = "mission") -> list[MissionItem]:
+    """The items, refused (MissionFileError naming the item) when no vehicle could hold them:
+    more than MISSION_COUNT can count, or a global position that is not a latitude and
+    longitude (NaN, 999)."""
+    items = list(items)
+    if len(items) > MAX_ITEMS:
+        raise MissionFileError(f"{source}: {len(items)} items, a mission holds at most "
+                               f"{MAX_ITEMS}")
+    for it in items:
+        if it.frame in GLOBAL_FRAMES and not (
+                abs(it.x) <= 90.0 and abs(it.y) <= 180.0):      # NaN fails too
+            raise MissionFileError(f"{source}: item {it.seq}: latitude {it.x:g}, longitude "
+                                   f"{it.y:g} is not a position on Earth")
+    return items
 
 
 def read_wpl(path) -> list[MissionItem]:
@@ -275,7 +297,12 @@ def _plan_from_text(text: str, source: str) -> list[MissionItem]:
         obj = json.loads(text)
     except json.JSONDecodeError as e:
         raise MissionFileError(f"{source}: not JSON: {e}") from None
-    return parse_plan(obj, source)
+    try:
+        return parse_plan(obj, source)
+    except MissionFileError:
+        raise
+    except (TypeError, ValueError, AttributeError) as e:     # a value of the wrong kind
+        raise MissionFileError(f"{source}: not a QGroundControl plan ({e})") from None
 
 
 def read_plan(path) -> list[MissionItem]:
@@ -288,8 +315,8 @@ def read_mission(path) -> list[MissionItem]:
     p = Path(path)
     text = _read_text(p)
     if text.lstrip().startswith("{"):
-        return _plan_from_text(text, str(p))
-    return parse_wpl(text, str(p))
+        return check_items(_plan_from_text(text, str(p)), str(p))
+    return check_items(parse_wpl(text, str(p)), str(p))
 
 
 def write_mission(path, items, cruise_speed_mps: float = 0.5) -> None:

@@ -21,6 +21,7 @@ import time
 from gcs_scripts.mission_client import (MISSION_TYPE_MISSION, RETRIES, TIMEOUT_S, MavlinkError,
                                         MissionRefused, ProtocolTimeout, for_us, mavlink,
                                         mission_result_name, receive, refusal_reason)
+from gcs_scripts.mission_files import check_items
 from gcs_scripts.mission_wire import item_from_message, item_int_message, item_message
 
 
@@ -37,7 +38,7 @@ def upload(conn, items, progress=None, timeout_s: float = TIMEOUT_S, retries: in
     """Upload ``items`` (item 0 = home; sent with seq = position in the list). ``progress``
     (sent, total) is called as items go out. Returns the ACK's result name
     ('MAV_MISSION_ACCEPTED'); raises MissionRefused or ProtocolTimeout."""
-    items = list(items)
+    items = check_items(items, "upload")          # MissionFileError before anything is sent
     n = len(items)
     tgt = (conn.target_system, conn.target_component)
 

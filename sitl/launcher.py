@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from config import arguments
 from sitl.metrics import mae_m, rmse_m
 from sitl.scenario import load_scenario
 
@@ -183,6 +184,7 @@ def launch(args) -> dict:
             signal.signal(s, handler)
     if interrupted:
         raise KeyboardInterrupt
+    _check_exits(sim, procs[-1])
     result = {"scenario": args.scenario, "thrusters": args.thrusters,
               "controller": args.controller or scenario.controller,
               "control_rate_hz": scenario.control_rate_hz, "sitl_exit": sim.returncode,
@@ -203,16 +205,29 @@ def launch(args) -> dict:
     return result
 
 
+def _check_exits(sim, ap) -> None:
+    """What happened, when a process died (not "no usable logs" after the fact)."""
+    for name, proc in (("simulator", sim), ("autopilot", ap)):
+        code = proc.returncode
+        if code is not None and code < 0:
+            raise RuntimeError(f"the {name} was killed by {signal.Signals(-code).name}")
+    if ap is sim:
+        raise RuntimeError("the simulator exited before the autopilot started")
+    if ap.returncode not in (0, None):
+        raise RuntimeError(f"the autopilot exited with code {ap.returncode} "
+                           "(see its messages above)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="osmc-rov: SITL plus autopilot in MAVLink lockstep")
     ap.add_argument("--scenario", default="default",
                     help="config/scenarios/NAME.yaml (default: disarmed at the surface, real "
                          "time, waiting for ground stations)")
-    ap.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    ap.add_argument("--duration", type=arguments.positive, default=None, help="simulated seconds")
     ap.add_argument("--speedup", default=None,
                     help="X (1 = real time) or max (default: the scenario's, max for scripted "
                          "runs)")
-    ap.add_argument("--gcs-peer", action="append", metavar="HOST:PORT",
+    ap.add_argument("--gcs-peer", action="append", metavar="HOST:PORT", type=arguments.peer,
                     help="where the autopilot sends telemetry (default 127.0.0.1:14550 and "
                          ":14540)")
     ap.add_argument("--state", type=Path, default=None,
@@ -221,12 +236,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--log", type=Path, default=None,
                     help="keep sitl.npz, autopilot.npz, run.npz and gcs.tlog here")
     ap.add_argument("--json", action="store_true", help="print the run's figures as JSON")
-    ap.add_argument("--port", type=int, default=0, help="lockstep TCP port (0: a free one)")
+    ap.add_argument("--port", type=arguments.port, default=0, help="lockstep TCP port (0: a free one)")
     ap.add_argument("--thrusters", choices=("hil", "can", "serial"), default="hil",
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "
                          "127.0.0.1), serial (a thruster board on a pty)")
-    ap.add_argument("--can-port", type=int, default=0,
+    ap.add_argument("--can-port", type=arguments.port, default=0,
                     help="TCP port of the simulated CAN bus (0: a free one)")
     ap.add_argument("--give-up", type=float, default=30.0,
                     help="the SITL exits after this long without an autopilot")

@@ -34,6 +34,7 @@ from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
 from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
+from config import arguments
 from config.loader import ConfigError, Section, open_config
 
 TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
@@ -219,6 +220,8 @@ class Lockstep:
         out = {"round_trip_us_median": _percentile_us(self.round_trip_s, 50),
                "round_trip_us_p99": _percentile_us(self.round_trip_s, 99),
                "wrong_echoes": self.wrong_echoes}
+        if self.enc.clipped:                      # a world beyond the wire's ranges
+            out["wire_clipped"] = self.enc.clipped
         if self.port.external:
             out.update({"bus_wait_us_median": _percentile_us(self.port.late_s, 50),
                         "bus_wait_us_p99": _percentile_us(self.port.late_s, 99),
@@ -293,10 +296,10 @@ def parse_speedup(text: str) -> float | None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="osmc-rov simulator (lockstep MAVLink over TCP)")
     ap.add_argument("--scenario", default="helix")
-    ap.add_argument("--port", type=int, default=4560, help="TCP port to listen on (127.0.0.1)")
+    ap.add_argument("--port", type=arguments.port, default=4560, help="TCP port to listen on (127.0.0.1)")
     ap.add_argument("--speedup", type=parse_speedup, default=None, help="X or max (default)")
-    ap.add_argument("--duration", type=float, default=None, help="seconds of simulated time")
-    ap.add_argument("--rate", type=float, default=None, help="control (lockstep) rate, Hz")
+    ap.add_argument("--duration", type=arguments.positive, default=None, help="seconds of simulated time")
+    ap.add_argument("--rate", type=arguments.positive, default=None, help="control (lockstep) rate, Hz")
     ap.add_argument("--log", type=Path, default=None, help="folder for sitl.npz")
     ap.add_argument("--give-up", type=float, default=30.0,
                     help="exit after this many seconds without an autopilot (0: wait forever)")
@@ -304,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="hil: commands in HIL_ACTUATOR_CONTROLS; can: DroneCAN ESCs on a "
                          "socketcand bus on 127.0.0.1; serial: a thruster board on a pty")
     ap.add_argument("--can-config", default="can", help="config/outputs/NAME.yaml (ESC wiring)")
-    ap.add_argument("--can-port", type=int, default=0,
+    ap.add_argument("--can-port", type=arguments.port, default=0,
                     help="TCP port of the CAN bus (0: a free one)")
     args = ap.parse_args(argv)
     try:
@@ -315,7 +318,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError, OSError) as exc:
         log(f"configuration error: {exc}")
         return 2
-    server = LockstepServer(port=args.port)
+    try:
+        server = LockstepServer(port=args.port)
+    except OSError as exc:                      # busy, or not ours to bind
+        log(f"cannot listen on tcp 127.0.0.1:{args.port}: {exc.strerror or exc}")
+        return 1
     # the launcher reads this line: the lockstep port, then where the thrusters listen
     print(f"SITL_PORT {server.port} {args.thrusters} {getattr(port, 'address', '-')}",
           flush=True)

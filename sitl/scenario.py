@@ -13,6 +13,24 @@ from sitl.environment import CurrentConfig, Disturbance
 REFERENCES = REFERENCE_NAMES + ("none",)
 FAULT_KINDS = ("silent", "fault")
 
+# Every key a scenario may hold, in one place: a misspelt key is refused (the nearest valid one
+# suggested) instead of silently falling back to a default. A new block is one more name here.
+SCENARIO_KEYS = ("vehicle", "gains", "dt_s", "duration_s", "seed", "reference", "initial",
+                 "current", "disturbance", "tau_limit", "mismatch", "sweep_mps", "frame",
+                 "sensors", "control_rate_hz", "controller", "estimator", "start_armed",
+                 "home", "hold", "sensor_overrides", "speedup", "surface", "thruster_faults",
+                 "battery")
+SECTION_KEYS = {"initial": ("eta", "nu_r"), "home": ("lat_deg", "lon_deg"),
+                "current": ("speed_mps", "direction_deg", "steps", "gauss_markov"),
+                "disturbance": ("amplitude", "omega_radps"),
+                "battery": ("cells", "capacity_ah", "internal_ohm", "v_full_per_cell",
+                            "v_empty_per_cell", "soc0")}
+# What the plant can integrate and the lockstep wire carry (HIL_STATE_QUATERNION's velocities
+# are int16 cm/s): the strongest tidal streams run at about 5 m/s.
+MAX_CURRENT_MPS = 20.0
+MAX_DISTURBANCE = 1.0e4             # N (surge, sway, heave) and N m (yaw)
+MAX_SPEED_MPS = 50.0                # initial velocities
+
 
 @dataclass(frozen=True)
 class ThrusterFault:
@@ -107,8 +125,33 @@ def steps_per_tick(control_rate_hz: float, dt_s: float) -> int:
     return int(n)
 
 
+def check_keys(cfg: Section) -> None:
+    """Refuse a key the scenario schema does not have, naming it and the nearest valid one."""
+    cfg.only(SCENARIO_KEYS, "a scenario key")
+    for name, keys in SECTION_KEYS.items():
+        if isinstance(cfg.raw(name, None), dict):
+            cfg.section(name).only(keys, f"a '{name}' key")
+
+
+def check_ranges(cfg: Section, scenario: Scenario) -> None:
+    """Values the schema's types accept but the world cannot mean."""
+    if scenario.eta0[2] < 0.0:
+        raise cfg.fail("initial.eta", f"starts {-scenario.eta0[2]:g} m above the surface "
+                       "(z is depth, positive down)")
+    if max(map(abs, scenario.nu_r0)) > MAX_SPEED_MPS:
+        raise cfg.fail("initial.nu_r", f"must be within +-{MAX_SPEED_MPS:g}")
+    cur = scenario.current
+    speeds = [cur.speed_mps, *(st.speed_mps for st in cur.steps), *scenario.sweep_mps]
+    if max(speeds) > MAX_CURRENT_MPS:
+        raise cfg.fail("current", f"speed {max(speeds):g} m/s is beyond what the plant "
+                       f"integrates (<= {MAX_CURRENT_MPS:g} m/s)")
+    if max(scenario.disturbance.amplitude) > MAX_DISTURBANCE:
+        raise cfg.fail("disturbance.amplitude", f"must be <= {MAX_DISTURBANCE:g}")
+
+
 def load_scenario(name: str) -> Scenario:
     cfg = open_config("scenarios", name)
+    check_keys(cfg)
     initial = cfg.section("initial")
     home = cfg.section("home", {})
     tau_limit = cfg.raw("tau_limit", None)
@@ -143,6 +186,7 @@ def load_scenario(name: str) -> Scenario:
         thruster_faults=_faults(cfg),
         battery=BatteryConfig.from_section(cfg.section("battery", {})),
     )
+    check_ranges(cfg, scenario)
     if scenario.reference == "hold" and scenario.hold_eta is None:
         raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")
     try:

@@ -78,6 +78,16 @@ class SensorEncoder:
     def __init__(self, mav: mavlink.MAVLink, home_lat_deg: float, home_lon_deg: float):
         self.mav = mav
         self.home = HomeFrame(home_lat_deg, home_lon_deg)
+        self.clipped = 0           # integer fields clipped to their wire range (counted)
+
+    def _int(self, value: float, bits: int = 32) -> int:
+        """``value`` rounded into a signed ``bits``-bit field; counted when it had to be clipped
+        (or was not finite), so a runaway world never stops the link with a struct.error."""
+        hi = 2 ** (bits - 1) - 1
+        if not math.isfinite(value) or abs(value) > hi:
+            self.clipped += 1
+            return 0 if math.isnan(value) else int(math.copysign(hi, value))
+        return int(round(value))
 
     def hil_sensor(self, imu: ImuSample, pressure_pa: float | None, depth_m: float,
                    temperature_c: float) -> bytes:
@@ -102,8 +112,8 @@ class SensorEncoder:
                                                         # quantised to HIL_GPS's 1e-7 deg
             lat, lon, _ = self.home.to_geodetic(fix.north_m, fix.east_m)
             eph_cm = min(65534, max(1, int(round(fix.sigma_m * 100))))
-            msg = self.mav.hil_gps_encode(t_us, 3, int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                          int(round(-depth_m * 1000)), eph_cm, 65535, 65535,
+            msg = self.mav.hil_gps_encode(t_us, 3, self._int(lat * 1e7), self._int(lon * 1e7),
+                                          self._int(-depth_m * 1000), eph_cm, 65535, 65535,
                                           0, 0, 0, 65535, 10, 0, 0)
         else:
             msg = self.mav.odometry_encode(t_us, MAV_FRAME_LOCAL_NED,
@@ -130,9 +140,9 @@ class SensorEncoder:
         vn, ve = c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]
         q = [math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)]
         msg = self.mav.hil_state_quaternion_encode(
-            int(round(time_s * 1e6)), q, 0.0, 0.0, nu[3], int(round(lat * 1e7)),
-            int(round(lon * 1e7)), int(round(-z * 1000)), int(round(vn * 100)),
-            int(round(ve * 100)), int(round(nu[2] * 100)), 0, 0, 0, 0, 0)
+            int(round(time_s * 1e6)), q, 0.0, 0.0, nu[3], self._int(lat * 1e7),
+            self._int(lon * 1e7), self._int(-z * 1000), self._int(vn * 100, 16),
+            self._int(ve * 100, 16), self._int(nu[2] * 100, 16), 0, 0, 0, 0, 0)
         return msg.pack(self.mav)
 
 
