@@ -30,6 +30,8 @@ SECTION_KEYS = {"initial": ("eta", "nu_r"), "home": ("lat_deg", "lon_deg"),
 MAX_CURRENT_MPS = 20.0
 MAX_DISTURBANCE = 1.0e4             # N (surge, sway, heave) and N m (yaw)
 MAX_SPEED_MPS = 50.0                # initial velocities
+MIN_DT_S = 1.0e-5                   # physics at 100 kHz at most
+MIN_CONTROL_RATE_HZ = 1.0           # a lockstep tick of a second at most
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,9 @@ def merged(base: dict, overrides: dict) -> dict:
 def steps_per_tick(control_rate_hz: float, dt_s: float) -> int:
     """Physics steps in one control (lockstep) tick; ValueError unless the control rate divides
     the physics rate 1/dt_s (the IMU sample must fall on a tick)."""
+    if not control_rate_hz >= MIN_CONTROL_RATE_HZ:
+        raise ValueError(f"the control rate must be >= {MIN_CONTROL_RATE_HZ:g} Hz, "
+                         f"got {control_rate_hz:g}")
     n = round(1.0 / (control_rate_hz * dt_s))
     if n < 1 or abs(n * control_rate_hz * dt_s - 1.0) > 1e-9:
         raise ValueError("control_rate_hz must divide the physics rate 1/dt_s")
@@ -162,7 +167,7 @@ def load_scenario(name: str) -> Scenario:
         name=cfg.path.stem,
         vehicle=cfg.string("vehicle"),
         gains=cfg.string("gains"),
-        dt_s=cfg.number("dt_s", positive=True, maximum=0.1),
+        dt_s=cfg.number("dt_s", minimum=MIN_DT_S, maximum=0.1),
         duration_s=cfg.number("duration_s", positive=True),
         seed=cfg.integer("seed", minimum=0),
         reference=cfg.string("reference", "none", choices=REFERENCES),
@@ -175,7 +180,7 @@ def load_scenario(name: str) -> Scenario:
         sweep_mps=tuple(cfg.vector("sweep_mps", len(sweep), minimum=0.0)) if sweep else (),
         frame=cfg.string("frame", "direct4"),
         sensors=cfg.string("sensors", "ideal"),
-        control_rate_hz=cfg.number("control_rate_hz", 1000.0, positive=True),
+        control_rate_hz=cfg.number("control_rate_hz", 1000.0, minimum=MIN_CONTROL_RATE_HZ),
         controller=cfg.string("controller", "OSMC"),
         home_lat_deg=home.number("lat_deg", 0.0, minimum=-90.0, maximum=90.0),
         home_lon_deg=home.number("lon_deg", 0.0, minimum=-180.0, maximum=180.0),

@@ -111,6 +111,7 @@ def test_the_wire_clips_what_its_fields_cannot_hold_and_counts_it():
     (sitl_main.main, ["--port", "99999"], "--port"),
     (sitl_main.main, ["--duration", "nan"], "--duration"),
     (sitl_main.main, ["--duration", "-5"], "--duration"),
+    (sitl_main.main, ["--rate", "inf"], "--rate"),
     (launcher.main, ["--port", "99999"], "--port"),
     (launcher.main, ["--duration", "nan"], "--duration"),
     (launcher.main, ["--gcs-peer", "host:70000"], "--gcs-peer"),
@@ -121,6 +122,12 @@ def test_an_out_of_range_argument_is_a_usage_error(capsys, main, argv, named):
     code, err = run_cli(capsys, main, argv)
     assert code == 2 and "Traceback" not in err
     assert named in err.strip().splitlines()[-1]
+
+
+def test_a_control_rate_below_one_hertz_is_a_configuration_error(capsys):
+    code, err = run_cli(capsys, sitl_main.main, ["--rate", "1e-9"])
+    assert code == 2 and "Traceback" not in err
+    assert "control rate must be >= 1 Hz" in err.strip().splitlines()[-1]
 
 
 def test_a_busy_port_is_said(capsys):
