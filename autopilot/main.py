@@ -125,7 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--gcs-peer", action="append", type=arguments.address, metavar="HOST:PORT",
                     help="send telemetry there (repeatable; default 127.0.0.1:14550 and :14540)")
     ap.add_argument("--state", type=Path, default=None,
-                    help="folder where parameters persist across runs (params-<gains>.json)")
+                    help="folder where parameters, mission and home persist across runs "
+                         "(params-<gains>.json, mission.json)")
     ap.add_argument("--connect-timeout", type=float, default=30.0)
     ap.add_argument("--thrusters", choices=OUTPUT_TYPES, default="hil",
                     help="thruster output: hil (HIL_ACTUATOR_CONTROLS to the SITL), can "

@@ -42,7 +42,7 @@ def f32(x: float) -> float:
 
 
 def _start(module: str, *args, log: Path) -> subprocess.Popen:
-    env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "-m", module, *map(str, args)], env=env,
                             stdout=log.open("w"), stderr=subprocess.STDOUT,
                             start_new_session=True)
