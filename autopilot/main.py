@@ -133,7 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "(DroneCAN ESCs), serial (thruster board); config/outputs/NAME.yaml")
     ap.add_argument("--output-config", default=None,
                     help="config/outputs/NAME.yaml or a YAML path (default: --thrusters')")
-    ap.add_argument("--can-port", type=arguments.port, default=None, help="socketcand port override")
+    ap.add_argument("--can-port", type=arguments.port, default=None,
+                    help="socketcand port override")
     ap.add_argument("--serial-device", default=None, help="thruster board device override")
     ap.add_argument("--spin-ms", type=float, default=0.0,
                     help="poll the SITL link this long before sleeping (faster-than-real-time "

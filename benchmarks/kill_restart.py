@@ -4,15 +4,15 @@
 
 One ``rov-sitl-sim`` (the default scenario, real time, waiting for ever) and an autopilot with a
 ``--state`` folder. Each trial starts the autopilot, connects a pymavlink ground station, and
-either uploads a mission (10-80 items) or sets parameters one by one, each PARAM_SET waiting
-for its PARAM_VALUE; a timer kill -9s the autopilot at a random time in the first second or
-so of that work (mid upload, mid parameter save). The autopilot is started again on the same
+either uploads a mission (10-80 items), kill -9ing the autopilot once a random number of its
+items have gone out (0 to all: before, mid upload, around the final ACK), or sets parameters one
+by one, each PARAM_SET waiting for its PARAM_VALUE, with a timer that kill -9s the autopilot at
+a random time in 0.05-1.5 s (mid parameter save). The autopilot is started again on the same
 ``--state`` and checked: it is disarmed, holds the last mission whose MISSION_ACK was ACCEPTED
 (or the one whose upload was cut after its save, never a mix), and every parameter holds the
 value of its last PARAM_VALUE (or of the PARAM_SET then in flight). Figures printed, nothing
-asserted here (tests/test_kill_restart.py runs a short form and asserts). The processes
-started here are stopped on the way out.
-"""
+asserted here (tests/test_kill_restart.py runs a short form and asserts). The processes started
+here are stopped on the way out."""
 from __future__ import annotations
 
 import argparse
@@ -83,6 +83,7 @@ class Campaign:
         self.mission: list | None = None         # last ACCEPTED upload (None: none yet)
         self.uploading: list | None = None
         self.starts = 0
+        self.done = 0                            # this trial: PARAM_VALUEs / ACCEPTED uploads
 
     def start_autopilot(self) -> None:
         self.starts += 1
@@ -101,14 +102,30 @@ class Campaign:
         return timer
 
     # ------------------------------------------------------------------ the work cut short
-    def upload(self) -> None:
+    def upload(self) -> str:
+        """Upload a mission, the autopilot killed once ``k`` items (random) have gone out:
+        before its first item, mid upload, or after the last one (before or after the ACK)."""
         items = mission(self.rng)
+        k = self.rng.randint(0, len(items))
+        pid = self.ap.pid
+
+        def progress(sent: int, _total: int) -> None:
+            if sent >= k and self.ap.poll() is None:
+                os.kill(pid, signal.SIGKILL)
+
         self.uploading = items
+        if k == 0:
+            progress(0, len(items))
         try:
-            if mission_transfer.upload(self.conn, items, None, 0.3, 2) == "MAV_MISSION_ACCEPTED":
+            result = mission_transfer.upload(self.conn, items, progress, 0.3, 2)
+            if result == "MAV_MISSION_ACCEPTED":
                 self.mission, self.uploading = items, None
+                self.done += 1
         except mc.MavlinkError:
             pass
+        if self.ap.poll() is None:
+            os.kill(pid, signal.SIGKILL)
+        return f"after item {k} of {len(items)}"
 
     def set_params(self) -> None:
         for _ in range(60):
@@ -123,6 +140,7 @@ class Campaign:
                 if m is not None and m.param_id == name:
                     self.acked[name] = f32(m.param_value)
                     self.in_flight = {}
+                    self.done += 1
                     break
             else:
                 return                                  # killed: no answer
@@ -164,14 +182,21 @@ class Campaign:
         return None
 
     def trial(self, kind: str) -> dict:
-        after = self.rng.uniform(0.05, 1.5)
-        timer = self.kill_later(after)
-        (self.upload if kind == "upload" else self.set_params)()
-        timer.join()
+        self.done = 0
+        if kind == "upload":
+            when = self.upload()
+        else:
+            after = self.rng.uniform(0.05, 1.5)
+            timer = self.kill_later(after)
+            self.set_params()
+            timer.join()
+            when = f"after {after:.3f} s"
+        cut = self.uploading is not None or bool(self.in_flight)
         self.ap.wait(10)
         self.start_autopilot()
         problems = self.check()
-        return {"kind": kind, "kill_after_s": round(after, 3), "problems": problems}
+        return {"kind": kind, "killed": when, "acknowledged": self.done,
+                "cut_mid_transfer": cut, "problems": problems}
 
     def close(self) -> None:
         for proc in (self.ap, self.sim):
@@ -194,6 +219,10 @@ def campaign(trials: int, seed: int = 1, workdir: Path | None = None) -> dict:
     return {"trials": trials, "uploads": sum(r["kind"] == "upload" for r in results),
             "param_trials": sum(r["kind"] == "params" for r in results),
             "params_acknowledged": len(run.acked), "trials_with_loss": len(lost),
+            "cut_mid_upload": sum(r["cut_mid_transfer"] for r in results
+                                  if r["kind"] == "upload"),
+            "cut_mid_param_set": sum(r["cut_mid_transfer"] for r in results
+                                     if r["kind"] == "params"),
             "results": results, "workdir": str(workdir)}
 
 
@@ -208,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(out, indent=1))
     else:
         for r in out["results"]:
-            print(f"{r['kind']:7s} killed after {r['kill_after_s']:.3f} s: "
+            print(f"{r['kind']:7s} killed {r['killed']} "
+                  f"({r['acknowledged']} acknowledged, cut: {r['cut_mid_transfer']}): "
                   f"{'; '.join(r['problems']) or 'nothing lost'}")
         print(f"{out['trials_with_loss']} of {out['trials']} trials lost something")
     return 0

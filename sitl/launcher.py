@@ -211,9 +211,7 @@ def _check_exits(sim, ap) -> None:
         code = proc.returncode
         if code is not None and code < 0:
             raise RuntimeError(f"the {name} was killed by {signal.Signals(-code).name}")
-    if ap is sim:
-        raise RuntimeError("the simulator exited before the autopilot started")
-    if ap.returncode not in (0, None):
+    if ap.returncode not in (0, 130, None):          # 130: stopped by us while connecting
         raise RuntimeError(f"the autopilot exited with code {ap.returncode} "
                            "(see its messages above)")
 
@@ -223,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="default",
                     help="config/scenarios/NAME.yaml (default: disarmed at the surface, real "
                          "time, waiting for ground stations)")
-    ap.add_argument("--duration", type=arguments.positive, default=None, help="simulated seconds")
+    ap.add_argument("--duration", type=arguments.positive, default=None,
+                    help="simulated seconds")
     ap.add_argument("--speedup", default=None,
                     help="X (1 = real time) or max (default: the scenario's, max for scripted "
                          "runs)")
@@ -236,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--log", type=Path, default=None,
                     help="keep sitl.npz, autopilot.npz, run.npz and gcs.tlog here")
     ap.add_argument("--json", action="store_true", help="print the run's figures as JSON")
-    ap.add_argument("--port", type=arguments.port, default=0, help="lockstep TCP port (0: a free one)")
+    ap.add_argument("--port", type=arguments.port, default=0,
+                    help="lockstep TCP port (0: a free one)")
     ap.add_argument("--thrusters", choices=("hil", "can", "serial"), default="hil",
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "

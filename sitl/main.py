@@ -296,10 +296,13 @@ def parse_speedup(text: str) -> float | None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="osmc-rov simulator (lockstep MAVLink over TCP)")
     ap.add_argument("--scenario", default="helix")
-    ap.add_argument("--port", type=arguments.port, default=4560, help="TCP port to listen on (127.0.0.1)")
+    ap.add_argument("--port", type=arguments.port, default=4560,
+                    help="TCP port to listen on (127.0.0.1)")
     ap.add_argument("--speedup", type=parse_speedup, default=None, help="X or max (default)")
-    ap.add_argument("--duration", type=arguments.positive, default=None, help="seconds of simulated time")
-    ap.add_argument("--rate", type=arguments.positive, default=None, help="control (lockstep) rate, Hz")
+    ap.add_argument("--duration", type=arguments.positive, default=None,
+                    help="seconds of simulated time")
+    ap.add_argument("--rate", type=arguments.positive, default=None,
+                    help="control (lockstep) rate, Hz")
     ap.add_argument("--log", type=Path, default=None, help="folder for sitl.npz")
     ap.add_argument("--give-up", type=float, default=30.0,
                     help="exit after this many seconds without an autopilot (0: wait forever)")

@@ -3,8 +3,8 @@
 ``ParamProtocol`` turns PARAM_REQUEST_LIST, PARAM_REQUEST_READ and PARAM_SET into outgoing
 pymavlink message objects (not packed: the link packs, sends to every peer and logs them) over
 the vehicle core's ``ParameterStore`` (autopilot/core/parameters.py: the table, validation and
-persistence); ``poll`` paces the PARAM_VALUE stream of a list request and debounces the saves of changes
-made outside PARAM_SET.
+persistence); ``poll`` paces the PARAM_VALUE stream of a list request and debounces the saves
+of changes made outside PARAM_SET.
 
 Protocol choices (sources: mavlink.io/en/services/parameter.html, ArduPilot
 libraries/GCS_MAVLink/GCS_Param.cpp, QGroundControl src/FactSystem/ParameterManager.cc and
