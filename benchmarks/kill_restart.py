@@ -5,14 +5,14 @@
 One ``rov-sitl-sim`` (the default scenario, real time, waiting for ever) and an autopilot with a
 ``--state`` folder. Each trial starts the autopilot, connects a pymavlink ground station, and
 either uploads a mission (10-80 items), kill -9ing the autopilot once a random number of its
-items have gone out (0 to all: before, mid upload, around the final ACK), or sets parameters one
-by one, each PARAM_SET waiting for its PARAM_VALUE, with a timer that kill -9s the autopilot at
-a random time in 0.05-1.5 s (mid parameter save). The autopilot is started again on the same
-``--state`` and checked: it is disarmed, holds the last mission whose MISSION_ACK was ACCEPTED
-(or the one whose upload was cut after its save, never a mix), and every parameter holds the
-value of its last PARAM_VALUE (or of the PARAM_SET then in flight). Figures printed, nothing
-asserted here (tests/test_kill_restart.py runs a short form and asserts). The processes started
-here are stopped on the way out."""
+items have gone out (0 to all: before, mid upload, before the ACK) or after the ACK, or sets
+parameters one by one, each PARAM_SET waiting for its PARAM_VALUE, with a timer that kill -9s
+the autopilot at a random time in 0.05-1.5 s (mid parameter save). The autopilot is started
+again on the same ``--state`` and checked: it is disarmed, holds the last mission whose
+MISSION_ACK was ACCEPTED (or the one whose upload was cut after its save, never a mix), and
+every parameter holds the value of its last PARAM_VALUE (or of the PARAM_SET then in flight).
+Figures printed, nothing asserted here (tests/test_kill_restart.py runs a short form and
+asserts). The processes started here are stopped on the way out."""
 from __future__ import annotations
 
 import argparse
@@ -104,9 +104,10 @@ class Campaign:
     # ------------------------------------------------------------------ the work cut short
     def upload(self) -> str:
         """Upload a mission, the autopilot killed once ``k`` items (random) have gone out:
-        before its first item, mid upload, or after the last one (before or after the ACK)."""
+        before its first item, mid upload, after the last one; or (one time in two) once the
+        upload is acknowledged, so that the next trials check an ACCEPTED mission is kept."""
         items = mission(self.rng)
-        k = self.rng.randint(0, len(items))
+        k = self.rng.choice([len(items) + 1, self.rng.randint(0, len(items))])
         pid = self.ap.pid
 
         def progress(sent: int, _total: int) -> None:
@@ -125,10 +126,11 @@ class Campaign:
             pass
         if self.ap.poll() is None:
             os.kill(pid, signal.SIGKILL)
-        return f"after item {k} of {len(items)}"
+        return (f"after item {k} of {len(items)}" if k <= len(items) else
+                f"after the ACK of {len(items)} items")
 
     def set_params(self) -> None:
-        for _ in range(60):
+        for _ in range(400):                            # more than fit before the kill
             name = self.rng.choice(sorted(PARAMS))
             value = f32(round(self.rng.uniform(*PARAMS[name]), 3))
             self.in_flight = {name: value}
