@@ -178,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
         output.close()
         return 2
     for warning in runtime.core.warnings:
-        log(f"parameters: {warning}")
+        log(f"state: {warning}")               # parameters, mission (--state)
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
     try:
