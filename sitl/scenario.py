@@ -13,6 +13,26 @@ from sitl.environment import CurrentConfig, Disturbance
 REFERENCES = REFERENCE_NAMES + ("none",)
 FAULT_KINDS = ("silent", "fault")
 
+# Every key a scenario may hold, in one place: a misspelt key is refused (the nearest valid one
+# suggested) instead of silently falling back to a default. A new block is one more name here.
+SCENARIO_KEYS = ("vehicle", "gains", "dt_s", "duration_s", "seed", "reference", "initial",
+                 "current", "disturbance", "tau_limit", "mismatch", "sweep_mps", "frame",
+                 "sensors", "control_rate_hz", "controller", "estimator", "start_armed",
+                 "home", "hold", "sensor_overrides", "speedup", "surface", "thruster_faults",
+                 "battery")
+SECTION_KEYS = {"initial": ("eta", "nu_r"), "home": ("lat_deg", "lon_deg"),
+                "current": ("speed_mps", "direction_deg", "steps", "gauss_markov"),
+                "disturbance": ("amplitude", "omega_radps"),
+                "battery": ("cells", "capacity_ah", "internal_ohm", "v_full_per_cell",
+                            "v_empty_per_cell", "soc0")}
+# What the plant can integrate and the lockstep wire carry (HIL_STATE_QUATERNION's velocities
+# are int16 cm/s): the strongest tidal streams run at about 5 m/s.
+MAX_CURRENT_MPS = 20.0
+MAX_DISTURBANCE = 1.0e4             # N (surge, sway, heave) and N m (yaw)
+MAX_SPEED_MPS = 50.0                # initial velocities
+MIN_DT_S = 1.0e-5                   # physics at 100 kHz at most
+MIN_CONTROL_RATE_HZ = 1.0           # a lockstep tick of a second at most
+
 
 @dataclass(frozen=True)
 class ThrusterFault:
@@ -101,14 +121,42 @@ def merged(base: dict, overrides: dict) -> dict:
 def steps_per_tick(control_rate_hz: float, dt_s: float) -> int:
     """Physics steps in one control (lockstep) tick; ValueError unless the control rate divides
     the physics rate 1/dt_s (the IMU sample must fall on a tick)."""
+    if not control_rate_hz >= MIN_CONTROL_RATE_HZ:
+        raise ValueError(f"the control rate must be >= {MIN_CONTROL_RATE_HZ:g} Hz, "
+                         f"got {control_rate_hz:g}")
     n = round(1.0 / (control_rate_hz * dt_s))
     if n < 1 or abs(n * control_rate_hz * dt_s - 1.0) > 1e-9:
         raise ValueError("control_rate_hz must divide the physics rate 1/dt_s")
     return int(n)
 
 
+def check_keys(cfg: Section) -> None:
+    """Refuse a key the scenario schema does not have, naming it and the nearest valid one."""
+    cfg.only(SCENARIO_KEYS, "a scenario key")
+    for name, keys in SECTION_KEYS.items():
+        if isinstance(cfg.raw(name, None), dict):
+            cfg.section(name).only(keys, f"a '{name}' key")
+
+
+def check_ranges(cfg: Section, scenario: Scenario) -> None:
+    """Values the schema's types accept but the world cannot mean."""
+    if scenario.eta0[2] < 0.0:
+        raise cfg.fail("initial.eta", f"starts {-scenario.eta0[2]:g} m above the surface "
+                       "(z is depth, positive down)")
+    if max(map(abs, scenario.nu_r0)) > MAX_SPEED_MPS:
+        raise cfg.fail("initial.nu_r", f"must be within +-{MAX_SPEED_MPS:g}")
+    cur = scenario.current
+    speeds = [cur.speed_mps, *(st.speed_mps for st in cur.steps), *scenario.sweep_mps]
+    if max(speeds) > MAX_CURRENT_MPS:
+        raise cfg.fail("current", f"speed {max(speeds):g} m/s is beyond what the plant "
+                       f"integrates (<= {MAX_CURRENT_MPS:g} m/s)")
+    if max(scenario.disturbance.amplitude) > MAX_DISTURBANCE:
+        raise cfg.fail("disturbance.amplitude", f"must be <= {MAX_DISTURBANCE:g}")
+
+
 def load_scenario(name: str) -> Scenario:
     cfg = open_config("scenarios", name)
+    check_keys(cfg)
     initial = cfg.section("initial")
     home = cfg.section("home", {})
     tau_limit = cfg.raw("tau_limit", None)
@@ -119,7 +167,7 @@ def load_scenario(name: str) -> Scenario:
         name=cfg.path.stem,
         vehicle=cfg.string("vehicle"),
         gains=cfg.string("gains"),
-        dt_s=cfg.number("dt_s", positive=True, maximum=0.1),
+        dt_s=cfg.number("dt_s", minimum=MIN_DT_S, maximum=0.1),
         duration_s=cfg.number("duration_s", positive=True),
         seed=cfg.integer("seed", minimum=0),
         reference=cfg.string("reference", "none", choices=REFERENCES),
@@ -132,7 +180,7 @@ def load_scenario(name: str) -> Scenario:
         sweep_mps=tuple(cfg.vector("sweep_mps", len(sweep), minimum=0.0)) if sweep else (),
         frame=cfg.string("frame", "direct4"),
         sensors=cfg.string("sensors", "ideal"),
-        control_rate_hz=cfg.number("control_rate_hz", 1000.0, positive=True),
+        control_rate_hz=cfg.number("control_rate_hz", 1000.0, minimum=MIN_CONTROL_RATE_HZ),
         controller=cfg.string("controller", "OSMC"),
         home_lat_deg=home.number("lat_deg", 0.0, minimum=-90.0, maximum=90.0),
         home_lon_deg=home.number("lon_deg", 0.0, minimum=-180.0, maximum=180.0),
@@ -143,6 +191,7 @@ def load_scenario(name: str) -> Scenario:
         thruster_faults=_faults(cfg),
         battery=BatteryConfig.from_section(cfg.section("battery", {})),
     )
+    check_ranges(cfg, scenario)
     if scenario.reference == "hold" and scenario.hold_eta is None:
         raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")
     try:
