@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import signal
 import sys
 from pathlib import Path
 
@@ -27,7 +26,8 @@ from autopilot.mavlink.gcs_link import DEFAULT_PEERS, GcsLink
 from autopilot.model import load_frame
 from autopilot.outputs import OUTPUTS
 from autopilot.protocol.thruster_bus import OUTPUT_TYPES, load_output_config, with_overrides
-from autopilot.runtime import Runtime, log
+from autopilot.protocol.lifeline import Lifeline, ignore_interrupts, run_child
+from autopilot.runtime import RunLog, Runtime, log
 from autopilot.settings import Settings, settings_from_scenario
 from autopilot.vehicle_config import load_vehicle_config
 from config.loader import ConfigError
@@ -60,8 +60,7 @@ class OpenedOutput:
                 pass
 
 
-def _interrupt(*_args) -> None:
-    raise KeyboardInterrupt
+OWN_FILES = ("autopilot.rows", "autopilot.npz", "autopilot.npz.part", "gcs.tlog")
 
 
 @dataclasses.dataclass
@@ -129,6 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    return run_child(lambda lifeline: _start(args, lifeline), OWN_FILES, log)
+
+
+def _start(args, lifeline: Lifeline) -> int:
     try:
         plan = plan_from_args(args)
     except (ConfigError, ValueError) as exc:
@@ -137,49 +140,56 @@ def main(argv: list[str] | None = None) -> int:
     for folder in (plan.log_dir, plan.state_dir):
         if folder is not None:
             folder.mkdir(parents=True, exist_ok=True)
-    settings, link, out_cfg, n_thrusters = plan.settings, plan.link, plan.output, plan.n_thrusters
+    out_cfg = plan.output
     try:
-        output = OpenedOutput(out_cfg, link, n_thrusters)
+        output = OpenedOutput(out_cfg, plan.link, plan.n_thrusters)
     except (OSError, ValueError, can.CanError) as exc:
         log(f"cannot open the thruster output ({type(out_cfg).__name__}): {exc}")
         return 1
     gcs = None if args.no_gcs else GcsLink(
         peers=plan.gcs_peers, bind=plan.gcs_bind,
         tlog=plan.log_dir / "gcs.tlog" if plan.log_dir else None)
+    npz = plan.log_dir / "autopilot.npz" if plan.log_dir else None
     try:
-        runtime = Runtime(settings, link, output.driver, gcs, plan.state_dir,
-                          out_cfg.status_timeout_s,
-                          out_cfg.esc_bus,
-                          keep_log=plan.log_dir is not None)
+        runtime = Runtime(plan.settings, plan.link, output.driver, gcs, plan.state_dir,
+                          out_cfg.status_timeout_s, out_cfg.esc_bus,
+                          log=RunLog(plan.n_thrusters, npz))
     except (ConfigError, ValueError) as exc:
         log(f"configuration error: {exc}")
         output.close()
         return 2
+    runtime.watch = lifeline.check
+    try:
+        return _fly(args, plan, runtime, output)
+    finally:
+        ignore_interrupts()             # a second signal must not cut the cleanup short
+        runtime.log.finish(npz, keep=not (lifeline.gone and lifeline.owns(plan.log_dir)))
+        if gcs is not None:
+            gcs.close()
+
+
+def _fly(args, plan: Plan, runtime: Runtime, output: OpenedOutput) -> int:
+    """Connect, fly until interrupted (zero thrust on the way out)."""
+    settings, link = plan.settings, plan.link
     for warning in runtime.core.warnings:
         log(f"parameters: {warning}")
-    signal.signal(signal.SIGTERM, _interrupt)
-    signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
-    if not link.connect(args.connect_timeout):
-        log(f"no {plan.where} after {args.connect_timeout:g} s")
-        runtime.shutdown()
-        output.close()
-        return 1
-    if settings.start_armed:
-        log(f"flying '{plan.name}' with {settings.controller}, estimator {settings.estimator}")
-    else:
-        log(f"ready: '{plan.name}' with {settings.controller}, estimator "
-            f"{settings.estimator}; disarmed, waiting for a ground station")
     try:
+        if not link.connect(args.connect_timeout):
+            log(f"no {plan.where} after {args.connect_timeout:g} s")
+            return 1
+        if settings.start_armed:
+            log(f"flying '{plan.name}' with {settings.controller}, estimator "
+                f"{settings.estimator}")
+        else:
+            log(f"ready: '{plan.name}' with {settings.controller}, estimator "
+                f"{settings.estimator}; disarmed, waiting for a ground station")
         runtime.run(spin_s=args.spin_ms / 1000.0)
     except KeyboardInterrupt:
         pass
     finally:
+        ignore_interrupts()
         runtime.shutdown()
         output.close()
-        if plan.log_dir is not None and runtime.log.rows:
-            runtime.log.save(plan.log_dir / "autopilot.npz", n_thrusters)
-        if gcs is not None:
-            gcs.close()
         link.close()
         log(f"stopped after {runtime.iterations} iterations "
             f"({runtime.decoder.rejected} samples rejected, {link.bad_bytes} bad bytes)")

@@ -16,8 +16,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from autopilot.allocation import Allocator
 from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
@@ -27,14 +25,20 @@ from autopilot.protocol.transport import wait_readable
 from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
 from autopilot.mavlink.surface import GcsSurface
 from autopilot.model import load_frame, load_vehicle
+from autopilot.protocol.lifeline import write_line
+from autopilot.protocol.row_log import RowWriter, stream_path
 from autopilot.protocol.sitl_link import SensorDecoder
 
 
 SENSOR_SILENT_S = 1.0     # wall time without a tick before the sensor link is called silent
 
 
+def _nothing() -> None:
+    pass
+
+
 def log(msg: str) -> None:
-    print(f"[autopilot] {msg}", file=sys.stderr, flush=True)
+    write_line(sys.stderr, f"[autopilot] {msg}")   # /dev/null once a launcher's pipe is gone
 
 
 class Pipeline:
@@ -91,32 +95,43 @@ class Pipeline:
 
 
 class RunLog:
-    """Per-iteration estimate, reference, tau, thrusts, current estimate, cost: autopilot.npz."""
+    """Per-iteration estimate, reference, tau, thrusts, current estimate, cost: streamed to
+    ``DIR/autopilot.rows`` during the run, assembled into ``autopilot.npz`` at the end
+    (autopilot/protocol/row_log.py). Without a path nothing is kept: the rows would grow by
+    ~1 GB an hour at 200 Hz on a vehicle without a log folder."""
 
-    def __init__(self) -> None:
-        self.rows: list[tuple] = []
+    def __init__(self, n_thrusters: int = 0, path: Path | None = None) -> None:
+        self.n = n_thrusters
+        self.count = 0
+        self.writer = RowWriter(stream_path(path), self.names()) if path is not None else None
+
+    def names(self) -> list[str]:
+        return (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
+                 "x_d", "y_d", "z_d", "psi_d", "X", "Y", "Z", "N", "Xa", "Ya", "Za", "Na",
+                 "vch_n", "vch_e", "vch_d", "pos_sigma", "saturated", "iter_us"]
+                + [f"f{i}" for i in range(self.n)])
 
     def add(self, t: float, p: Pipeline, cost_us: float) -> None:
+        self.count += 1
+        if self.writer is None:
+            return
         e, a = p.estimate, p.allocation
         st = e.state
         eta_d = p.ref.eta_d if p.ref is not None else (math.nan,) * 4   # no reference: MANUAL
-        self.rows.append((t,) + tuple(st.eta) + tuple(st.nu) + tuple(st.nu_r)
-                         + tuple(eta_d) + tuple(p.tau) + tuple(a.tau_achieved)
-                         + tuple(e.current_ned) + (e.position_sigma_m, float(a.saturated),
-                                                   cost_us) + tuple(a.thrust_n))
+        self.writer.add((t,) + tuple(st.eta) + tuple(st.nu) + tuple(st.nu_r)
+                        + tuple(eta_d) + tuple(p.tau) + tuple(a.tau_achieved)
+                        + tuple(e.current_ned) + (e.position_sigma_m, float(a.saturated),
+                                                  cost_us) + tuple(a.thrust_n))
 
-    def save(self, path: Path, n_thrusters: int) -> None:
-        names = (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
-                  "x_d", "y_d", "z_d", "psi_d", "X", "Y", "Z", "N", "Xa", "Ya", "Za", "Na",
-                  "vch_n", "vch_e", "vch_d", "pos_sigma", "saturated", "iter_us"]
-                 + [f"f{i}" for i in range(n_thrusters)])
-        data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(names))
-        np.savez_compressed(path, data=data, columns=np.array(names))
+    def finish(self, path: Path | None, keep: bool = True) -> None:
+        """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""
+        if self.writer is not None:
+            self.writer.finish(path, keep)
 
 
 class Runtime:
     def __init__(self, settings, sim_link, output, gcs=None, state_dir=None,
-                 status_timeout_s: float = 0.5, esc_bus: str = "can", keep_log: bool = True):
+                 status_timeout_s: float = 0.5, esc_bus: str = "can", log: RunLog | None = None):
         self.pipeline = Pipeline(settings)
         self.core = VehicleCore(self.pipeline, settings, state_dir, status_timeout_s)
         self.decoder = SensorDecoder(settings.home_lat_deg, settings.home_lon_deg)
@@ -125,9 +140,8 @@ class Runtime:
         self.gcs = gcs
         self.surface = GcsSurface(gcs.mav, self.core, esc_bus) if gcs is not None else None
         self.pending: list = []
-        self.log = RunLog()
-        self.keep_log = keep_log               # off on a vehicle without a log folder: the rows
-                                               # would grow by ~1 GB an hour at 200 Hz
+        self.log = log or RunLog()             # default: keeps no row
+        self.watch = _nothing                  # called once a loop (the launcher's lifeline)
         self.iterations = 0
         self.last_tick_s: float | None = None
         self.last_commands: tuple = ()
@@ -174,8 +188,7 @@ class Runtime:
         self.last_tick_s, self.last_commands = t, commands
         self.output.send(t, commands, self.vehicle.armed)
         self.iterations += 1
-        if self.keep_log:
-            self.log.add(t, self.pipeline, cost_us)
+        self.log.add(t, self.pipeline, cost_us)
         self._report(t, step.events, commands, alloc.saturated, escs)
 
     def _ground_input(self, wall: float) -> GroundInput:
@@ -208,6 +221,7 @@ class Runtime:
         time SITL; see sitl.link.LockstepServer.receive). Leave it 0 on the vehicle."""
         lost = False
         while True:
+            self.watch()
             if not self.link.connected:
                 if not lost:
                     log("sensor link lost: zero thrust, reconnecting")

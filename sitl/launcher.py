@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.protocol.lifeline import child_env, make_scratch, sweep_scratch
+from autopilot.protocol.row_log import npz_chunks
 from sitl.metrics import mae_m, rmse_m
 from sitl.scenario import load_scenario
 
@@ -36,19 +38,35 @@ def say(msg: str) -> None:
     print(f"[rov-sitl] {msg}", file=sys.stderr, flush=True)
 
 
-def _load(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path) as f:
-        data, cols = f["data"], [str(c) for c in f["columns"]]
-    return {c: data[:, i] for i, c in enumerate(cols)}
+TRUTH_COLUMNS = ("t", "x", "y", "z")
+AP_COLUMNS = ("t", "x_d", "y_d", "z_d", "x", "y", "z", "saturated", "iter_us")
+RUN_TRUTH_COLUMNS = ("vc_n", "vc_e")                        # only for run.npz
+RUN_AP_COLUMNS = ("vch_n", "vch_e", "X", "Y", "Z", "N")
 
 
-def run_figures(log_dir: Path, truth: dict[str, np.ndarray]) -> dict:
-    """Join the SITL's truth (its loaded sitl.npz) with the autopilot's reference and
-    estimate, tick by tick."""
-    ap = _load(log_dir / "autopilot.npz")
+def _load(path: Path, names) -> dict[str, np.ndarray]:
+    """The columns ``names`` of a log, read chunk by chunk: the whole table (~300 bytes a
+    tick) is never in memory, only the columns the figures need."""
+    columns, total, chunks = npz_chunks(path)
+    index = [columns.index(n) for n in names]
+    out = {n: np.empty(total) for n in names}
+    done = 0
+    for chunk in chunks:
+        k = len(chunk)
+        for n, i in zip(names, index):
+            out[n][done:done + k] = chunk[:, i]
+        done += k
+    return out
+
+
+def run_figures(log_dir: Path, truth: dict[str, np.ndarray], keep: bool = True) -> dict:
+    """Join the SITL's truth (columns of its sitl.npz) with the autopilot's reference and
+    estimate, tick by tick; ``keep``: also write run.npz."""
+    ap = _load(log_dir / "autopilot.npz", AP_COLUMNS + (RUN_AP_COLUMNS if keep else ()))
     t_truth = np.round(truth["t"] * 1e6).astype(np.int64)
     t_ap = np.round(ap["t"] * 1e6).astype(np.int64)
     common, i_truth, i_ap = np.intersect1d(t_truth, t_ap, return_indices=True)
+    del t_truth, t_ap
     flying = np.isfinite(ap["x_d"][i_ap])     # ticks with a reference (not MANUAL)
     common, i_truth, i_ap = common[flying], i_truth[flying], i_ap[flying]
     t = common * 1e-6
@@ -62,10 +80,12 @@ def run_figures(log_dir: Path, truth: dict[str, np.ndarray]) -> dict:
                 "iteration_us_p99": None}
     e = np.linalg.norm(p_d - p, axis=1)
     late = t >= 5.0
-    np.savez_compressed(log_dir / "run.npz", t=t, truth=p, reference=p_d, estimate=p_est,
-                        current=np.column_stack([truth["vc_n"][i_truth], truth["vc_e"][i_truth]]),
-                        current_estimate=np.column_stack([ap["vch_n"][i_ap], ap["vch_e"][i_ap]]),
-                        tau=np.column_stack([ap[k][i_ap] for k in ("X", "Y", "Z", "N")]))
+    if keep:
+        np.savez_compressed(
+            log_dir / "run.npz", t=t, truth=p, reference=p_d, estimate=p_est,
+            current=np.column_stack([truth["vc_n"][i_truth], truth["vc_e"][i_truth]]),
+            current_estimate=np.column_stack([ap["vch_n"][i_ap], ap["vch_e"][i_ap]]),
+            tau=np.column_stack([ap[k][i_ap] for k in ("X", "Y", "Z", "N")]))
     return {"rmse_m": rmse_m(e), "rmse_after_5s_m": rmse_m(e[late]) if late.any() else None,
             "mae_m": mae_m(e), "max_err_m": float(e.max()),
             "est_rmse_m": rmse_m(np.linalg.norm(p_est - p, axis=1)),
@@ -137,34 +157,56 @@ def _say_bus(thrusters: str, bus: str) -> None:
         say(f"thrusters on a serial board at {bus}")
 
 
-def launch(args) -> dict:
-    scenario = load_scenario(args.scenario)
-    log_dir = args.log or Path(tempfile.mkdtemp(prefix="rov-sitl-"))
-    log_dir.mkdir(parents=True, exist_ok=True)
-    speedup = args.speedup or scenario.speedup
+class _Signals:
+    """SIGINT and SIGTERM while the launcher runs: set a flag while the children run (the loop
+    stops them with SIGINT and a grace period), raise KeyboardInterrupt afterwards (the
+    figures are abandoned, the temporary folder still removed)."""
+
+    def __init__(self):
+        self.interrupted = False
+        self.old = {}
+
+    def __enter__(self):
+        self.old = {s: signal.signal(s, self._flag) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def _flag(self, _signum, _frame):
+        self.interrupted = True
+
+    def children_stopped(self) -> None:
+        for s in self.old:
+            signal.signal(s, _raise_interrupt)
+        if self.interrupted:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *_exc):
+        for s, handler in self.old.items():
+            signal.signal(s, handler)
+
+
+def _raise_interrupt(*_args) -> None:
+    raise KeyboardInterrupt
+
+
+def _run_children(args, speedup: str, log_dir: Path, env: dict, signals: _Signals):
+    """Start the SITL, then the autopilot on its port; wait for the run's end (or a signal);
+    stop both. (SITL exit code, autopilot exit code, the SITL's SITL_DONE figures, wall s)."""
     sim = subprocess.Popen(_sim_command(args, speedup, log_dir), stdout=subprocess.PIPE,
-                           text=True, start_new_session=True)
+                           text=True, start_new_session=True, env=env)
     procs = [sim]
-    interrupted = False
     done: dict = {}
-
-    def forward(signum, _frame):
-        nonlocal interrupted   # the loop below stops both with SIGINT and a grace period
-        interrupted = True
-
-    old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         line = sim.stdout.readline()
         if not line.startswith("SITL_PORT"):
             raise RuntimeError("the simulator did not start (see its messages above)")
         port, thrusters, bus = _sitl_port_line(line)
         ap = subprocess.Popen(_autopilot_command(args, speedup, log_dir, port, thrusters, bus),
-                              start_new_session=True)
+                              start_new_session=True, env=env)
         procs.append(ap)
         say(f"simulator on tcp 127.0.0.1:{port}, autopilot pid {ap.pid}; {GCS_HELP}")
         _say_bus(thrusters, bus)
         wall0 = time.monotonic()
-        while sim.poll() is None and not interrupted:
+        while sim.poll() is None and not signals.interrupted:
             if ap.poll() is not None and ap.returncode not in (0, None):
                 say(f"autopilot exited with code {ap.returncode}")
                 break
@@ -179,28 +221,46 @@ def launch(args) -> dict:
     finally:
         for p in procs:
             _stop(p, signal.SIGKILL, 1.0)
-        for s, handler in old.items():
-            signal.signal(s, handler)
-    if interrupted:
-        raise KeyboardInterrupt
-    result = {"scenario": args.scenario, "thrusters": args.thrusters,
-              "controller": args.controller or scenario.controller,
-              "control_rate_hz": scenario.control_rate_hz, "sitl_exit": sim.returncode,
-              "autopilot_exit": procs[-1].returncode, "log_dir": str(log_dir)}
+    return sim.returncode, procs[-1].returncode, done, wall
+
+
+def launch(args) -> dict:
+    """Run the two processes; their figures. Logs go to ``--log``, or to a temporary folder
+    (``$TMPDIR/rov-sitl-<pid>-*``) removed on every way out of this function."""
+    scenario = load_scenario(args.scenario)
+    sweep_scratch()                        # folders of launchers killed with SIGKILL
+    scratch = None if args.log is not None else make_scratch()
+    log_dir = args.log or scratch
     try:
-        truth = _load(log_dir / "sitl.npz")
-        figures = run_figures(log_dir, truth)
+        log_dir.mkdir(parents=True, exist_ok=True)
+        speedup = args.speedup or scenario.speedup
+        with _Signals() as signals:
+            sim_exit, ap_exit, done, wall = _run_children(args, speedup, log_dir,
+                                                          child_env(scratch), signals)
+            signals.children_stopped()
+            result = {"scenario": args.scenario, "thrusters": args.thrusters,
+                      "controller": args.controller or scenario.controller,
+                      "control_rate_hz": scenario.control_rate_hz, "sitl_exit": sim_exit,
+                      "autopilot_exit": ap_exit, "log_dir": str(args.log) if args.log else None}
+            result.update(_figures(log_dir, scenario, done, wall, keep=args.log is not None))
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    return result
+
+
+def _figures(log_dir: Path, scenario, done: dict, wall: float, keep: bool) -> dict:
+    try:
+        truth = _load(log_dir / "sitl.npz", TRUTH_COLUMNS + (RUN_TRUTH_COLUMNS if keep else ()))
+        figures = run_figures(log_dir, truth, keep)
     except (OSError, KeyError, ValueError) as exc:
         raise RuntimeError(f"no usable logs in {log_dir}: {exc}") from exc
     sim_time = float(truth["t"][-1] + 1.0 / scenario.control_rate_hz) if len(truth["t"]) else 0.0
-    result.update({"sim_time_s": sim_time, "wall_s": wall, "sitl": done,
-                   "real_time_factor": sim_time / wall if wall > 0 else None,
-                   "steps": int(len(truth["t"]))})
-    result.update(figures)
-    if args.log is None:
-        shutil.rmtree(log_dir, ignore_errors=True)
-        result["log_dir"] = None
-    return result
+    out = {"sim_time_s": sim_time, "wall_s": wall, "sitl": done,
+           "real_time_factor": sim_time / wall if wall > 0 else None,
+           "steps": int(len(truth["t"]))}
+    out.update(figures)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

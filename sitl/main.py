@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
 import sys
 import time
 from pathlib import Path
@@ -28,11 +27,14 @@ import numpy as np
 from autopilot.model import load_frame, load_vehicle
 from sitl.environment import OceanCurrent
 from sitl.link import LockstepServer
+from sitl.metrics import RecentSamples
 from sitl.plant import Plant
 from sitl.scenario import Scenario, load_scenario, merged, steps_per_tick
 from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
+from autopilot.protocol.lifeline import Lifeline, ignore_interrupts, run_child, write_line
+from autopilot.protocol.row_log import RowWriter, stream_path
 from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
 from config.loader import ConfigError, Section, open_config
 
@@ -40,10 +42,11 @@ TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the
 GIVE_UP_EXIT = 3
 RESEND_S = 0.5               # re-send a tick's bundle after this long without its reply
 SPIN_S = 0.005                # --speedup max: poll for the reply this long before sleeping
+OWN_FILES = ("sitl.rows", "sitl.npz", "sitl.npz.part")   # what this process writes in --log
 
 
 def log(msg: str) -> None:
-    print(f"[sitl] {msg}", file=sys.stderr, flush=True)
+    write_line(sys.stderr, f"[sitl] {msg}")
 
 
 class World:
@@ -101,41 +104,51 @@ class World:
 
 
 class TickLog:
-    """Per-tick truth and actuation, saved as ``sitl.npz``."""
+    """Per-tick truth and actuation, streamed to ``DIR/sitl.rows`` while the run goes and
+    assembled into ``sitl.npz`` at the end (autopilot/protocol/row_log.py); with no folder
+    nothing is kept (memory stays flat either way)."""
 
-    def __init__(self, n_thrusters: int):
-        self.rows: list[tuple] = []
+    def __init__(self, n_thrusters: int, path: Path | None = None):
         self.n = n_thrusters
+        self.count = 0
+        self.writer = RowWriter(stream_path(path), self.names()) if path is not None else None
+
+    def names(self) -> list[str]:
+        return (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
+                 "vc_n", "vc_e", "vc_d", "X", "Y", "Z", "N"]
+                + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
 
     def add(self, world: World, commands) -> None:
+        self.count += 1
+        if self.writer is None:
+            return
         p = world.plant
         vc = world.current.velocity_ned
-        self.rows.append((world.time_s,) + p.x[0:4] + p.nu(vc) + p.x[4:8] + vc + world.tau
-                         + tuple(world.thrusters.thrust_n) + tuple(commands))
+        self.writer.add((world.time_s,) + p.x[0:4] + p.nu(vc) + p.x[4:8] + vc + world.tau
+                        + tuple(world.thrusters.thrust_n) + tuple(commands))
 
-    def save(self, path: Path) -> None:
-        names = (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
-                  "vc_n", "vc_e", "vc_d", "X", "Y", "Z", "N"]
-                 + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
-        data = np.array(self.rows, dtype=float).reshape(len(self.rows), len(names))
-        np.savez_compressed(path, data=data, columns=np.array(names))
+    def finish(self, path: Path | None, keep: bool = True) -> None:
+        """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""
+        if self.writer is not None:
+            self.writer.finish(path, keep)
 
 
 class Lockstep:
     def __init__(self, world: World, server: LockstepServer, speedup: float | None,
-                 give_up_s: float, duration_s: float, port=None):
+                 give_up_s: float, duration_s: float, port=None, tick_log=None):
         self.world = world
         self.server = server
         self.port = port if port is not None else HilPort()
         self.faults = list(world.scenario.thruster_faults)
-        self.round_trip_s: list[float] = []      # bundle sent -> the tick's command in hand
+        self.round_trip_s = RecentSamples()      # bundle sent -> the tick's command in hand
         self.wrong_echoes = 0
         self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
                                  world.scenario.home_lon_deg)
         self.speedup = speedup
         self.give_up_s = give_up_s
         self.duration_s = duration_s
-        self.log = TickLog(len(world.thrusters.thrust_n))
+        self.log = tick_log or TickLog(len(world.thrusters.thrust_n))   # default: keeps none
+        self.watch = _nothing            # called every tick and while waiting: may raise
         self.ticks = 0
         self.stalls = 0
         self.first_reply: float | None = None     # wall time the loop started to turn
@@ -146,6 +159,7 @@ class Lockstep:
         log(f"waiting for the autopilot on tcp 127.0.0.1:{self.server.port} "
             f"(t = {self.world.time_s:.3f} s)")
         while not self.server.accept(0.05 if self.port.external else 1.0):
+            self.watch()
             if self.port.external:      # the autopilot opens its thruster bus first
                 self.port.service(self.world.time_s)
             if self.give_up_s > 0 and time.monotonic() - since > self.give_up_s:
@@ -162,6 +176,7 @@ class Lockstep:
         said = False
         resent = 0
         while True:
+            self.watch()
             if not self.server.connected:
                 if not self._wait_for_autopilot(silent_since):
                     return None
@@ -169,6 +184,7 @@ class Lockstep:
             if not self.server.send(bundle):
                 continue
             while self.server.connected:
+                self.watch()
                 msgs = self.server.receive(1.0, self.spin_s, self.port.fds())
                 if msgs is None:
                     log("autopilot disconnected")
@@ -273,12 +289,13 @@ class Lockstep:
         return 0
 
 
-def _percentile_us(samples_s: list[float], q: float) -> float | None:
-    return float(np.percentile(samples_s, q) * 1e6) if samples_s else None
+def _percentile_us(samples_s: RecentSamples, q: float) -> float | None:
+    """A percentile of the last ticks' figure (RecentSamples: the whole run up to 65536 ticks)."""
+    return float(np.percentile(samples_s.values(), q) * 1e6) if len(samples_s) else None
 
 
-def _interrupt(*_args) -> None:
-    raise KeyboardInterrupt
+def _nothing() -> None:
+    pass
 
 
 def parse_speedup(text: str) -> float | None:
@@ -307,6 +324,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--can-port", type=int, default=0,
                     help="TCP port of the CAN bus (0: a free one)")
     args = ap.parse_args(argv)
+    return run_child(lambda lifeline: _serve(args, lifeline), OWN_FILES, log)
+
+
+def _serve(args, lifeline: Lifeline) -> int:
     try:
         scenario = load_scenario(args.scenario)
         rate = args.rate or scenario.control_rate_hz
@@ -317,32 +338,36 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     server = LockstepServer(port=args.port)
     # the launcher reads this line: the lockstep port, then where the thrusters listen
-    print(f"SITL_PORT {server.port} {args.thrusters} {getattr(port, 'address', '-')}",
-          flush=True)
+    tell_launcher(f"SITL_PORT {server.port} {args.thrusters} {getattr(port, 'address', '-')}")
     duration = args.duration or scenario.duration_s
-    loop = Lockstep(world, server, args.speedup, args.give_up, duration, port)
-    signal.signal(signal.SIGTERM, _interrupt)
-    signal.signal(signal.SIGINT, signal.default_int_handler)   # even if started with it ignored
+    loop = Lockstep(world, server, args.speedup, args.give_up, duration, port,
+                    TickLog(len(world.thrusters.thrust_n), args.log and args.log / "sitl.npz"))
+    loop.watch = lifeline.check
     wall0 = time.monotonic()
     code = 130
     try:
         code = loop.run()
     except KeyboardInterrupt:
-        log("interrupted")
+        log("launcher gone" if lifeline.gone else "interrupted")
     finally:
+        ignore_interrupts()               # a second signal must not cut the cleanup short
         server.close()
         port.close()
         wall = time.monotonic() - (loop.first_reply or wall0)
-        if args.log is not None and loop.log.rows:
-            args.log.mkdir(parents=True, exist_ok=True)
-            loop.log.save(args.log / "sitl.npz")
+        loop.log.finish(args.log and args.log / "sitl.npz",
+                        keep=not (lifeline.gone and lifeline.owns(args.log)))
         log(f"{loop.ticks} ticks, {world.time_s:.2f} s simulated in {wall:.2f} s wall "
             f"(x{world.time_s / max(wall, 1e-9):.1f})")
         done = {"ticks": loop.ticks, "sim_time_s": world.time_s, "loop_wall_s": wall,
                 "stalls": loop.stalls, "connections": server.connections, "exit": code,
                 "thrusters": args.thrusters, **loop.link_figures()}
-        print("SITL_DONE " + json.dumps(done), flush=True)
+        tell_launcher("SITL_DONE " + json.dumps(done))
     return code
+
+
+def tell_launcher(line: str) -> None:
+    """A line on stdout for the launcher (nowhere once it is gone)."""
+    write_line(sys.stdout, line)
 
 
 def make_port(args, world: World):

@@ -61,3 +61,24 @@ def tracking_metrics(t: np.ndarray, p_d: np.ndarray, p: np.ndarray,
     e = position_error_m(p_d, p)
     return TrackingMetrics(overshoot_m(t, e, t_step), transient_s(t, e, t_step),
                            mae_m(e), rmse_m(e))
+
+
+class RecentSamples:
+    """The last ``capacity`` values of a per-tick wall-time figure (round trip, bus wait), for
+    its percentiles: a fixed ring, so a run of any length holds at most ``capacity`` floats."""
+
+    def __init__(self, capacity: int = 1 << 16):
+        self._ring = np.empty(capacity)
+        self._next = 0
+        self.count = 0                 # every value ever added
+
+    def append(self, value: float) -> None:
+        self._ring[self._next] = value
+        self._next = (self._next + 1) % len(self._ring)
+        self.count += 1
+
+    def values(self) -> np.ndarray:
+        return self._ring[:min(self.count, len(self._ring))]
+
+    def __len__(self) -> int:
+        return min(self.count, len(self._ring))

@@ -26,6 +26,7 @@ from config.loader import ConfigError
 from sitl.battery import Battery, BatteryConfig, thruster_current_a
 from sitl.can_hub import SocketcandHub
 from sitl.esc_nodes import EscBus
+from sitl.metrics import RecentSamples
 from sitl.thruster_board import SimThrusterBoard, open_pty
 
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
@@ -68,7 +69,7 @@ class _BusPort:
         self._limits = [(t.curve.max_forward_n, t.curve.max_reverse_n)
                         for t in thrusters.frame.thrusters]
         self.unmatched = 0                              # ticks advanced without their command
-        self.late_s: list[float] = []                   # echo -> command, per tick (wall)
+        self.late_s = RecentSamples()                   # echo -> command, per tick (wall)
 
     def wait_for(self, seq: int, now_s: float, spin_s: float) -> bool:
         """Service the bus until the command numbered ``seq`` has arrived (True) or the match

@@ -165,7 +165,7 @@ def test_ctrl_c_leaves_readable_logs(ctrl_c_run):
 
 def test_killed_autopilot_does_not_hang_the_sitl(procs):
     sitl = procs.start("sitl.main", "--scenario", "helix", "--duration", "600", "--speedup",
-                       "1", "--give-up", "2", "--port", "0", name="sitl")
+                       "1", "--give-up", "6", "--port", "0", name="sitl")
     port = sitl.sitl_port()
     ap = procs.start("autopilot.main", "--scenario", "helix", "--sitl", f"127.0.0.1:{port}",
                      "--no-gcs", "--connect-timeout", "30", name="autopilot")
