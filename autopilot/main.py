@@ -13,6 +13,10 @@ a configuration error, 1 a link or bus that cannot be opened.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":        # started by rov-sitl: tie this process to it before the imports
+    from autopilot.protocol.lifeline import attach_early
+    attach_early()
+
 import argparse
 import dataclasses
 import sys

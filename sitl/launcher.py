@@ -108,6 +108,16 @@ def _stop(proc: subprocess.Popen, sig=signal.SIGINT, wait_s: float = 5.0) -> Non
             proc.wait()
 
 
+def _grace_s(stream: Path) -> float:
+    """How long a child may take to stop: 10 s, plus the time to assemble its log stream into
+    its .npz (zlib: 5 MB/s or more on a loaded 2-core machine; a 2 h helix: ~400 MB, 80 s)."""
+    try:
+        size = stream.stat().st_size
+    except OSError:
+        size = 0
+    return 10.0 + size / 5e6
+
+
 def _sitl_port_line(line: str) -> tuple[int, str, str]:
     """``SITL_PORT <lockstep port> <hil|can|serial> <bus address or ->``."""
     words = line.split()
@@ -212,12 +222,12 @@ def _run_children(args, speedup: str, log_dir: Path, env: dict, signals: _Signal
                 break
             time.sleep(0.05)
         if sim.poll() is None:
-            _stop(sim, signal.SIGINT, 10.0)
+            _stop(sim, signal.SIGINT, _grace_s(log_dir / "sitl.rows"))
         for rest in sim.stdout.read().splitlines():
             if rest.startswith("SITL_DONE "):
                 done = json.loads(rest[len("SITL_DONE "):])
         wall = done.get("loop_wall_s", time.monotonic() - wall0)
-        _stop(ap, signal.SIGINT, 10.0)
+        _stop(ap, signal.SIGINT, _grace_s(log_dir / "autopilot.rows"))
     finally:
         for p in procs:
             _stop(p, signal.SIGKILL, 1.0)

@@ -15,6 +15,10 @@ thruster board on a pty, matched to the tick by the sequence number the echo nam
 """
 from __future__ import annotations
 
+if __name__ == "__main__":        # started by rov-sitl: tie this process to it before the imports
+    from autopilot.protocol.lifeline import attach_early
+    attach_early()
+
 import argparse
 import json
 import math

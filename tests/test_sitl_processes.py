@@ -164,8 +164,10 @@ def test_ctrl_c_leaves_readable_logs(ctrl_c_run):
 # 5 -----------------------------------------------------------------------------------------
 
 def test_killed_autopilot_does_not_hang_the_sitl(procs):
+    # give-up 8 s: the wait also covers the autopilot's start, which takes seconds on a busy
+    # machine (imports); the kill below must still end the SITL well within sitl.wait's 15 s
     sitl = procs.start("sitl.main", "--scenario", "helix", "--duration", "600", "--speedup",
-                       "1", "--give-up", "6", "--port", "0", name="sitl")
+                       "1", "--give-up", "8", "--port", "0", name="sitl")
     port = sitl.sitl_port()
     ap = procs.start("autopilot.main", "--scenario", "helix", "--sitl", f"127.0.0.1:{port}",
                      "--no-gcs", "--connect-timeout", "30", name="autopilot")

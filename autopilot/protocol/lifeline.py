@@ -101,6 +101,24 @@ class Lifeline:
             pass
 
 
+def attach_early() -> None:
+    """First thing in a child started by the launcher, before its (slow) imports: the
+    launcher's death delivers SIGTERM at once, and until ``run_child`` takes over a SIGTERM
+    only removes the scratch folder if it is empty and exits (there is nothing else to clean
+    yet); a launcher already gone ends this process here."""
+    lifeline = Lifeline.from_env()
+    if not lifeline.active:
+        return
+    signal.signal(signal.SIGTERM, _die_early)
+    if not lifeline.attach():
+        _die_early()
+
+
+def _die_early(*_args) -> None:
+    Lifeline.from_env().leave(())
+    os._exit(128 + signal.SIGTERM)
+
+
 def run_child(body, own_files, say) -> int:
     """A child's main: SIGTERM and SIGINT raise KeyboardInterrupt (whatever the parent left
     them as), the launcher's death delivers SIGTERM, then ``body(lifeline)``; its exit code, or
