@@ -8,8 +8,9 @@ launcher's temporary folder, in a private TMPDIR) for ``--vehicle-s`` seconds of
 (``--duration``; the helix is extended past its 60 s). Every ``--sample-s`` the VmRSS of the
 launcher, the SITL and the autopilot is read from /proc; the vehicle time is the last row of
 the SITL's log stream. Reported per process: RSS after the first minute of vehicle time, RSS
-at the last sample before the SITL finished, the growth between them (the acceptance: < 20
-MB), and the launcher's peak (VmHWM) including the figures it computes after the run.
+at the last sample while the loop still ran (vehicle time advancing), the growth between them
+(the acceptance: < 20 MB), and each process's peak (VmHWM), which includes the transient end
+of the run: the children assembling their .npz, the launcher computing its figures.
 """
 from __future__ import annotations
 
@@ -44,15 +45,17 @@ class Samples:
         self.first: dict[str, float] = {}
         self.last: dict[str, float] = {}
         self.first_t = self.last_t = None
-        self.launcher_hwm = 0.0
+        self.peak: dict[str, float] = {}
 
     def take(self, pids: dict[int, str], t: float | None) -> None:
         rss = {role: rss_mb(pid) for pid, role in pids.items()}
         rss = {r: v for r, v in rss.items() if v is not None}
-        hwm = [rss_mb(p, "VmHWM") for p, r in pids.items() if r == "launcher"]
-        self.launcher_hwm = max([self.launcher_hwm] + [h for h in hwm if h])
+        for pid, role in pids.items():     # also after the loop: the launcher's figures
+            self.peak[role] = max(self.peak.get(role, 0.0), rss_mb(pid, "VmHWM") or 0.0)
         if t is None or len(rss) < 3:
             return
+        if self.last_t is not None and t <= self.last_t:
+            return            # the loop has stopped: the SITL assembles its .npz (transient)
         if not self.first and t >= FIRST_MINUTE_S:
             self.first, self.first_t = rss, t
         self.last, self.last_t = rss, t
@@ -63,9 +66,8 @@ class Samples:
             a, b = self.first.get(role), self.last.get(role)
             growth = b - a if a is not None and b is not None else None
             roles[role] = {"rss_after_first_minute_mb": a, "rss_end_mb": b,
-                           "growth_mb": growth,
+                           "growth_mb": growth, "peak_rss_mb": self.peak.get(role),
                            "ok": growth is not None and growth < LIMIT_MB}
-        roles["launcher"]["peak_rss_mb"] = self.launcher_hwm
         return {"first_sample_vehicle_s": self.first_t, "last_sample_vehicle_s": self.last_t,
                 "processes": roles}
 

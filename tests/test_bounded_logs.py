@@ -90,3 +90,18 @@ def test_recent_samples_are_a_fixed_ring():
     for v in (3.0, 1.0, 2.0):
         short.append(v)
     assert np.median(short.values()) == 2.0     # a short run: every sample, as before
+
+
+def test_the_soak_compares_the_first_minute_with_the_last_running_sample():
+    """benchmarks/soak.py: the end sample is the last one while vehicle time advanced (not the
+    transient .npz assembly after the loop), the first one at >= 60 s of vehicle time."""
+    import os
+    from benchmarks.soak import Samples
+    pids = {os.getpid(): "launcher", os.getppid(): "sitl", 1: "autopilot"}
+    s = Samples()
+    for t in (30.0, 61.0, 500.0, 900.0, 900.0, 900.0):
+        s.take(pids, t)
+    r = s.report()
+    assert (r["first_sample_vehicle_s"], r["last_sample_vehicle_s"]) == (61.0, 900.0)
+    assert all(p["growth_mb"] is not None and p["peak_rss_mb"] > 0
+               for p in r["processes"].values())
