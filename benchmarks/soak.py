@@ -41,7 +41,8 @@ def _vehicle_time(tmpdir: Path) -> float | None:
 class Samples:
     """RSS per role at the first minute of vehicle time and at the last sample."""
 
-    def __init__(self):
+    def __init__(self, end_s: float = float("inf")):
+        self.end_s = end_s              # vehicle time of the last tick: the loop has ended
         self.first: dict[str, float] = {}
         self.last: dict[str, float] = {}
         self.first_t = self.last_t = None
@@ -54,7 +55,7 @@ class Samples:
             self.peak[role] = max(self.peak.get(role, 0.0), rss_mb(pid, "VmHWM") or 0.0)
         if t is None or len(rss) < 3:
             return
-        if self.last_t is not None and t <= self.last_t:
+        if t >= self.end_s or (self.last_t is not None and t <= self.last_t):
             return            # the loop has stopped: the SITL assembles its .npz (transient)
         if not self.first and t >= FIRST_MINUTE_S:
             self.first, self.first_t = rss, t
@@ -78,7 +79,7 @@ def soak(scenario: str, vehicle_s: float, speedup: str, sample_s: float, work: P
             "--json", "--port", "0", "--can-port", "0"]
     t0 = time.monotonic()
     proc = start_launcher(args, tmpdir, work, f"soak-{scenario}")
-    samples = Samples()
+    samples = Samples(vehicle_s - 0.02)
     try:
         while proc.poll() is None:
             samples.take(run_pids(proc.pid), _vehicle_time(tmpdir))

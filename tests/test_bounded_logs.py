@@ -98,10 +98,10 @@ def test_the_soak_compares_the_first_minute_with_the_last_running_sample():
     import os
     from benchmarks.soak import Samples
     pids = {os.getpid(): "launcher", os.getppid(): "sitl", 1: "autopilot"}
-    s = Samples()
-    for t in (30.0, 61.0, 500.0, 900.0, 900.0, 900.0):
+    s = Samples(end_s=899.98)
+    for t in (30.0, 61.0, 500.0, 800.0, 800.0, 899.995):
         s.take(pids, t)
     r = s.report()
-    assert (r["first_sample_vehicle_s"], r["last_sample_vehicle_s"]) == (61.0, 900.0)
+    assert (r["first_sample_vehicle_s"], r["last_sample_vehicle_s"]) == (61.0, 800.0)
     assert all(p["growth_mb"] is not None and p["peak_rss_mb"] > 0
                for p in r["processes"].values())
