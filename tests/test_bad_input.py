@@ -9,7 +9,6 @@ import socket
 import subprocess
 import sys
 import time
-from types import SimpleNamespace
 
 import pytest
 import yaml
@@ -151,12 +150,13 @@ def test_state_that_is_not_a_folder_is_a_configuration_error(capsys, tmp_path, s
 
 
 def test_a_killed_autopilot_is_said_as_such():
-    sim = SimpleNamespace(returncode=0)
     with pytest.raises(RuntimeError, match="the autopilot was killed by SIGKILL"):
-        launcher._check_exits(sim, SimpleNamespace(returncode=-signal.SIGKILL))
+        launcher._check_exits(0, -signal.SIGKILL)
+    with pytest.raises(RuntimeError, match="the simulator was killed by SIGKILL"):
+        launcher._check_exits(-signal.SIGKILL, 0)
     with pytest.raises(RuntimeError, match="exited with code 2"):
-        launcher._check_exits(sim, SimpleNamespace(returncode=2))
-    launcher._check_exits(sim, SimpleNamespace(returncode=0))
+        launcher._check_exits(0, 2)
+    launcher._check_exits(0, 0)
 
 
 @pytest.mark.parametrize("when, then_s", [("autopilot.links", 0.0), ("autopilot.runtime", 0.0),
