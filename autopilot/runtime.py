@@ -213,6 +213,7 @@ class Runtime:
                 if not lost:
                     log("sensor link lost: zero thrust, reconnecting")
                     self.output_stop_safe()
+                    self._sensor_link(False)
                     lost = True
                 if not self.link.connect(0.0 if self.gcs is not None else reconnect_s):
                     if self.gcs is not None:      # keep the ground station served meanwhile
@@ -254,19 +255,26 @@ class Runtime:
         if time.monotonic() - self.last_tick_wall > SENSOR_SILENT_S:
             self.sensors_silent = True
             self.output_stop_safe()
-            self._say("No sensor data: thrusters stopped", 2)   # MAV_SEVERITY_CRITICAL
+            self._sensor_link(False)
 
     def _sensors_back(self, wall: float) -> None:
         self.last_tick_wall = wall
-        if self.sensors_silent:
+        if self.sensors_silent or self.vehicle.failsafe_sensors:
             self.sensors_silent = False
-            self._say("Sensor data back", 5)      # MAV_SEVERITY_NOTICE
+            self._sensor_link(True)
 
-    def _say(self, text: str, severity: int) -> None:
-        log(text)
-        if self.surface is not None:
-            for msg in self.surface.statustext(text, severity):
-                self.gcs.send(msg, self.last_tick_s or 0.0)
+    def _sensor_link(self, up: bool) -> None:
+        """Tell the core (it decides: the sensor-loss failsafe); report what it says. Not
+        before the first tick: waiting for the link at start is no loss."""
+        if self.last_tick_wall is None:
+            return
+        t = self.last_tick_s or 0.0
+        since = "" if up else f" ({time.monotonic() - self.last_tick_wall:.2f} s since a tick)"
+        for ev in self.core.sensor_link(t, up):
+            log(ev.text + since)
+            if self.surface is not None:
+                for msg in self.surface.statustext(ev.text, ev.severity):
+                    self.gcs.send(msg, t)
 
     def output_stop_safe(self) -> None:
         try:

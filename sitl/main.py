@@ -128,6 +128,7 @@ class Lockstep:
         self.server = server
         self.port = port if port is not None else HilPort()
         self.faults = list(world.scenario.thruster_faults)
+        self.scenario_faults = list(world.scenario.faults)
         self.round_trip_s: list[float] = []      # bundle sent -> the tick's command in hand
         self.wrong_echoes = 0
         self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
@@ -232,6 +233,18 @@ class Lockstep:
             self.port.fail(f.thruster, f.kind)
             name = self.world.thrusters.frame.thrusters[f.thruster].name
             log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) ESC {f.kind}")
+        while self.scenario_faults and self.scenario_faults[0].at_s <= t + 1e-9:
+            self._sensor_silence(t, self.scenario_faults.pop(0).for_s)
+
+    def _sensor_silence(self, t: float, for_s: float) -> None:
+        """A hung sensor board: no bundle for ``for_s`` wall seconds (the bus still served)."""
+        log(f"t = {t:.3f} s: sensor link silent for {for_s:g} s (wall)")
+        end = time.monotonic() + for_s
+        while time.monotonic() < end:
+            if self.port.external:
+                self.port.service(t)
+            time.sleep(0.01)
+        log(f"t = {t:.3f} s: sensor link sending again")
 
     def run(self) -> int:
         world = self.world

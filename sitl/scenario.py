@@ -54,6 +54,7 @@ class Scenario:
     surface: bool = False             # model the water surface (the paper's runs do not)
     thruster_faults: tuple[ThrusterFault, ...] = ()
     battery: BatteryConfig = field(default_factory=BatteryConfig)   # CAN / serial feedback
+    faults: tuple["Fault", ...] = ()  # issue 11: time-stamped faults (the block below)
 
     def with_current_step(self, index: int, speed_mps: float) -> "Scenario":
         """A copy whose ``index``-th scheduled current step has the given speed (sweeps)."""
@@ -85,6 +86,28 @@ def _faults(cfg: Section) -> tuple[ThrusterFault, ...]:
                                  sec.number("at_s", minimum=0.0),
                                  sec.string("kind", choices=FAULT_KINDS)))
     return tuple(sorted(out, key=lambda f: f.at_s))
+
+
+# ---------------------------------------------------------------- faults (issue 11)
+# ``faults: [{kind, at_s, for_s}]``: what the SITL breaks at ``at_s`` (simulated s) for
+# ``for_s``. ``sensor_link_silent``: the sensor board hangs (no lockstep bundle for ``for_s``
+# *wall* seconds: the autopilot's loop runs on the sensor ticks, so its silence is wall time).
+SCENARIO_FAULT_KINDS = ("sensor_link_silent",)
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    at_s: float
+    for_s: float = 0.0
+
+
+def _scenario_faults(cfg: Section) -> tuple[Fault, ...]:
+    out = [Fault(sec.string("kind", choices=SCENARIO_FAULT_KINDS),
+                 sec.number("at_s", minimum=0.0), sec.number("for_s", 0.0, minimum=0.0))
+           for sec in cfg.mappings("faults", "{kind, at_s, for_s}")]
+    return tuple(sorted(out, key=lambda f: f.at_s))
+# ---------------------------------------------------------------- end of the faults block
 
 
 def merged(base: dict, overrides: dict) -> dict:
@@ -142,6 +165,7 @@ def load_scenario(name: str) -> Scenario:
         surface=cfg.boolean("surface", False),
         thruster_faults=_faults(cfg),
         battery=BatteryConfig.from_section(cfg.section("battery", {})),
+        faults=_scenario_faults(cfg),
     )
     if scenario.reference == "hold" and scenario.hold_eta is None:
         raise ConfigError(f"{cfg.path}: reference 'hold' needs a 'hold' point [x, y, z, psi]")

@@ -184,3 +184,16 @@ def test_settings_from_params_and_live_settings():
     v.arm(0.0)
     assert v.update(3.1, est(), 3.1) == ["GCS heartbeat lost: SURFACE"]
     assert math.isclose(v.settings.fs_gcs_timeout_s, 3.0)
+
+
+def test_sensor_loss_disarms_reports_and_stays_disarmed_when_sensing_returns():
+    v = armed_vehicle(Mode.AUTO, mission=True)
+    evs = v.sensors_lost(3.0)
+    assert [str(e) for e in evs] == ["Sensor data lost: disarmed"] and evs[0].severity == 2
+    assert not v.armed and v.failsafes == {"sensors"} and v.system_status == MAV_STATE_CRITICAL
+    assert v.sensors_lost(3.5) == []                       # once per loss
+    evs = v.sensors_back(4.0)
+    assert [str(e) for e in evs] == ["Sensor data back: disarmed until armed"]
+    assert evs[0].severity == 5
+    v.update(4.1, est(), None)
+    assert not v.armed and v.system_status == MAV_STATE_STANDBY and v.sensors_back(4.2) == []

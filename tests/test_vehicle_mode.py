@@ -321,6 +321,40 @@ def test_heartbeat_goes_on_while_the_sensor_board_is_unplugged(tmp_path, procs, 
     assert ap.popen.poll() is None
 
 
+
+def test_sensor_silence_while_armed_disarms_and_stays_disarmed(tmp_path, procs, bench):
+    """The sensor-loss failsafe: a sensor board that stops sending while armed is reported
+    (STATUSTEXT CRITICAL, HEARTBEAT disarmed and CRITICAL) and, once it sends again, the vehicle
+    stays disarmed until the pilot arms."""
+    sensor, board, gcs = bench
+    ap, run = start_autopilot(tmp_path, procs, bench)
+    run.until("HEARTBEAT", lambda: gcs.of("HEARTBEAT"))
+    beat = lambda: gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))   # noqa: E731
+    beat()
+    gcs.send(gcs.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    run.until("armed", lambda: gcs.of("HEARTBEAT")[-1].base_mode & ARMED_BIT)
+    silent_at = time.monotonic()
+    lost = lambda: [m for m in gcs.of("STATUSTEXT")  # noqa: E731
+                    if m.text.startswith("Sensor data lost")]
+    run.until("the sensor-loss STATUSTEXT", lost, feed=False, timeout=DEADLINE_S)
+    reported_s = time.monotonic() - silent_at
+    assert lost()[0].text == "Sensor data lost: disarmed" and lost()[0].severity == 2
+    assert reported_s < 1.0 + 0.5, reported_s            # SENSOR_SILENT_S, plus a loop pass
+    seen = len(gcs.of("HEARTBEAT"))
+    run.until("a HEARTBEAT while silent", lambda: len(gcs.of("HEARTBEAT")) > seen, feed=False,
+              timeout=2.5)
+    hb = gcs.of("HEARTBEAT")[-1]
+    assert not hb.base_mode & ARMED_BIT and hb.system_status == mavlink.MAV_STATE_CRITICAL
+    beat()
+    resumed_at = len(board.frames)
+    run.until("the sensor-back STATUSTEXT", lambda: any(
+        m.text.startswith("Sensor data back") for m in gcs.of("STATUSTEXT")))
+    run.for_wall(1.5, feed=True)
+    _assert_disarmed_zeros(board.frames[resumed_at:], "after sensing returned")
+    assert not gcs.of("HEARTBEAT")[-1].base_mode & ARMED_BIT
+    assert "Traceback" not in ap.stderr()
+
+
 # ----------------------------------------------------------------------------- bad configs
 
 def _run_to_exit(procs, config: Path):

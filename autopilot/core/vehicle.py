@@ -8,6 +8,12 @@ ArduSub is the reference for every behaviour a ground station can see:
   ``vehicle_system_status()`` (STABILIZE_ENABLED | MANUAL_INPUT_ENABLED | CUSTOM_MODE_ENABLED
   always, GUIDED_ENABLED in AUTO/GUIDED/POSHOLD, SAFETY_ARMED when armed, never AUTO_ENABLED;
   CRITICAL while any failsafe is active, else ACTIVE armed, STANDBY disarmed);
+- sensor loss: ArduSub/failsafe.cpp ``mainloop_failsafe_check`` (no main-loop tick for 2 s:
+  motors to minimum, then disarm; cleared when the loop runs again, the vehicle staying
+  disarmed). Here the loop runs on the sensor ticks, so a silent or lost sensor link is that
+  failsafe: thrust is zeroed at the output at once, the core disarms and cancels a scripted
+  start, and when sensing returns it stays disarmed until the pilot arms again (no mission
+  resumes by itself);
 - GCS failsafe: ArduSub/failsafe.cpp ``failsafe_gcs_check`` with FS_GCS_ENABLE 0 disabled,
   1 warn only, 2 disarm, 3 depth hold ("depth hold or position hold if available",
   ArduSub/defines.h: here POSHOLD when the position is valid, else ALT_HOLD), 4 surface; it
@@ -57,6 +63,7 @@ MAV_STATE_ACTIVE = 4
 MAV_STATE_CRITICAL = 5
 SEVERITY_CRITICAL = 2
 SEVERITY_WARNING = 4
+SEVERITY_NOTICE = 5
 SEVERITY_INFO = 6
 
 GCS_WARN_PERIOD_S = 30.0          # ArduSub repeats "heartbeat lost" every 30 s
@@ -140,6 +147,7 @@ class Vehicle:
         self.failsafe_gcs = False
         self.failsafe_position = False
         self.failsafe_depth = False
+        self.failsafe_sensors = False
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
         self.thrusters_out = ""        # e.g. "1 (front_right) silent": set by the ESC monitor
@@ -162,7 +170,8 @@ class Vehicle:
     def failsafes(self) -> frozenset:
         return frozenset(name for name, on in (("gcs", self.failsafe_gcs),
                                               ("position", self.failsafe_position),
-                                              ("depth", self.failsafe_depth)) if on)
+                                              ("depth", self.failsafe_depth),
+                                              ("sensors", self.failsafe_sensors)) if on)
 
     @property
     def custom_mode(self) -> int:
@@ -243,6 +252,23 @@ class Vehicle:
         m = Mode(int(mode))
         self.mode = m
         return Outcome(True)
+
+    def sensors_lost(self, now_s: float) -> list[Event]:
+        """The sensor link went down or silent (no tick runs): disarm, once per loss."""
+        if self.failsafe_sensors:
+            return []
+        self.failsafe_sensors = True
+        was_armed = self.armed
+        self.disarm(now_s)
+        text = "Sensor data lost: disarmed" if was_armed else "Sensor data lost"
+        return [Event(text, SEVERITY_CRITICAL)]
+
+    def sensors_back(self, now_s: float) -> list[Event]:
+        """Ticks again: the failsafe clears; the vehicle stays disarmed until the pilot arms."""
+        if not self.failsafe_sensors:
+            return []
+        self.failsafe_sensors = False
+        return [Event("Sensor data back: disarmed until armed", SEVERITY_NOTICE)]
 
     def _failsafe_mode(self, mode: Mode, now_s: float) -> bool:
         """Enter a failsafe mode; ArduSub disarms when that is impossible."""

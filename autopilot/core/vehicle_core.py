@@ -189,6 +189,17 @@ class VehicleCore:
                 if state != "ok")
         return reset
 
+    def sensor_link(self, t: float, up: bool) -> list:
+        """The runtime's word on the sensor link (silent or lost, then ticking again): the
+        sensor-loss failsafe (autopilot/core/vehicle.py). A scripted start does not survive a
+        loss: the vehicle never arms or resumes a mission by itself afterwards."""
+        if up:
+            evs = self.vehicle.sensors_back(t)
+        else:
+            evs = self.vehicle.sensors_lost(t)
+            self.start_pending = self.start_pending and not evs
+        return [Text(str(ev), ev.severity, logged=True) for ev in evs]
+
     # ------------------------------------------------------------------ ground-station calls
     def has_mission(self) -> bool:
         return self.missions.count > 1 or self.pipeline.reference is not None
