@@ -58,6 +58,23 @@ class DepthSample:
 
 
 @dataclass(slots=True)
+class PowerSample:
+    """The power module's reading (the sensor board's on the vehicle; the SITL's on the lockstep
+    link as BATTERY_STATUS, docs/sitl_protocol.md): pack voltage, current, charge consumed."""
+
+    voltage_v: float
+    current_a: float
+    consumed_mah: float
+
+
+@dataclass(slots=True)
+class LeakSample:
+    """The leak detector (the sensor board's probes; the SITL's NAMED_VALUE_INT "LEAK")."""
+
+    wet: bool
+
+
+@dataclass(slots=True)
 class PressureSample:
     """What a pressure sensor gives (the SITL's, or one on the sensor board): HIL_SENSOR carries
     it, the decoder turns it into a DepthSample."""

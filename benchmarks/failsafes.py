@@ -28,14 +28,37 @@ from pymavlink import mavutil  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# name -> (parameters, injected by, the autopilot's detection text (its stderr line ends with
-#          "(<s> s since a tick)"), cleared by)
+
+
+@dataclass(frozen=True)
+class Failsafe:
+    parameters: str
+    injected_by: str
+    text: str                      # the STATUSTEXT it starts with
+    action: str
+    cleared_by: str
+    fault_at_s: float | None       # simulated time of the fault; None: a wall-time fault, its
+                                   # delay from the autopilot's "(<s> s since a tick)"
+
+
 FAILSAFES = {
-    "sensor_link_silent": ("none (SENSOR_SILENT_S 1.0 s in autopilot/runtime.py)",
-                           "faults: sensor_link_silent (the SITL sends nothing for 2 s wall)",
-                           "Sensor data lost",
-                           "ticks again: failsafe cleared, the vehicle stays disarmed until "
-                           "the pilot arms"),
+    "sensor_link_silent": Failsafe(
+        "none (SENSOR_SILENT_S 1.0 s, autopilot/runtime.py)",
+        "faults: sensor_link_silent (the SITL sends nothing for 2 s wall)",
+        "Sensor data lost", "disarm (CRITICAL text, system_status CRITICAL)",
+        "ticks again: NOTICE text, failsafe cleared, stays disarmed until the pilot arms", None),
+    "battery_low": Failsafe(
+        "BATT_LOW_VOLT 10.5, BATT_LOW_TIMER 10, BATT_FS_LOW_ACT 0 (also BATT_CRT_VOLT, "
+        "BATT_LOW_MAH, BATT_CRT_MAH, BATT_CAPACITY, BATT_FS_CRT_ACT)",
+        "faults: battery_sag 7 V at 2 s (a failed cell)",
+        "Battery 1 is low", "BATT_FS_LOW_ACT: 0 none (here), 2 disarm, 3 SURFACE; CRITICAL text, "
+        "system_status CRITICAL, SYS_STATUS battery unhealthy",
+        "latched until restart (ArduPilot)", 2.0),
+    "leak": Failsafe(
+        "FS_LEAK_ENABLE 1 (0 disabled, 1 warn only, 2 surface)",
+        "faults: leak at 3 s for 3 s (NAMED_VALUE_INT LEAK on the lockstep link)",
+        "Leak Detected", "FS_LEAK_ENABLE 1: warn (CRITICAL text every 20 s, system_status "
+        "CRITICAL); 2: SURFACE", "dry again: cleared at once (system_status ACTIVE)", 3.0),
 }
 
 
@@ -86,14 +109,27 @@ def run_fault(name: str, log_dir: Path, timeout_s: float = 150.0) -> FaultRun:
     return run
 
 
+def sim_time_s(msgs: list, msg) -> float:
+    """Simulated time of a tlog message: the tlog stamps sim time from a base that the
+    messages with time_boot_ms give."""
+    ref = next(m for m in msgs if hasattr(m, "time_boot_ms"))
+    return msg._timestamp - (ref._timestamp - ref.time_boot_ms / 1000.0)
+
+
 def row(run: FaultRun) -> dict:
-    params, injected, detect_line, cleared = FAILSAFES[run.name]
-    texts = [(m.text, m.severity) for m in run.tlog() if m.get_type() == "STATUSTEXT"]
-    action = next((t for t, _ in texts if t.startswith(detect_line)), "none")
-    return {"failsafe": run.name, "parameters": params, "injected_by": injected,
-            "detected_after_s": run.detected_after_s(detect_line),
-            "action": action, "cleared_by": cleared, "exit": run.code,
-            "texts": [f"{t} ({s})" for t, s in texts if not t.startswith(("Mission", "Arm"))]}
+    f = FAILSAFES[run.name]
+    msgs = run.tlog()
+    texts = [m for m in msgs if m.get_type() == "STATUSTEXT"]
+    hit = next((m for m in texts if m.text.startswith(f.text)), None)
+    if f.fault_at_s is None:
+        after = run.detected_after_s(f.text)
+    else:
+        after = None if hit is None else round(sim_time_s(msgs, hit) - f.fault_at_s, 3)
+    return {"failsafe": run.name, "parameters": f.parameters, "injected_by": f.injected_by,
+            "detected_after_s": after, "action": f.action, "cleared_by": f.cleared_by,
+            "exit": run.code, "text": None if hit is None else hit.text,
+            "texts": [f"{m.text} ({m.severity})" for m in texts
+                      if not m.text.startswith(("Mission", "Arm"))]}
 
 
 COLUMNS = ("failsafe", "parameters", "injected_by", "detected_after_s", "action", "cleared_by")

@@ -109,6 +109,68 @@ settings:
     max: 120.0
     units: s
     description: Time without a GCS heartbeat before the GCS failsafe triggers
+  FS_LEAK_ENABLE:
+    type: INT32
+    default: 1         # ArduSub's default (warn only)
+    min: 0
+    max: 2
+    description: "Action on a leak (ArduSub values): 0 Disabled, 1 Warn only, 2 Enter surface mode"
+  # The battery failsafe (issue 11; AP_BattMonitor's names, autopilot/core/battery.py), on the
+  # power module's BATTERY_STATUS. 0 disables a threshold, as in ArduPilot.
+  BATT_CAPACITY:
+    type: REAL32
+    default: 18000.0   # this vehicle's 18 Ah pack (sitl/battery.py; ArduPilot's default 3300)
+    min: 0.0
+    max: 1000000.0
+    units: mAh
+    description: Capacity of the battery when full
+  BATT_LOW_VOLT:
+    type: REAL32
+    default: 10.5      # ArduPilot's default
+    min: 0.0
+    max: 100.0
+    units: V
+    description: Voltage below which (for BATT_LOW_TIMER) the low battery failsafe triggers; 0 disabled
+  BATT_CRT_VOLT:
+    type: REAL32
+    default: 0.0
+    min: 0.0
+    max: 100.0
+    units: V
+    description: Voltage below which (for BATT_LOW_TIMER) the critical battery failsafe triggers; 0 disabled
+  BATT_LOW_MAH:
+    type: REAL32
+    default: 0.0
+    min: 0.0
+    max: 1000000.0
+    units: mAh
+    description: Remaining capacity below which the low battery failsafe triggers; 0 disabled
+  BATT_CRT_MAH:
+    type: REAL32
+    default: 0.0
+    min: 0.0
+    max: 1000000.0
+    units: mAh
+    description: Remaining capacity below which the critical battery failsafe triggers; 0 disabled
+  BATT_LOW_TIMER:
+    type: REAL32
+    default: 10.0      # ArduPilot's default
+    min: 0.0
+    max: 120.0
+    units: s
+    description: Time the voltage stays below a threshold before its failsafe triggers
+  BATT_FS_LOW_ACT:
+    type: INT32
+    default: 0
+    min: 0
+    max: 3
+    description: "Low battery failsafe action (ArduSub values): 0 None, 1 Warn, 2 Disarm, 3 Enter surface mode"
+  BATT_FS_CRT_ACT:
+    type: INT32
+    default: 0
+    min: 0
+    max: 3
+    description: "Critical battery failsafe action (ArduSub values): 0 None, 1 Warn, 2 Disarm, 3 Enter surface mode"
   WPNAV_SPEED:
     type: REAL32
     default: 50.0      # the mission planner's 0.5 m/s (guidance/mission.py PlanSettings)

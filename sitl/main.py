@@ -36,6 +36,7 @@ from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
 from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
 from config.loader import ConfigError, Section, open_config
 
+POWER_RATE_HZ = 10.0          # BATTERY_STATUS: the power module (sitl/power.py)
 TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
 GIVE_UP_EXIT = 3
 RESEND_S = 0.5               # re-send a tick's bundle after this long without its reply
@@ -129,6 +130,7 @@ class Lockstep:
         self.port = port if port is not None else HilPort()
         self.faults = list(world.scenario.thruster_faults)
         self.scenario_faults = list(world.scenario.faults)
+        self.wet_until = -math.inf                 # the leak detector reads wet before this
         self.round_trip_s: list[float] = []      # bundle sent -> the tick's command in hand
         self.wrong_echoes = 0
         self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
@@ -234,7 +236,22 @@ class Lockstep:
             name = self.world.thrusters.frame.thrusters[f.thruster].name
             log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) ESC {f.kind}")
         while self.scenario_faults and self.scenario_faults[0].at_s <= t + 1e-9:
-            self._sensor_silence(t, self.scenario_faults.pop(0).for_s)
+            f = self.scenario_faults.pop(0)
+            if f.kind == "sensor_link_silent":
+                self._sensor_silence(t, f.for_s)
+            elif f.kind == "leak":
+                self.wet_until = t + f.for_s if f.for_s > 0 else math.inf
+                log(f"t = {t:.3f} s: leak ({f.for_s:g} s)")
+            elif getattr(self.port, "power", None) is not None:     # battery_sag
+                self.port.power.sag_v += f.volts
+                log(f"t = {t:.3f} s: battery sags by {f.volts:g} V")
+
+    def _board_status(self, t: float) -> bytes:
+        """The sensor board's power module and leak detector (docs/sitl_protocol.md)."""
+        out = self.enc.leak(t < self.wet_until, t)
+        if getattr(self.port, "power", None) is not None:
+            out = self.enc.power(self.port.power.sample()) + out
+        return out
 
     def _sensor_silence(self, t: float, for_s: float) -> None:
         """A hung sensor board: no bundle for ``for_s`` wall seconds (the bus still served)."""
@@ -252,7 +269,7 @@ class Lockstep:
         samples = world.sample()
         wall0 = time.monotonic()
         sim0 = world.time_s
-        next_truth = 0.0
+        next_truth = next_power = 0.0
         while world.time_s < self.duration_s - 1e-9:
             t = world.time_s
             depth = world.plant.x[2]
@@ -261,6 +278,9 @@ class Lockstep:
                 x = world.plant.x
                 bundle = self.enc.truth(t, x[0:4], world.plant.nu(world.current.velocity_ned)) + bundle
                 next_truth += 1.0 / TRUTH_RATE_HZ
+            if t >= next_power - 1e-9:
+                bundle = self._board_status(t) + bundle
+                next_power += 1.0 / POWER_RATE_HZ
             t_us = int(round(imu.time_s * 1e6))
             self._apply_faults(t)
             stalled = time.monotonic()
@@ -276,8 +296,7 @@ class Lockstep:
                 wall0, sim0 = time.monotonic(), t
             self.log.add(world, commands)
             samples = world.advance(commands)
-            if self.port.external:
-                self.port.after_tick(world.time_s, world.time_s - t)
+            self.port.after_tick(world.time_s, world.time_s - t)
             self.ticks += 1
             if self.speedup is not None:
                 ahead = (world.time_s - sim0) / self.speedup - (time.monotonic() - wall0)

@@ -89,10 +89,12 @@ def _faults(cfg: Section) -> tuple[ThrusterFault, ...]:
 
 
 # ---------------------------------------------------------------- faults (issue 11)
-# ``faults: [{kind, at_s, for_s}]``: what the SITL breaks at ``at_s`` (simulated s) for
-# ``for_s``. ``sensor_link_silent``: the sensor board hangs (no lockstep bundle for ``for_s``
-# *wall* seconds: the autopilot's loop runs on the sensor ticks, so its silence is wall time).
-SCENARIO_FAULT_KINDS = ("sensor_link_silent",)
+# ``faults: [{kind, at_s, for_s, volts}]``: what the SITL breaks at ``at_s`` (simulated s).
+# ``sensor_link_silent``: the sensor board hangs (no lockstep bundle for ``for_s`` *wall*
+# seconds: the autopilot's loop runs on the sensor ticks, so its silence is wall time).
+# ``battery_sag``: the pack's voltage drops by ``volts`` from then on (a failed cell).
+# ``leak``: the leak detector reads wet, for ``for_s`` simulated s (0: to the end).
+SCENARIO_FAULT_KINDS = ("sensor_link_silent", "battery_sag", "leak")
 
 
 @dataclass(frozen=True)
@@ -100,12 +102,14 @@ class Fault:
     kind: str
     at_s: float
     for_s: float = 0.0
+    volts: float = 0.0
 
 
 def _scenario_faults(cfg: Section) -> tuple[Fault, ...]:
     out = [Fault(sec.string("kind", choices=SCENARIO_FAULT_KINDS),
-                 sec.number("at_s", minimum=0.0), sec.number("for_s", 0.0, minimum=0.0))
-           for sec in cfg.mappings("faults", "{kind, at_s, for_s}")]
+                 sec.number("at_s", minimum=0.0), sec.number("for_s", 0.0, minimum=0.0),
+                 sec.number("volts", 0.0, minimum=0.0, maximum=100.0))
+           for sec in cfg.mappings("faults", "{kind, at_s, for_s, volts}")]
     return tuple(sorted(out, key=lambda f: f.at_s))
 # ---------------------------------------------------------------- end of the faults block
 

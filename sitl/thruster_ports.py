@@ -23,9 +23,10 @@ from typing import Sequence
 
 from autopilot.protocol.thruster_bus import CanConfig, load_output_config
 from config.loader import ConfigError
-from sitl.battery import Battery, BatteryConfig, thruster_current_a
+from sitl.battery import BatteryConfig
 from sitl.can_hub import SocketcandHub
 from sitl.esc_nodes import EscBus
+from sitl.power import PowerModule
 from sitl.thruster_board import SimThrusterBoard, open_pty
 
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
@@ -37,8 +38,13 @@ class HilPort:
 
     external = False
 
-    def __init__(self):
+    def __init__(self, thrusters=None, battery: BatteryConfig | None = None):
         self.dead: set[int] = set()
+        self.power = PowerModule(thrusters, battery) if thrusters is not None else None
+
+    def after_tick(self, now_s: float, dt_s: float) -> None:
+        if self.power is not None:
+            self.power.step(dt_s)
 
     def fds(self) -> list:
         return []
@@ -64,9 +70,8 @@ class _BusPort:
 
     def __init__(self, thrusters, battery: BatteryConfig | None = None):
         self.thrusters = thrusters                      # sitl.thrusters.ThrusterArray
-        self.battery = Battery(battery or BatteryConfig())
-        self._limits = [(t.curve.max_forward_n, t.curve.max_reverse_n)
-                        for t in thrusters.frame.thrusters]
+        self.power = PowerModule(thrusters, battery)
+        self.battery = self.power.battery
         self.unmatched = 0                              # ticks advanced without their command
         self.late_s: list[float] = []                   # echo -> command, per tick (wall)
 
@@ -87,14 +92,11 @@ class _BusPort:
                 select.select(self.fds(), [], [], 0.002)
 
     def currents_a(self) -> list[float]:
-        v = self.battery.voltage_v
-        return [thruster_current_a(f, fwd, rev, v)
-                for f, (fwd, rev) in zip(self.thrusters.thrust_n, self._limits)]
+        return self.power.currents_a()
 
     def after_tick(self, now_s: float, dt_s: float) -> None:
         """Draw the tick's current from the battery and send the feedback that is due."""
-        currents = self.currents_a()
-        self.battery.step(sum(currents), dt_s)
+        currents = self.power.step(dt_s)
         self.publish(now_s, self.thrusters.rpm, currents)
 
 
@@ -131,7 +133,7 @@ class CanPort(_BusPort):
         return [d * c for d, c in zip(self.config.direction, self.escs.outputs(now_s))]
 
     def publish(self, now_s: float, rpm: Sequence[float], currents: Sequence[float]) -> None:
-        self.escs.publish_status(now_s, rpm, currents, self.battery.voltage_v)
+        self.escs.publish_status(now_s, rpm, currents, self.power.voltage_v)
         self.hub.pump()
 
     def fail(self, thruster: int, kind: str | None) -> None:
@@ -163,7 +165,7 @@ class SerialPort(_BusPort):
         return self.board.commands(now_s)
 
     def publish(self, now_s: float, rpm: Sequence[float], currents: Sequence[float]) -> None:
-        self.board.publish_status(now_s, rpm, currents, self.battery.voltage_v)
+        self.board.publish_status(now_s, rpm, currents, self.power.voltage_v)
 
     def fail(self, thruster: int, kind: str | None) -> None:
         self.board.fail(thruster, kind)
@@ -179,7 +181,7 @@ def finite(commands) -> list[float]:
 # The registry by the outputs' type names (autopilot/outputs/__init__.py: OUTPUTS): each opener
 # takes the simulated thrusters, the scenario's battery and the command-line options.
 def _hil_port(thrusters, battery: BatteryConfig | None, options) -> HilPort:
-    return HilPort()
+    return HilPort(thrusters, battery)
 
 
 def _can_port(thrusters, battery: BatteryConfig | None, options) -> CanPort:

@@ -39,3 +39,46 @@ def test_sensor_link_silent_disarms_and_no_mission_resumes(tmp_path):
     assert np.abs(cmds[t < 4.0]).max() > 0.0, "the thrusters flew before the fault"
     assert np.all(cmds[t > 4.1] == 0.0), "thrust after the sensor loss: a mission resumed"
     assert "Traceback" not in run.stderr
+
+
+def test_battery_low_after_its_timer_reported_and_latched(tmp_path):
+    run = run_fault("battery_low", tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    r = row(run)
+    assert 10.0 <= r["detected_after_s"] <= 10.6, r            # BATT_LOW_TIMER, 10 Hz samples
+    msgs = run.tlog()
+    low = index_of(msgs, "Battery 1 is low")
+    assert msgs[low].severity == 2 and msgs[low].text.endswith("mAh")
+    assert sum(1 for m in msgs if m.get_type() == "STATUSTEXT"
+               and m.text.startswith("Battery")) == 1            # reported once, latched
+    beats = [(i, m) for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT"]
+    after = [m for i, m in beats if i > low]
+    assert after and all(m.system_status == MAV_STATE_CRITICAL for m in after[:-1])
+    assert all(m.base_mode & ARMED_BIT for m in after[:-1])       # BATT_FS_LOW_ACT 0: flies on
+    status = [(i, m) for i, m in enumerate(msgs) if m.get_type() == "SYS_STATUS"]
+    battery_bit = 1 << 25                                         # MAV_SYS_STATUS_SENSOR_BATTERY
+    early = [m for i, m in status if i < low]
+    assert early[0].voltage_battery > 15000                       # a full 4S pack
+    assert max(m.current_battery for m in early) > 0             # the thrusters' draw
+    assert all(m.onboard_control_sensors_health & battery_bit for m in early)
+    late = [m for i, m in status if i > low]
+    assert late and not late[0].onboard_control_sensors_health & battery_bit
+    assert late[0].voltage_battery < 10500 and 0 <= late[0].battery_remaining <= 100
+    batt = [m for m in msgs if m.get_type() == "BATTERY_STATUS"]
+    assert batt[-1].current_consumed > 0 and batt[-1].voltages[0] < 10500
+
+
+def test_leak_warns_while_wet_and_clears_when_dry(tmp_path):
+    from benchmarks.failsafes import sim_time_s
+    run = run_fault("leak", tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    assert 0.0 <= row(run)["detected_after_s"] <= 0.15          # read at 10 Hz
+    msgs = run.tlog()
+    wet = index_of(msgs, "Leak Detected")
+    assert msgs[wet].severity == 2
+    beats = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    during = [m for m in beats if 3.2 < sim_time_s(msgs, m) < 5.9]
+    assert during and all(m.system_status == MAV_STATE_CRITICAL for m in during)
+    assert all(m.base_mode & ARMED_BIT and m.custom_mode == 3 for m in during)   # AUTO flies on
+    dry = [m for m in beats if 6.3 < sim_time_s(msgs, m) < 9.9]
+    assert dry and all(m.system_status == 4 for m in dry)       # MAV_STATE_ACTIVE: cleared

@@ -197,3 +197,47 @@ def test_sensor_loss_disarms_reports_and_stays_disarmed_when_sensing_returns():
     assert evs[0].severity == 5
     v.update(4.1, est(), None)
     assert not v.armed and v.system_status == MAV_STATE_STANDBY and v.sensors_back(4.2) == []
+
+
+def test_battery_failsafe_timer_mah_actions_latched():
+    from autopilot.core.battery import BatterySettings
+    from autopilot.messages import PowerSample
+    low = PowerSample(10.0, 20.0, 100.0)
+    v = armed_vehicle(Mode.ALT_HOLD, battery=BatterySettings(low_action=3, crt_mah=500.0,
+                                                             crt_action=2))
+    assert v.update(1.0, est(), None, power=low) == []            # BATT_LOW_TIMER 10 s
+    assert v.update(10.9, est(), None, power=low) == []
+    evs = v.update(11.0, est(), None, power=low)
+    assert [str(e) for e in evs] == ["Battery 1 is low 10.00V used 100 mAh"]
+    assert evs[0].severity == 2 and v.mode is Mode.SURFACE and v.armed        # 3: surface
+    assert v.failsafes == {"battery"} and v.system_status == MAV_STATE_CRITICAL
+    ok = PowerSample(16.0, 1.0, 100.0)
+    assert v.update(12.0, est(), None, power=ok) == [] and v.failsafes == {"battery"}  # latched
+    evs = v.update(13.0, est(), None, power=PowerSample(16.0, 1.0, 17600.0))   # mAh: at once
+    assert [str(e) for e in evs] == ["Battery 1 is critical 16.00V used 17600 mAh"]
+    assert not v.armed                                                        # 2: disarm
+
+
+def test_battery_failsafe_only_while_armed_and_none_by_default():
+    from autopilot.messages import PowerSample
+    v = Vehicle()
+    for t in range(0, 30):
+        assert v.update(float(t), est(), None, power=PowerSample(9.0, 0.0, 0.0)) == []
+    v = armed_vehicle(Mode.MANUAL)
+    evs = [e for t in range(0, 12) for e in v.update(float(t), est(), None,
+                                                      power=PowerSample(9.0, 0.0, 0.0))]
+    assert [str(e) for e in evs] == ["Battery 1 is low 9.00V used 0 mAh"]
+    assert v.armed and v.mode is Mode.MANUAL                     # BATT_FS_LOW_ACT 0: none
+
+
+def test_leak_failsafe_as_ardusub():
+    v = armed_vehicle(Mode.ALT_HOLD, fs_leak_enable=2)
+    evs = v.update(1.0, est(), None, leak=True)
+    assert [(str(e), e.severity) for e in evs] == [("Leak Detected", 2)]
+    assert v.mode is Mode.SURFACE and v.failsafes == {"leak"}           # 2: surface
+    assert v.update(5.0, est(), None, leak=True) == []                  # every 20 s
+    assert [str(e) for e in v.update(21.0, est(), None, leak=True)] == ["Leak Detected"]
+    assert v.update(22.0, est(), None, leak=False) == [] and v.failsafes == frozenset()
+    w = armed_vehicle(Mode.ALT_HOLD)                                    # default 1: warn only
+    assert [str(e) for e in w.update(1.0, est(), None, leak=True)] == ["Leak Detected"]
+    assert w.mode is Mode.ALT_HOLD and w.system_status == MAV_STATE_CRITICAL

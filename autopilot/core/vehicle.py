@@ -37,12 +37,21 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from autopilot.messages import Estimate, Mode
+from autopilot.core.battery import (FS_BATT_DISARM, FS_BATT_SURFACE, BatteryMonitor,
+                                    BatterySettings)
+from autopilot.core.battery import text as battery_text
+from autopilot.messages import Estimate, Mode, PowerSample
 
 
 NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
 POSITION_CONTROL = NEEDS_POSITION
 DEPTH_CONTROL = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO, Mode.GUIDED))
+
+# FS_LEAK_ENABLE values (ArduSub/defines.h)
+FS_LEAK_DISABLED = 0
+FS_LEAK_WARN_ONLY = 1
+FS_LEAK_SURFACE = 2
+LEAK_WARN_PERIOD_S = 20.0         # ArduSub repeats "Leak Detected" every 20 s
 
 # FS_GCS_ENABLE values (ArduSub/defines.h)
 FS_GCS_DISABLED = 0
@@ -107,6 +116,8 @@ class VehicleSettings:
     fs_gcs_enable: int = FS_GCS_DISARM        # FS_GCS_ENABLE (ArduSub default: disarm)
     fs_gcs_timeout_s: float = 5.0             # FS_GCS_TIMEOUT (ArduSub FS_GCS_TIMEOUT_S)
     depth_max_m: float = 0.0                  # 0: no depth limit; else SURFACE beyond it
+    battery: BatterySettings = BatterySettings()   # BATT_* (autopilot/core/battery.py)
+    fs_leak_enable: int = FS_LEAK_WARN_ONLY   # FS_LEAK_ENABLE (ArduSub default: warn only)
 
     @classmethod
     def from_params(cls, get: Callable[[str], object]) -> "VehicleSettings":
@@ -130,7 +141,8 @@ class VehicleSettings:
             depth_max = max(0.0, -value("FENCE_ALT_MIN", 0.0))
         return cls(fs_gcs_enable=int(value("FS_GCS_ENABLE", d.fs_gcs_enable)),
                    fs_gcs_timeout_s=value("FS_GCS_TIMEOUT", d.fs_gcs_timeout_s),
-                   depth_max_m=depth_max)
+                   depth_max_m=depth_max, battery=BatterySettings.from_params(value),
+                   fs_leak_enable=int(value("FS_LEAK_ENABLE", d.fs_leak_enable)))
 
 
 class Vehicle:
@@ -148,6 +160,9 @@ class Vehicle:
         self.failsafe_position = False
         self.failsafe_depth = False
         self.failsafe_sensors = False
+        self.battery = BatteryMonitor()
+        self.failsafe_leak = False
+        self._leak_warned_s: float | None = None
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
         self.thrusters_out = ""        # e.g. "1 (front_right) silent": set by the ESC monitor
@@ -171,7 +186,9 @@ class Vehicle:
         return frozenset(name for name, on in (("gcs", self.failsafe_gcs),
                                               ("position", self.failsafe_position),
                                               ("depth", self.failsafe_depth),
-                                              ("sensors", self.failsafe_sensors)) if on)
+                                              ("sensors", self.failsafe_sensors),
+                                              ("battery", self.battery.level > 0),
+                                              ("leak", self.failsafe_leak)) if on)
 
     @property
     def custom_mode(self) -> int:
@@ -280,7 +297,8 @@ class Vehicle:
     # ------------------------------------------------------------------ the step
     def update(self, now_s: float, estimate: Estimate | None,
                gcs_heartbeat_age_s: float | None, mission_ended: bool = False,
-               surface_at_end: bool = False) -> list[Event]:
+               surface_at_end: bool = False, power: PowerSample | None = None,
+               leak: bool = False) -> list[Event]:
         """One step: record the estimate, run the failsafes, return the events to report.
 
         ``gcs_heartbeat_age_s``: seconds since the last GCS HEARTBEAT, None if none was ever
@@ -293,7 +311,39 @@ class Vehicle:
         self._position_check(now_s, events)
         self._depth_check(now_s, events)
         self._gcs_check(now_s, gcs_heartbeat_age_s, events)
+        self._battery_check(now_s, power, events)
+        self._leak_check(now_s, leak, events)
         return events
+
+    def _leak_check(self, now_s, wet, events) -> None:
+        """ArduSub failsafe_leak_check: dry (or FS_LEAK_ENABLE 0) clears; wet: "Leak Detected"
+        CRITICAL every 20 s, and once per leak SURFACE if FS_LEAK_ENABLE is 2 and armed."""
+        enable = self.settings.fs_leak_enable
+        if not wet or enable == FS_LEAK_DISABLED:
+            self.failsafe_leak = False
+            return
+        w = self._leak_warned_s
+        if w is None or now_s < w or now_s - w >= LEAK_WARN_PERIOD_S:
+            self._leak_warned_s = now_s
+            events.append(Event("Leak Detected", SEVERITY_CRITICAL))
+        if self.failsafe_leak:
+            return
+        self.failsafe_leak = True
+        if enable == FS_LEAK_SURFACE and self.armed:
+            self.set_mode(Mode.SURFACE, now_s)
+
+    def _battery_check(self, now_s, sample, events) -> None:
+        """BATT_* (autopilot/core/battery.py): a rising level is reported, then its action."""
+        s = self.settings.battery
+        level = self.battery.update(now_s, sample, self.armed, s)
+        if level is None:
+            return
+        events.append(Event(battery_text(level, sample), SEVERITY_CRITICAL))
+        action = s.crt_action if level == 2 else s.low_action
+        if action == FS_BATT_DISARM:
+            self.disarm(now_s)
+        elif action == FS_BATT_SURFACE:
+            self.set_mode(Mode.SURFACE, now_s)
 
     def _hold_mode(self) -> Mode:
         return Mode.POSHOLD if self._position_ok() else Mode.ALT_HOLD

@@ -24,7 +24,7 @@ from autopilot.core.vehicle import SEVERITY_INFO, SEVERITY_WARNING, Vehicle, Veh
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
-from autopilot.messages import Estimate, Mode, ThrusterReport
+from autopilot.messages import Estimate, LeakSample, Mode, PowerSample, ThrusterReport
 from autopilot.thruster_health import ThrusterHealth
 
 CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
@@ -105,6 +105,8 @@ class VehicleCore:
         self._restart_mission = False
         self._was_armed = False
         self._pending: list = []               # events from calls between ticks
+        self.power: PowerSample | None = None  # the power module's last sample (the runtime's)
+        self.leak = False                      # the leak detector's last reading
 
     # ------------------------------------------------------------------ each control tick
     def step(self, t: float, est: Estimate, reports: list[ThrusterReport] | None,
@@ -113,7 +115,8 @@ class VehicleCore:
         then the reference for this tick."""
         events, self._pending = self._pending, []
         ended, surface = self._mission_progress(t, events)
-        for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface):
+        for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
+                                      self.leak):
             events.append(Text(str(ev), getattr(ev, "severity", SEVERITY_WARNING)))
         self._sync_mode(t, est, events)
         if self.start_pending:
@@ -188,6 +191,13 @@ class VehicleCore:
                 f"{i + 1} ({names[i]}) {state}" for i, state in enumerate(self.health.states)
                 if state != "ok")
         return reset
+
+    def board_sample(self, sample: PowerSample | LeakSample) -> None:
+        """The sensor board's power module and leak detector, for the next tick's failsafes."""
+        if isinstance(sample, LeakSample):
+            self.leak = bool(sample.wet)
+        else:
+            self.power = sample
 
     def sensor_link(self, t: float, up: bool) -> list:
         """The runtime's word on the sensor link (silent or lost, then ticking again): the

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from autopilot.core.battery import remaining_pct
 from autopilot.core.vehicle import SEVERITY_INFO
 from autopilot.core.vehicle_core import CurrentItem, GroundInput, ItemReached, Text, VehicleCore
 from autopilot.guidance.modes import PilotInput
@@ -18,8 +19,8 @@ from autopilot.mavlink.gcs_filter import GcsFilter
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.mission import MissionProtocol
 from autopilot.mavlink.params import ParamProtocol
-from autopilot.mavlink.telemetry import (HEARTBEAT, GcsHeartbeatMonitor, NavOutput, Snapshot,
-                                         Telemetry)
+from autopilot.mavlink.telemetry import (HEARTBEAT, GcsHeartbeatMonitor, NavOutput, SensorStatus,
+                                         Snapshot, Telemetry)
 
 
 class GcsSurface:
@@ -133,7 +134,7 @@ class GcsSurface:
                         motors_healthy=not saturated, escs=escs,
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
-                        battery_voltage_v=_battery_voltage(escs))
+                        **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 
     def heartbeat(self, t: float):
@@ -161,3 +162,16 @@ def _battery_voltage(escs) -> float | None:
     """The supply voltage the ESCs measure (the highest: a silent ESC reports nothing)."""
     volts = [r.voltage_v for r in escs or () if r.last_seen_s is not None and r.voltage_v > 0]
     return max(volts) if volts else None
+
+
+def _power_fields(core, escs) -> dict:
+    """The snapshot's battery: the power module's sample when there is one (SYS_STATUS voltage,
+    current, remaining, the battery health bit), else the ESCs' supply voltage."""
+    p = core.power
+    if p is None:
+        return {"battery_voltage_v": _battery_voltage(escs)}
+    v = core.vehicle
+    return {"battery_voltage_v": p.voltage_v, "battery_current_a": p.current_a,
+            "battery_consumed_mah": p.consumed_mah,
+            "battery_remaining_pct": remaining_pct(p, v.settings.battery.capacity_mah),
+            "sensors": SensorStatus(battery=v.battery.level == 0)}

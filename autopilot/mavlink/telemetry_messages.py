@@ -83,6 +83,7 @@ class SensorStatus:
     mag: bool | None = True
     pressure: bool | None = True
     gps: bool | None = None          # the horizontal position fix (GPS at the surface, USBL)
+    battery: bool | None = None      # the power module: healthy unless a battery failsafe
 
 
 @dataclass
@@ -117,6 +118,9 @@ class Snapshot:
     throttle_pct: float | None = None          # VFR_HUD throttle; else peak |command|
     load: float = 0.0                          # main-loop load, 0..1 (SYS_STATUS.load)
     battery_voltage_v: float | None = None
+    battery_current_a: float | None = None     # the power module's (SYS_STATUS, BATTERY_STATUS)
+    battery_consumed_mah: float | None = None
+    battery_remaining_pct: int = -1
     escs: Sequence[ThrusterReport] | None = None   # ESC k = escs[k]; None: no ESC feedback
     esc_healthy: Sequence[bool] | None = None  # ThrusterHealth.healthy; a False clears the
                                                # SYS_STATUS motor-outputs health
@@ -260,7 +264,8 @@ class MessageBuilder:
                         (mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL, sen.accel),
                         (mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG, sen.mag),
                         (mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, sen.pressure),
-                        (mavlink.MAV_SYS_STATUS_SENSOR_GPS, sen.gps)):
+                        (mavlink.MAV_SYS_STATUS_SENSOR_GPS, sen.gps),
+                        (mavlink.MAV_SYS_STATUS_SENSOR_BATTERY, sen.battery)):
             if st is not None:
                 present |= bit
                 enabled |= bit
@@ -296,7 +301,8 @@ class MessageBuilder:
         volt = (_i(snap.battery_voltage_v * 1e3, 0, 65534, 65535)
                 if snap.battery_voltage_v is not None else 65535)
         return self.mav.sys_status_encode(present, enabled, health, _i(snap.load * 1000, 0, 1000),
-                                          volt, -1, -1, 0, 0, 0, 0, 0, 0)
+                                          volt, _current_ca(snap), snap.battery_remaining_pct,
+                                          0, 0, 0, 0, 0, 0)
 
     def _scaled_pressure(self, snap):
         p = snap.pressure_pa
@@ -352,9 +358,12 @@ class MessageBuilder:
         volts = [65535] * 10                                     # UINT16_MAX: unknown
         if snap.battery_voltage_v is not None:
             volts[0] = _i(snap.battery_voltage_v * 1e3, 0, 65534, 65535)
+        consumed = (-1 if snap.battery_consumed_mah is None
+                    else _i(snap.battery_consumed_mah, 0, 2**31 - 1, -1))
         return self.mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_UNKNOWN,
                                               mavlink.MAV_BATTERY_TYPE_UNKNOWN, 32767, volts,
-                                              -1, -1, -1, -1)
+                                              _current_ca(snap), consumed, -1,
+                                              snap.battery_remaining_pct)
 
     @staticmethod
     def _time_us(snap: Snapshot) -> int:
@@ -402,3 +411,9 @@ class MessageBuilder:
         HOME_POSITION: _home_position, NAMED_VALUE_FLOAT: _current, BATTERY_STATUS: _battery,
         EXTENDED_SYS_STATE: _extended_sys_state, ESC_STATUS: _esc_status, ESC_INFO: _esc_info,
     }
+
+
+def _current_ca(snap: Snapshot) -> int:
+    """The power module's current in cA; -1 unknown."""
+    a = snap.battery_current_a
+    return -1 if a is None else _i(a * 100.0, -32767, 32767, -1)

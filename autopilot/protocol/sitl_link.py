@@ -24,7 +24,7 @@ import math
 from autopilot.geodesy import HomeFrame
 from autopilot.hydrostatics import depth_from_pressure
 from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
-                                PressureSample)
+                                LeakSample, PowerSample, PressureSample)
 from autopilot.model import finite
 from autopilot.protocol.mavlink_dialect import mavlink
 
@@ -94,6 +94,23 @@ class SensorEncoder:
         msg = self.mav.hil_sensor_encode(int(round(imu.time_s * 1e6)), ax, ay, az, gx, gy, gz,
                                          mx, my, mz, abs_hpa, 0.0, -depth_m, temperature_c,
                                          bits, 0)
+        return msg.pack(self.mav)
+
+    def power(self, sample: PowerSample) -> bytes:
+        """The power module as BATTERY_STATUS: voltages[0] mV, current cA, consumed mAh."""
+        volts = [65535] * 10
+        volts[0] = int(min(65534, max(0, round(sample.voltage_v * 1e3))))
+        cur = int(min(32767, max(-32767, round(sample.current_a * 100.0))))
+        msg = self.mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL,
+                                             mavlink.MAV_BATTERY_TYPE_LION, 32767, volts, cur,
+                                             int(min(2**31 - 1, max(0, sample.consumed_mah))),
+                                             -1, -1)
+        return msg.pack(self.mav)
+
+    def leak(self, wet: bool, time_s: float) -> bytes:
+        """The leak detector as NAMED_VALUE_INT "LEAK": 1 wet, 0 dry."""
+        msg = self.mav.named_value_int_encode(int(round(time_s * 1e3)) & 0xFFFFFFFF, b"LEAK",
+                                              1 if wet else 0)
         return msg.pack(self.mav)
 
     def position(self, fix: PositionFix, depth_m: float) -> bytes:
@@ -221,4 +238,14 @@ class SensorDecoder:
             return self.hil_gps(m)
         if kind == "ODOMETRY":
             return self.odometry(m)
+        if kind == "BATTERY_STATUS":
+            return self.battery_status(m)
+        if kind == "NAMED_VALUE_INT" and m.name == "LEAK":
+            return [LeakSample(m.value != 0)]
         return []
+
+    def battery_status(self, m) -> list:
+        if m.voltages[0] == 65535:
+            return self._reject()
+        current = m.current_battery / 100.0 if m.current_battery != -1 else 0.0
+        return [PowerSample(m.voltages[0] / 1e3, current, float(max(0, m.current_consumed)))]

@@ -1,0 +1,36 @@
+# The helix scenario (config/scenarios/helix.yaml), 20 s, with a fault:
+# The paper's helix flown for real: realistic IMU, depth and DVL noise, the vectored6 thrusters
+# (limits, deadband, 0.1 s lag), control at 200 Hz, a 1 m/s current along +x from the start,
+# tau_d of Eq. 39, and an acoustic (USBL) position fix at depth, 5 Hz, 0.05 m: the paper
+# assumes a position fix.
+vehicle: lingrui
+gains: sitl
+controller: OSMC
+control_rate_hz: 200
+dt_s: 0.001
+duration_s: 20.0
+seed: 11
+reference: helix
+initial:
+  eta: [0.2, 0.8, 0.0, 0.0]
+  nu_r: [0.0, 0.0, 0.0, 0.0]
+current:
+  speed_mps: 1.0
+  direction_deg: 0.0
+  gauss_markov: {mu: 1.0, psd: 1.0e-5}
+disturbance:
+  amplitude: [10.0, 10.0, 10.0, 10.0]
+  omega_radps: 0.2
+frame: vectored6
+sensors: realistic
+sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
+# issue 11, the battery failsafe: a cell fails at t = 2 s (the 4S pack drops by 7 V, to under 9.8 V
+# under the helix's draw), below BATT_LOW_VOLT 10.5 V. Expected
+# (tests/test_failsafe_scenarios.py): "Battery 1 is low ...V used ... mAh" (CRITICAL) once the
+# voltage has stayed low for BATT_LOW_TIMER 10 s, so at t = 12-12.5 s; with BATT_FS_LOW_ACT 0
+# (the default) the vehicle flies on, HEARTBEAT system_status CRITICAL, SYS_STATUS battery
+# unhealthy, latched to the end.
+faults:
+  - {kind: battery_sag, at_s: 2.0, volts: 7.0}
