@@ -68,6 +68,15 @@ class PowerSample:
 
 
 @dataclass(slots=True)
+class EnclosureSample:
+    """Inside the electronics housing (the sensor board's barometer; the SITL's
+    SCALED_PRESSURE): for FS_TEMP_* and FS_PRESS_*."""
+
+    pressure_pa: float
+    temperature_c: float
+
+
+@dataclass(slots=True)
 class LeakSample:
     """The leak detector (the sensor board's probes; the SITL's NAMED_VALUE_INT "LEAK")."""
 

@@ -22,8 +22,8 @@ from autopilot.allocation import Allocator
 from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
-from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
-                                LeakSample, PowerSample)
+from autopilot.messages import (DepthSample, DvlVelocity, EnclosureSample, ImuSample,
+                                LeakSample, PositionFix, PowerSample)
 from autopilot.protocol.transport import wait_readable
 from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
 from autopilot.mavlink.surface import GcsSurface
@@ -146,7 +146,7 @@ class Runtime:
         for sample in self.decoder.decode(msg):
             if isinstance(sample, ImuSample):
                 imu = sample
-            elif isinstance(sample, (PowerSample, LeakSample)):
+            elif isinstance(sample, (PowerSample, LeakSample, EnclosureSample)):
                 self.core.board_sample(sample)   # power module, leak: the core's failsafes
             else:
                 self.pending.append(sample)   # the pressure inside HIL_SENSOR too: before the tick

@@ -26,6 +26,9 @@ import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
 import numpy as np
 from pymavlink import mavutil  # noqa: E402
 
+from autopilot.core.parameters import PERSIST_FORMAT, PERSIST_VERSION  # noqa: E402
+from sitl.scenario import load_scenario  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -39,6 +42,7 @@ class Failsafe:
     cleared_by: str
     fault_at_s: float | None       # simulated time of the fault; None: a wall-time fault, its
                                    # delay from the autopilot's "(<s> s since a tick)"
+    params: tuple = ()             # (name, value) set before the run (its --state)
 
 
 FAILSAFES = {
@@ -59,6 +63,16 @@ FAILSAFES = {
         "faults: leak at 3 s for 3 s (NAMED_VALUE_INT LEAK on the lockstep link)",
         "Leak Detected", "FS_LEAK_ENABLE 1: warn (CRITICAL text every 20 s, system_status "
         "CRITICAL); 2: SURFACE", "dry again: cleared at once (system_status ACTIVE)", 3.0),
+    "over_temperature": Failsafe(
+        "FS_TEMP_ENABLE 1 (default 0), FS_TEMP_MAX 62", "faults: over_temperature 70 C at 3 s",
+        "Internal temperature critical!", "warn only (WARNING text every 30 s, system_status "
+        "CRITICAL)", "a reading below FS_TEMP_MAX: cleared at once", 3.0,
+        (("FS_TEMP_ENABLE", 1),)),
+    "over_pressure": Failsafe(
+        "FS_PRESS_ENABLE 1 (default 0), FS_PRESS_MAX 105000",
+        "faults: over_pressure 110000 Pa at 3 s", "Internal pressure critical!",
+        "warn only (WARNING text every 30 s, system_status CRITICAL)",
+        "a reading below FS_PRESS_MAX: cleared at once", 3.0, (("FS_PRESS_ENABLE", 1),)),
 }
 
 
@@ -94,7 +108,7 @@ def run_fault(name: str, log_dir: Path, timeout_s: float = 150.0) -> FaultRun:
     """``rov-sitl --scenario faults/<name> --json --log log_dir`` to completion, its stderr
     lines timed as they arrive. The process group is killed on the way out."""
     cmd = [sys.executable, "-m", "sitl.launcher", "--scenario", f"faults/{name}", "--json",
-           "--log", str(log_dir)]
+           "--log", str(log_dir), "--state", str(_state(name, log_dir))]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     run = FaultRun(name, -1, {}, log_dir)
@@ -107,6 +121,17 @@ def run_fault(name: str, log_dir: Path, timeout_s: float = 150.0) -> FaultRun:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     return run
+
+
+def _state(name: str, log_dir: Path) -> Path:
+    """A --state folder holding the failsafe's parameters (as a GCS would have set them)."""
+    state = log_dir.parent / f"{log_dir.name}-state"
+    state.mkdir(parents=True, exist_ok=True)
+    gains = load_scenario(f"faults/{name}").gains
+    (state / f"params-{gains}.json").write_text(json.dumps(
+        {"format": PERSIST_FORMAT, "version": PERSIST_VERSION,
+         "params": dict(FAILSAFES[name].params)}))
+    return state
 
 
 def sim_time_s(msgs: list, msg) -> float:

@@ -115,6 +115,32 @@ settings:
     min: 0
     max: 2
     description: "Action on a leak (ArduSub values): 0 Disabled, 1 Warn only, 2 Enter surface mode"
+  FS_TEMP_ENABLE:
+    type: INT32
+    default: 0         # ArduSub's default (disabled)
+    min: 0
+    max: 1
+    description: "Internal temperature failsafe: 0 Disabled, 1 Warn only"
+  FS_TEMP_MAX:
+    type: REAL32
+    default: 62.0      # ArduSub's default
+    min: 0.0
+    max: 100.0
+    units: degC
+    description: Internal temperature above which (for 2 s) the temperature failsafe triggers
+  FS_PRESS_ENABLE:
+    type: INT32
+    default: 0         # ArduSub's default (disabled)
+    min: 0
+    max: 1
+    description: "Internal pressure failsafe: 0 Disabled, 1 Warn only"
+  FS_PRESS_MAX:
+    type: REAL32
+    default: 105000.0  # ArduSub's default
+    min: 0.0
+    max: 200000.0
+    units: Pa
+    description: Internal pressure above which (for 2 s) the pressure failsafe triggers
   # The battery failsafe (issue 11; AP_BattMonitor's names, autopilot/core/battery.py), on the
   # power module's BATTERY_STATUS. 0 disables a threshold, as in ArduPilot.
   BATT_CAPACITY:

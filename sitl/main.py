@@ -25,11 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.messages import EnclosureSample
 from autopilot.model import load_frame, load_vehicle
 from sitl.environment import OceanCurrent
 from sitl.link import LockstepServer
 from sitl.plant import Plant
-from sitl.scenario import Scenario, load_scenario, merged, steps_per_tick
+from sitl.scenario import (HOUSING_C, HOUSING_PA, Scenario, load_scenario, merged,
+                           steps_per_tick)
 from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
@@ -131,6 +133,7 @@ class Lockstep:
         self.faults = list(world.scenario.thruster_faults)
         self.scenario_faults = list(world.scenario.faults)
         self.wet_until = -math.inf                 # the leak detector reads wet before this
+        self.enclosure = EnclosureSample(HOUSING_PA, HOUSING_C)   # the electronics housing
         self.round_trip_s: list[float] = []      # bundle sent -> the tick's command in hand
         self.wrong_echoes = 0
         self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
@@ -239,6 +242,8 @@ class Lockstep:
             f = self.scenario_faults.pop(0)
             if f.kind == "sensor_link_silent":
                 self._sensor_silence(t, f.for_s)
+            elif f.kind in ("over_temperature", "over_pressure"):
+                self._enclosure_fault(t, f)
             elif f.kind == "leak":
                 self.wet_until = t + f.for_s if f.for_s > 0 else math.inf
                 log(f"t = {t:.3f} s: leak ({f.for_s:g} s)")
@@ -246,9 +251,19 @@ class Lockstep:
                 self.port.power.sag_v += f.volts
                 log(f"t = {t:.3f} s: battery sags by {f.volts:g} V")
 
+    def _enclosure_fault(self, t: float, f) -> None:
+        e = self.enclosure
+        if f.kind == "over_temperature":
+            self.enclosure = EnclosureSample(e.pressure_pa, f.celsius)
+        else:
+            self.enclosure = EnclosureSample(f.pascal, e.temperature_c)
+        log(f"t = {t:.3f} s: housing at {self.enclosure.temperature_c:g} C, "
+            f"{self.enclosure.pressure_pa:g} Pa")
+
     def _board_status(self, t: float) -> bytes:
-        """The sensor board's power module and leak detector (docs/sitl_protocol.md)."""
-        out = self.enc.leak(t < self.wet_until, t)
+        """The sensor board's power module, leak detector and housing barometer
+        (docs/sitl_protocol.md)."""
+        out = self.enc.leak(t < self.wet_until, t) + self.enc.enclosure(self.enclosure, t)
         if getattr(self.port, "power", None) is not None:
             out = self.enc.power(self.port.power.sample()) + out
         return out

@@ -94,22 +94,32 @@ def _faults(cfg: Section) -> tuple[ThrusterFault, ...]:
 # seconds: the autopilot's loop runs on the sensor ticks, so its silence is wall time).
 # ``battery_sag``: the pack's voltage drops by ``volts`` from then on (a failed cell).
 # ``leak``: the leak detector reads wet, for ``for_s`` simulated s (0: to the end).
-SCENARIO_FAULT_KINDS = ("sensor_link_silent", "battery_sag", "leak")
+# ``over_temperature`` (``celsius``) / ``over_pressure`` (``pascal``): the electronics housing
+# reads that from then on (its normal: 30 deg C, 101325 Pa).
+HOUSING_C, HOUSING_PA = 30.0, 101325.0
+SCENARIO_FAULT_KINDS = ("sensor_link_silent", "battery_sag", "leak", "over_temperature",
+                        "over_pressure")
 
 
 @dataclass(frozen=True)
 class Fault:
+    """One entry of ``faults:``: its kind, when, and the value its kind reads."""
+
     kind: str
     at_s: float
-    for_s: float = 0.0
-    volts: float = 0.0
+    for_s: float = 0.0                 # sensor_link_silent (wall s), leak (simulated s)
+    volts: float = 0.0                 # battery_sag
+    celsius: float = HOUSING_C         # over_temperature
+    pascal: float = HOUSING_PA         # over_pressure
 
 
 def _scenario_faults(cfg: Section) -> tuple[Fault, ...]:
     out = [Fault(sec.string("kind", choices=SCENARIO_FAULT_KINDS),
                  sec.number("at_s", minimum=0.0), sec.number("for_s", 0.0, minimum=0.0),
-                 sec.number("volts", 0.0, minimum=0.0, maximum=100.0))
-           for sec in cfg.mappings("faults", "{kind, at_s, for_s, volts}")]
+                 sec.number("volts", 0.0, minimum=0.0, maximum=100.0),
+                 sec.number("celsius", HOUSING_C, minimum=-40.0, maximum=200.0),
+                 sec.number("pascal", HOUSING_PA, minimum=0.0, maximum=1.0e6))
+           for sec in cfg.mappings("faults", "{kind, at_s, for_s, volts, celsius, pascal}")]
     return tuple(sorted(out, key=lambda f: f.at_s))
 # ---------------------------------------------------------------- end of the faults block
 

@@ -4,6 +4,7 @@ the texts and their severities, the HEARTBEAT, the thrusters, and when it happen
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from benchmarks.failsafes import row, run_fault
 
@@ -82,3 +83,21 @@ def test_leak_warns_while_wet_and_clears_when_dry(tmp_path):
     assert all(m.base_mode & ARMED_BIT and m.custom_mode == 3 for m in during)   # AUTO flies on
     dry = [m for m in beats if 6.3 < sim_time_s(msgs, m) < 9.9]
     assert dry and all(m.system_status == 4 for m in dry)       # MAV_STATE_ACTIVE: cleared
+
+
+@pytest.mark.parametrize("name, text", [("over_temperature", "Internal temperature critical!"),
+                                        ("over_pressure", "Internal pressure critical!")])
+def test_enclosure_failsafe_after_2_s_warns_and_flies_on(tmp_path, name, text):
+    from benchmarks.failsafes import sim_time_s
+    run = run_fault(name, tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    assert 2.0 <= row(run)["detected_after_s"] <= 2.15, row(run)    # 2 s above, 10 Hz reading
+    msgs = run.tlog()
+    hit = index_of(msgs, text)
+    assert msgs[hit].severity == 4                                  # MAV_SEVERITY_WARNING
+    beats = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    before = [m for m in beats if 1.0 < sim_time_s(msgs, m) < 4.9]
+    assert before and all(m.system_status == 4 for m in before)     # ACTIVE until 2 s above
+    after = [m for m in beats if 5.3 < sim_time_s(msgs, m) < 9.9]
+    assert after and all(m.system_status == MAV_STATE_CRITICAL and m.base_mode & ARMED_BIT
+                         for m in after)

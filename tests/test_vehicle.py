@@ -241,3 +241,20 @@ def test_leak_failsafe_as_ardusub():
     w = armed_vehicle(Mode.ALT_HOLD)                                    # default 1: warn only
     assert [str(e) for e in w.update(1.0, est(), None, leak=True)] == ["Leak Detected"]
     assert w.mode is Mode.ALT_HOLD and w.system_status == MAV_STATE_CRITICAL
+
+
+def test_enclosure_failsafes_after_2_s_warn_only():
+    from autopilot.messages import EnclosureSample
+    v = armed_vehicle(Mode.MANUAL, fs_temp_enable=1, fs_press_enable=1)
+    hot = EnclosureSample(101325.0, 70.0)
+    assert v.update(1.0, est(), None, enclosure=hot) == [] and not v.failsafes
+    evs = v.update(3.0, est(), None, enclosure=hot)
+    assert [(str(e), e.severity) for e in evs] == [("Internal temperature critical!", 4)]
+    assert v.failsafes == {"temperature"} and v.armed
+    assert v.update(4.0, est(), None, enclosure=hot) == []            # every 30 s
+    assert v.update(5.0, est(), None, enclosure=EnclosureSample(101325.0, 30.0)) == []
+    assert not v.failsafes                                             # cleared at once
+    w = armed_vehicle(Mode.MANUAL)                                     # ArduSub: disabled
+    assert w.update(9.0, est(), None, enclosure=EnclosureSample(2e5, 99.0)) == []
+    assert w.update(19.0, est(), None, enclosure=EnclosureSample(2e5, 99.0)) == []
+    assert not w.failsafes

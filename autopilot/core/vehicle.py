@@ -40,7 +40,8 @@ from typing import Callable
 from autopilot.core.battery import (FS_BATT_DISARM, FS_BATT_SURFACE, BatteryMonitor,
                                     BatterySettings)
 from autopilot.core.battery import text as battery_text
-from autopilot.messages import Estimate, Mode, PowerSample
+from autopilot.core.enclosure import OverLimit
+from autopilot.messages import EnclosureSample, Estimate, Mode, PowerSample
 
 
 NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
@@ -118,6 +119,10 @@ class VehicleSettings:
     depth_max_m: float = 0.0                  # 0: no depth limit; else SURFACE beyond it
     battery: BatterySettings = BatterySettings()   # BATT_* (autopilot/core/battery.py)
     fs_leak_enable: int = FS_LEAK_WARN_ONLY   # FS_LEAK_ENABLE (ArduSub default: warn only)
+    fs_temp_enable: int = 0                   # FS_TEMP_ENABLE (0 disabled, 1 warn only)
+    fs_temp_max_c: float = 62.0               # FS_TEMP_MAX
+    fs_press_enable: int = 0                  # FS_PRESS_ENABLE (0 disabled, 1 warn only)
+    fs_press_max_pa: float = 105000.0         # FS_PRESS_MAX
 
     @classmethod
     def from_params(cls, get: Callable[[str], object]) -> "VehicleSettings":
@@ -142,7 +147,11 @@ class VehicleSettings:
         return cls(fs_gcs_enable=int(value("FS_GCS_ENABLE", d.fs_gcs_enable)),
                    fs_gcs_timeout_s=value("FS_GCS_TIMEOUT", d.fs_gcs_timeout_s),
                    depth_max_m=depth_max, battery=BatterySettings.from_params(value),
-                   fs_leak_enable=int(value("FS_LEAK_ENABLE", d.fs_leak_enable)))
+                   fs_leak_enable=int(value("FS_LEAK_ENABLE", d.fs_leak_enable)),
+                   fs_temp_enable=int(value("FS_TEMP_ENABLE", d.fs_temp_enable)),
+                   fs_temp_max_c=value("FS_TEMP_MAX", d.fs_temp_max_c),
+                   fs_press_enable=int(value("FS_PRESS_ENABLE", d.fs_press_enable)),
+                   fs_press_max_pa=value("FS_PRESS_MAX", d.fs_press_max_pa))
 
 
 class Vehicle:
@@ -163,6 +172,8 @@ class Vehicle:
         self.battery = BatteryMonitor()
         self.failsafe_leak = False
         self._leak_warned_s: float | None = None
+        self.internal_temperature = OverLimit("Internal temperature critical!")
+        self.internal_pressure = OverLimit("Internal pressure critical!")
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
         self.thrusters_out = ""        # e.g. "1 (front_right) silent": set by the ESC monitor
@@ -188,7 +199,10 @@ class Vehicle:
                                               ("depth", self.failsafe_depth),
                                               ("sensors", self.failsafe_sensors),
                                               ("battery", self.battery.level > 0),
-                                              ("leak", self.failsafe_leak)) if on)
+                                              ("leak", self.failsafe_leak),
+                                              ("temperature", self.internal_temperature.active),
+                                              ("pressure", self.internal_pressure.active))
+                         if on)
 
     @property
     def custom_mode(self) -> int:
@@ -298,7 +312,7 @@ class Vehicle:
     def update(self, now_s: float, estimate: Estimate | None,
                gcs_heartbeat_age_s: float | None, mission_ended: bool = False,
                surface_at_end: bool = False, power: PowerSample | None = None,
-               leak: bool = False) -> list[Event]:
+               leak: bool = False, enclosure: EnclosureSample | None = None) -> list[Event]:
         """One step: record the estimate, run the failsafes, return the events to report.
 
         ``gcs_heartbeat_age_s``: seconds since the last GCS HEARTBEAT, None if none was ever
@@ -313,7 +327,20 @@ class Vehicle:
         self._gcs_check(now_s, gcs_heartbeat_age_s, events)
         self._battery_check(now_s, power, events)
         self._leak_check(now_s, leak, events)
+        self._enclosure_check(now_s, enclosure, events)
         return events
+
+    def _enclosure_check(self, now_s, sample, events) -> None:
+        """FS_TEMP_* / FS_PRESS_* (autopilot/core/enclosure.py): warn only, as ArduSub."""
+        s = self.settings
+        temp = sample.temperature_c if sample is not None else None
+        press = sample.pressure_pa if sample is not None else None
+        for check, value, limit, on in (
+                (self.internal_temperature, temp, s.fs_temp_max_c, s.fs_temp_enable == 1),
+                (self.internal_pressure, press, s.fs_press_max_pa, s.fs_press_enable == 1)):
+            text = check.update(now_s, value, limit, on)
+            if text:
+                events.append(Event(text, SEVERITY_WARNING))
 
     def _leak_check(self, now_s, wet, events) -> None:
         """ArduSub failsafe_leak_check: dry (or FS_LEAK_ENABLE 0) clears; wet: "Leak Detected"

@@ -24,7 +24,7 @@ from autopilot.core.vehicle import SEVERITY_INFO, SEVERITY_WARNING, Vehicle, Veh
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
-from autopilot.messages import Estimate, LeakSample, Mode, PowerSample, ThrusterReport
+from autopilot.messages import EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
 from autopilot.thruster_health import ThrusterHealth
 
 CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
@@ -107,6 +107,7 @@ class VehicleCore:
         self._pending: list = []               # events from calls between ticks
         self.power: PowerSample | None = None  # the power module's last sample (the runtime's)
         self.leak = False                      # the leak detector's last reading
+        self.enclosure: EnclosureSample | None = None
 
     # ------------------------------------------------------------------ each control tick
     def step(self, t: float, est: Estimate, reports: list[ThrusterReport] | None,
@@ -116,7 +117,7 @@ class VehicleCore:
         events, self._pending = self._pending, []
         ended, surface = self._mission_progress(t, events)
         for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
-                                      self.leak):
+                                      self.leak, self.enclosure):
             events.append(Text(str(ev), getattr(ev, "severity", SEVERITY_WARNING)))
         self._sync_mode(t, est, events)
         if self.start_pending:
@@ -192,10 +193,12 @@ class VehicleCore:
                 if state != "ok")
         return reset
 
-    def board_sample(self, sample: PowerSample | LeakSample) -> None:
+    def board_sample(self, sample: PowerSample | LeakSample | EnclosureSample) -> None:
         """The sensor board's power module and leak detector, for the next tick's failsafes."""
         if isinstance(sample, LeakSample):
             self.leak = bool(sample.wet)
+        elif isinstance(sample, EnclosureSample):
+            self.enclosure = sample
         else:
             self.power = sample
 

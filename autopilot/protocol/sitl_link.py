@@ -24,7 +24,7 @@ import math
 from autopilot.geodesy import HomeFrame
 from autopilot.hydrostatics import depth_from_pressure
 from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
-                                LeakSample, PowerSample, PressureSample)
+                                EnclosureSample, LeakSample, PowerSample, PressureSample)
 from autopilot.model import finite
 from autopilot.protocol.mavlink_dialect import mavlink
 
@@ -111,6 +111,13 @@ class SensorEncoder:
         """The leak detector as NAMED_VALUE_INT "LEAK": 1 wet, 0 dry."""
         msg = self.mav.named_value_int_encode(int(round(time_s * 1e3)) & 0xFFFFFFFF, b"LEAK",
                                               1 if wet else 0)
+        return msg.pack(self.mav)
+
+    def enclosure(self, sample: EnclosureSample, time_s: float) -> bytes:
+        """The housing's barometer as SCALED_PRESSURE (hPa, cdegC)."""
+        msg = self.mav.scaled_pressure_encode(
+            int(round(time_s * 1e3)) & 0xFFFFFFFF, sample.pressure_pa / 100.0, 0.0,
+            int(min(32767, max(-32767, round(sample.temperature_c * 100.0)))))
         return msg.pack(self.mav)
 
     def position(self, fix: PositionFix, depth_m: float) -> bytes:
@@ -240,6 +247,10 @@ class SensorDecoder:
             return self.odometry(m)
         if kind == "BATTERY_STATUS":
             return self.battery_status(m)
+        if kind == "SCALED_PRESSURE":
+            if not finite(m.press_abs):
+                return self._reject()
+            return [EnclosureSample(m.press_abs * 100.0, m.temperature / 100.0)]
         if kind == "NAMED_VALUE_INT" and m.name == "LEAK":
             return [LeakSample(m.value != 0)]
         return []
