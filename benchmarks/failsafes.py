@@ -52,12 +52,12 @@ FAILSAFES = {
         "Sensor data lost", "disarm (CRITICAL text, system_status CRITICAL)",
         "ticks again: NOTICE text, failsafe cleared, stays disarmed until the pilot arms", None),
     "battery_low": Failsafe(
-        "BATT_LOW_VOLT 10.5, BATT_LOW_TIMER 10, BATT_FS_LOW_ACT 0 (also BATT_CRT_VOLT, "
-        "BATT_LOW_MAH, BATT_CRT_MAH, BATT_CAPACITY, BATT_FS_CRT_ACT)",
+        "BATT_LOW_VOLT 10.5, BATT_LOW_TIMER 10, BATT_FS_LOW_ACT 3 (default 0; also "
+        "BATT_CRT_VOLT, BATT_LOW_MAH, BATT_CRT_MAH, BATT_CAPACITY, BATT_FS_CRT_ACT)",
         "faults: battery_sag 7 V at 2 s (a failed cell)",
-        "Battery 1 is low", "BATT_FS_LOW_ACT: 0 none (here), 2 disarm, 3 SURFACE; CRITICAL text, "
-        "system_status CRITICAL, SYS_STATUS battery unhealthy",
-        "latched until restart (ArduPilot)", 2.0),
+        "Battery 1 is low", "BATT_FS_LOW_ACT 3: SURFACE (0 none, 1 warn, 2 disarm); CRITICAL "
+        "text, system_status CRITICAL, SYS_STATUS battery unhealthy",
+        "latched until restart (ArduPilot)", 2.0, (("BATT_FS_LOW_ACT", 3),)),
     "leak": Failsafe(
         "FS_LEAK_ENABLE 1 (0 disabled, 1 warn only, 2 surface)",
         "faults: leak at 3 s for 3 s (NAMED_VALUE_INT LEAK on the lockstep link)",

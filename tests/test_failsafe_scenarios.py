@@ -55,7 +55,9 @@ def test_battery_low_after_its_timer_reported_and_latched(tmp_path):
     beats = [(i, m) for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT"]
     after = [m for i, m in beats if i > low]
     assert after and all(m.system_status == MAV_STATE_CRITICAL for m in after[:-1])
-    assert all(m.base_mode & ARMED_BIT for m in after[:-1])       # BATT_FS_LOW_ACT 0: flies on
+    assert all(m.base_mode & ARMED_BIT for m in after[:-1])
+    assert after[0].custom_mode == 3 or after[1].custom_mode == 9  # AUTO, then SURFACE
+    assert all(m.custom_mode == 9 for m in after[2:-1])           # BATT_FS_LOW_ACT 3: SURFACE
     status = [(i, m) for i, m in enumerate(msgs) if m.get_type() == "SYS_STATUS"]
     battery_bit = 1 << 25                                         # MAV_SYS_STATUS_SENSOR_BATTERY
     early = [m for i, m in status if i < low]
