@@ -115,6 +115,19 @@ settings:
     min: 0
     max: 2
     description: "Action on a leak (ArduSub values): 0 Disabled, 1 Warn only, 2 Enter surface mode"
+  FS_PILOT_INPUT:
+    type: INT32
+    default: 1         # ArduSub's default (warn only)
+    min: 0
+    max: 2
+    description: "Action on loss of pilot input (MANUAL_CONTROL): 0 Disabled, 1 Warn only, 2 Disarm"
+  FS_PILOT_TIMEOUT:
+    type: REAL32
+    default: 3.0       # ArduSub's default
+    min: 0.1
+    max: 3.0
+    units: s
+    description: Time without MANUAL_CONTROL before the pilot input failsafe triggers (and the sticks count as centred)
   FS_TEMP_ENABLE:
     type: INT32
     default: 0         # ArduSub's default (disabled)

@@ -355,6 +355,42 @@ def test_sensor_silence_while_armed_disarms_and_stays_disarmed(tmp_path, procs, 
     assert "Traceback" not in ap.stderr()
 
 
+
+def test_pilot_input_lost_after_fs_pilot_timeout(tmp_path, procs, bench):
+    """FS_PILOT_INPUT 1 (warn only), FS_PILOT_TIMEOUT 3 s: MANUAL_CONTROL stops while armed ->
+    "Lost manual control" (CRITICAL) 3 s of sensor time later, HEARTBEAT CRITICAL, still armed;
+    new sticks clear it."""
+    sensor, board, gcs = bench
+    ap, run = start_autopilot(tmp_path, procs, bench)
+    run.until("HEARTBEAT", lambda: gcs.of("HEARTBEAT"))
+    beat = lambda: gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))   # noqa: E731
+    sticks = lambda: gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0, 0))  # noqa: E731
+    beat()
+    gcs.send(gcs.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    run.until("armed", lambda: gcs.of("HEARTBEAT")[-1].base_mode & ARMED_BIT)
+    sticks()
+    run.step(feed=True)
+    stopped_tick = sensor.ticks
+    lost = lambda: [m for m in gcs.of("STATUSTEXT")  # noqa: E731
+                    if m.text == "Lost manual control"]
+    deadline = time.monotonic() + 10.0
+    while not lost():
+        assert time.monotonic() < deadline, ap.stderr()
+        beat()
+        run.step(feed=True)
+    waited_s = (sensor.ticks - stopped_tick) * TICK_S
+    assert 3.0 - 0.1 <= waited_s <= 3.0 + 0.3, waited_s         # sensor time, one batch
+    assert lost()[0].severity == 2
+    seen = len(gcs.of("HEARTBEAT"))
+    run.until("a HEARTBEAT after the loss", lambda: len(gcs.of("HEARTBEAT")) > seen)
+    hb = gcs.of("HEARTBEAT")[-1]
+    assert hb.system_status == mavlink.MAV_STATE_CRITICAL and hb.base_mode & ARMED_BIT
+    sticks()
+    seen = len(gcs.of("HEARTBEAT"))
+    run.until("two HEARTBEATs with sticks back", lambda: len(gcs.of("HEARTBEAT")) > seen + 1)
+    assert gcs.of("HEARTBEAT")[-1].system_status == mavlink.MAV_STATE_ACTIVE
+
+
 # ----------------------------------------------------------------------------- bad configs
 
 def _run_to_exit(procs, config: Path):

@@ -54,6 +54,11 @@ FS_LEAK_WARN_ONLY = 1
 FS_LEAK_SURFACE = 2
 LEAK_WARN_PERIOD_S = 20.0         # ArduSub repeats "Leak Detected" every 20 s
 
+# FS_PILOT_INPUT values (ArduSub/defines.h)
+FS_PILOT_INPUT_DISABLED = 0
+FS_PILOT_INPUT_WARN_ONLY = 1
+FS_PILOT_INPUT_DISARM = 2
+
 # FS_GCS_ENABLE values (ArduSub/defines.h)
 FS_GCS_DISABLED = 0
 FS_GCS_WARN_ONLY = 1
@@ -120,6 +125,8 @@ class VehicleSettings:
     battery: BatterySettings = BatterySettings()   # BATT_* (autopilot/core/battery.py)
     fs_leak_enable: int = FS_LEAK_WARN_ONLY   # FS_LEAK_ENABLE (ArduSub default: warn only)
     fs_temp_enable: int = 0                   # FS_TEMP_ENABLE (0 disabled, 1 warn only)
+    fs_pilot_input: int = FS_PILOT_INPUT_WARN_ONLY   # FS_PILOT_INPUT (ArduSub default)
+    fs_pilot_timeout_s: float = 3.0           # FS_PILOT_TIMEOUT (ArduSub default)
     fs_temp_max_c: float = 62.0               # FS_TEMP_MAX
     fs_press_enable: int = 0                  # FS_PRESS_ENABLE (0 disabled, 1 warn only)
     fs_press_max_pa: float = 105000.0         # FS_PRESS_MAX
@@ -149,6 +156,8 @@ class VehicleSettings:
                    depth_max_m=depth_max, battery=BatterySettings.from_params(value),
                    fs_leak_enable=int(value("FS_LEAK_ENABLE", d.fs_leak_enable)),
                    fs_temp_enable=int(value("FS_TEMP_ENABLE", d.fs_temp_enable)),
+                   fs_pilot_input=int(value("FS_PILOT_INPUT", d.fs_pilot_input)),
+                   fs_pilot_timeout_s=value("FS_PILOT_TIMEOUT", d.fs_pilot_timeout_s),
                    fs_temp_max_c=value("FS_TEMP_MAX", d.fs_temp_max_c),
                    fs_press_enable=int(value("FS_PRESS_ENABLE", d.fs_press_enable)),
                    fs_press_max_pa=value("FS_PRESS_MAX", d.fs_press_max_pa))
@@ -173,6 +182,7 @@ class Vehicle:
         self.failsafe_leak = False
         self._leak_warned_s: float | None = None
         self.internal_temperature = OverLimit("Internal temperature critical!")
+        self.failsafe_pilot = False
         self.internal_pressure = OverLimit("Internal pressure critical!")
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
@@ -200,6 +210,7 @@ class Vehicle:
                                               ("sensors", self.failsafe_sensors),
                                               ("battery", self.battery.level > 0),
                                               ("leak", self.failsafe_leak),
+                                              ("pilot", self.failsafe_pilot),
                                               ("temperature", self.internal_temperature.active),
                                               ("pressure", self.internal_pressure.active))
                          if on)
@@ -312,7 +323,8 @@ class Vehicle:
     def update(self, now_s: float, estimate: Estimate | None,
                gcs_heartbeat_age_s: float | None, mission_ended: bool = False,
                surface_at_end: bool = False, power: PowerSample | None = None,
-               leak: bool = False, enclosure: EnclosureSample | None = None) -> list[Event]:
+               leak: bool = False, enclosure: EnclosureSample | None = None,
+               pilot_age_s: float | None = None) -> list[Event]:
         """One step: record the estimate, run the failsafes, return the events to report.
 
         ``gcs_heartbeat_age_s``: seconds since the last GCS HEARTBEAT, None if none was ever
@@ -328,7 +340,25 @@ class Vehicle:
         self._battery_check(now_s, power, events)
         self._leak_check(now_s, leak, events)
         self._enclosure_check(now_s, enclosure, events)
+        self._pilot_check(now_s, pilot_age_s, events)
         return events
+
+    def _pilot_check(self, now_s, age, events) -> None:
+        """ArduSub failsafe_pilot_input_check: no MANUAL_CONTROL for FS_PILOT_TIMEOUT: "Lost
+        manual control" CRITICAL once, sticks neutral (guidance centres them after the same
+        timeout), disarm if FS_PILOT_INPUT is 2; new input clears it. ``age`` None (no input
+        ever): no failsafe, as the GCS failsafe does not fire on a GCS never heard."""
+        s = self.settings
+        if s.fs_pilot_input == FS_PILOT_INPUT_DISABLED or age is None \
+                or age < s.fs_pilot_timeout_s:
+            self.failsafe_pilot = False
+            return
+        if self.failsafe_pilot:
+            return
+        self.failsafe_pilot = True
+        events.append(Event("Lost manual control", SEVERITY_CRITICAL))
+        if s.fs_pilot_input == FS_PILOT_INPUT_DISARM:
+            self.disarm(now_s)
 
     def _enclosure_check(self, now_s, sample, events) -> None:
         """FS_TEMP_* / FS_PRESS_* (autopilot/core/enclosure.py): warn only, as ArduSub."""

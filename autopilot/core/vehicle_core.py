@@ -116,8 +116,10 @@ class VehicleCore:
         then the reference for this tick."""
         events, self._pending = self._pending, []
         ended, surface = self._mission_progress(t, events)
+        pilot_t = ground.pilot.time_s
         for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
-                                      self.leak, self.enclosure):
+                                      self.leak, self.enclosure,
+                                      t - pilot_t if math.isfinite(pilot_t) else None):
             events.append(Text(str(ev), getattr(ev, "severity", SEVERITY_WARNING)))
         self._sync_mode(t, est, events)
         if self.start_pending:
@@ -276,7 +278,8 @@ class VehicleCore:
         return GuidanceSettings(speed_mps=get("WPNAV_SPEED") / 100.0,
                                 accel_mps2=get("WPNAV_ACCEL") / 100.0,
                                 climb_mps=get("WPNAV_SPEED_UP") / 100.0,
-                                turn_radius_m=get("WP_RADIUS_M"))
+                                turn_radius_m=get("WP_RADIUS_M"),
+                                pilot_timeout_s=get("FS_PILOT_TIMEOUT"))
 
     def _plan_settings(self) -> PlanSettings:
         g = self._guidance_settings()
@@ -302,7 +305,7 @@ class VehicleCore:
     def _param_changed(self, name: str, _value: float) -> None:
         self.vehicle.settings = VehicleSettings.from_params(self.params.get)
         self._apply_all_gains()
-        if name.startswith("WP"):
+        if name.startswith(("WP", "FS_PILOT")):
             self.guidance.s = self._guidance_settings()
         if name.startswith("MOT_"):
             self.motor_direction = self._motor_directions()
