@@ -23,7 +23,11 @@ class PowerModule:
         return max(0.0, self.battery.voltage_v - self.sag_v)
 
     def currents_a(self) -> list[float]:
-        v = self.voltage_v
+        """The thrusters' draw at the present voltage, that voltage taken no lower than half
+        the open-circuit one (the most power a resistive source gives: below it the ESCs'
+        constant-power draw would collapse the pack to 0 V for good; a healthy pack is never
+        there, so this changes nothing then)."""
+        v = max(self.voltage_v, 0.5 * max(0.0, self.battery.open_circuit_v - self.sag_v))
         return [thruster_current_a(f, fwd, rev, v)
                 for f, (fwd, rev) in zip(self.thrusters.thrust_n, self._limits)]
 

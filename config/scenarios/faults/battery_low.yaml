@@ -26,8 +26,8 @@ sensors: realistic
 sensor_overrides:
   usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
 home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
-# issue 11, the battery failsafe: a cell fails at t = 2 s (the 4S pack drops by 7 V, to under 9.8 V
-# under the helix's draw), below BATT_LOW_VOLT 10.5 V. Expected
+# issue 11, the battery failsafe: a cell fails at t = 2 s (the pack drops by 7 V: open circuit
+# under 9.8 V, 5-9 V under the helix's draw), below BATT_LOW_VOLT 10.5 V. Expected
 # (tests/test_failsafe_scenarios.py): "Battery 1 is low ...V used ... mAh" (CRITICAL) once the
 # voltage has stayed low for BATT_LOW_TIMER 10 s, so at t = 12-12.5 s; run with BATT_FS_LOW_ACT
 # 3 (benchmarks/failsafes.py sets it in the run's --state; the default 0 only reports) the
