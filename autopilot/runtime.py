@@ -20,7 +20,8 @@ from autopilot.allocation import Allocator
 from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
 from autopilot.guidance.trajectory import make_reference
-from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
+from autopilot.messages import (DepthSample, DvlVelocity, EnclosureSample, ImuSample,
+                                LeakSample, PositionFix, PowerSample)
 from autopilot.protocol.transport import wait_readable
 from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
 from autopilot.mavlink.surface import GcsSurface
@@ -159,6 +160,8 @@ class Runtime:
         for sample in self.decoder.decode(msg):
             if isinstance(sample, ImuSample):
                 imu = sample
+            elif isinstance(sample, (PowerSample, LeakSample, EnclosureSample)):
+                self.core.board_sample(sample)   # power module, leak: the core's failsafes
             else:
                 self.pending.append(sample)   # the pressure inside HIL_SENSOR too: before the tick
         if imu is None:
@@ -227,6 +230,7 @@ class Runtime:
                 if not lost:
                     log("sensor link lost: zero thrust, reconnecting")
                     self.output_stop_safe()
+                    self._sensor_link(False)
                     lost = True
                 if not self.link.connect(0.0 if self.gcs is not None else reconnect_s):
                     if self.gcs is not None:      # keep the ground station served meanwhile
@@ -268,19 +272,26 @@ class Runtime:
         if time.monotonic() - self.last_tick_wall > SENSOR_SILENT_S:
             self.sensors_silent = True
             self.output_stop_safe()
-            self._say("No sensor data: thrusters stopped", 2)   # MAV_SEVERITY_CRITICAL
+            self._sensor_link(False)
 
     def _sensors_back(self, wall: float) -> None:
         self.last_tick_wall = wall
-        if self.sensors_silent:
+        if self.sensors_silent or self.vehicle.failsafe_sensors:
             self.sensors_silent = False
-            self._say("Sensor data back", 5)      # MAV_SEVERITY_NOTICE
+            self._sensor_link(True)
 
-    def _say(self, text: str, severity: int) -> None:
-        log(text)
-        if self.surface is not None:
-            for msg in self.surface.statustext(text, severity):
-                self.gcs.send(msg, self.last_tick_s or 0.0)
+    def _sensor_link(self, up: bool) -> None:
+        """Tell the core (it decides: the sensor-loss failsafe); report what it says. Not
+        before the first tick: waiting for the link at start is no loss."""
+        if self.last_tick_wall is None:
+            return
+        t = self.last_tick_s or 0.0
+        since = "" if up else f" ({time.monotonic() - self.last_tick_wall:.2f} s since a tick)"
+        for ev in self.core.sensor_link(t, up):
+            log(ev.text + since)
+            if self.surface is not None:
+                for msg in self.surface.statustext(ev.text, ev.severity):
+                    self.gcs.send(msg, t)
 
     def output_stop_safe(self) -> None:
         try:

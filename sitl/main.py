@@ -28,12 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.messages import EnclosureSample
 from autopilot.model import load_frame, load_vehicle
 from sitl.environment import OceanCurrent
 from sitl.link import LockstepServer
 from sitl.metrics import RecentSamples
 from sitl.plant import Plant
-from sitl.scenario import Scenario, load_scenario, merged, steps_per_tick
+from sitl.scenario import (HOUSING_C, HOUSING_PA, Scenario, load_scenario, merged,
+                           steps_per_tick)
 from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
@@ -43,6 +45,7 @@ from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bu
 from config import arguments
 from config.loader import ConfigError, Section, open_config
 
+POWER_RATE_HZ = 10.0          # BATTERY_STATUS: the power module (sitl/power.py)
 TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
 GIVE_UP_EXIT = 3
 RESEND_S = 0.5               # re-send a tick's bundle after this long without its reply
@@ -145,6 +148,9 @@ class Lockstep:
         self.server = server
         self.port = port if port is not None else HilPort()
         self.faults = list(world.scenario.thruster_faults)
+        self.scenario_faults = list(world.scenario.faults)
+        self.wet_until = -math.inf                 # the leak detector reads wet before this
+        self.enclosure = EnclosureSample(HOUSING_PA, HOUSING_C)   # the electronics housing
         self.round_trip_s = RecentSamples()      # bundle sent -> the tick's command in hand
         self.wrong_echoes = 0
         self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
@@ -255,6 +261,45 @@ class Lockstep:
             self.port.fail(f.thruster, f.kind)
             name = self.world.thrusters.frame.thrusters[f.thruster].name
             log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) ESC {f.kind}")
+        while self.scenario_faults and self.scenario_faults[0].at_s <= t + 1e-9:
+            f = self.scenario_faults.pop(0)
+            if f.kind == "sensor_link_silent":
+                self._sensor_silence(t, f.for_s)
+            elif f.kind in ("over_temperature", "over_pressure"):
+                self._enclosure_fault(t, f)
+            elif f.kind == "leak":
+                self.wet_until = t + f.for_s if f.for_s > 0 else math.inf
+                log(f"t = {t:.3f} s: leak ({f.for_s:g} s)")
+            elif getattr(self.port, "power", None) is not None:     # battery_sag
+                self.port.power.sag_v += f.volts
+                log(f"t = {t:.3f} s: battery sags by {f.volts:g} V")
+
+    def _enclosure_fault(self, t: float, f) -> None:
+        e = self.enclosure
+        if f.kind == "over_temperature":
+            self.enclosure = EnclosureSample(e.pressure_pa, f.celsius)
+        else:
+            self.enclosure = EnclosureSample(f.pascal, e.temperature_c)
+        log(f"t = {t:.3f} s: housing at {self.enclosure.temperature_c:g} C, "
+            f"{self.enclosure.pressure_pa:g} Pa")
+
+    def _board_status(self, t: float) -> bytes:
+        """The sensor board's power module, leak detector and housing barometer
+        (docs/sitl_protocol.md)."""
+        out = self.enc.leak(t < self.wet_until, t) + self.enc.enclosure(self.enclosure, t)
+        if getattr(self.port, "power", None) is not None:
+            out = self.enc.power(self.port.power.sample()) + out
+        return out
+
+    def _sensor_silence(self, t: float, for_s: float) -> None:
+        """A hung sensor board: no bundle for ``for_s`` wall seconds (the bus still served)."""
+        log(f"t = {t:.3f} s: sensor link silent for {for_s:g} s (wall)")
+        end = time.monotonic() + for_s
+        while time.monotonic() < end:
+            if self.port.external:
+                self.port.service(t)
+            time.sleep(0.01)
+        log(f"t = {t:.3f} s: sensor link sending again")
 
     def run(self) -> int:
         world = self.world
@@ -262,7 +307,7 @@ class Lockstep:
         samples = world.sample()
         wall0 = time.monotonic()
         sim0 = world.time_s
-        next_truth = 0.0
+        next_truth = next_power = 0.0
         while world.time_s < self.duration_s - 1e-9:
             t = world.time_s
             depth = world.plant.x[2]
@@ -271,6 +316,9 @@ class Lockstep:
                 x = world.plant.x
                 bundle = self.enc.truth(t, x[0:4], world.plant.nu(world.current.velocity_ned)) + bundle
                 next_truth += 1.0 / TRUTH_RATE_HZ
+            if t >= next_power - 1e-9:
+                bundle = self._board_status(t) + bundle
+                next_power += 1.0 / POWER_RATE_HZ
             t_us = int(round(imu.time_s * 1e6))
             self._apply_faults(t)
             stalled = time.monotonic()
@@ -286,8 +334,7 @@ class Lockstep:
                 wall0, sim0 = time.monotonic(), t
             self.log.add(world, commands)
             samples = world.advance(commands)
-            if self.port.external:
-                self.port.after_tick(world.time_s, world.time_s - t)
+            self.port.after_tick(world.time_s, world.time_s - t)
             self.ticks += 1
             if self.speedup is not None:
                 ahead = (world.time_s - sim0) / self.speedup - (time.monotonic() - wall0)

@@ -19,7 +19,7 @@ SCENARIO_KEYS = ("vehicle", "gains", "dt_s", "duration_s", "seed", "reference", 
                  "current", "disturbance", "tau_limit", "mismatch", "sweep_mps", "frame",
                  "sensors", "control_rate_hz", "controller", "estimator", "start_armed",
                  "home", "hold", "sensor_overrides", "speedup", "surface", "thruster_faults",
-                 "battery")
+                 "battery", "faults")
 SECTION_KEYS = {"initial": ("eta", "nu_r"), "home": ("lat_deg", "lon_deg"),
                 "current": ("speed_mps", "direction_deg", "steps", "gauss_markov"),
                 "disturbance": ("amplitude", "omega_radps"),
@@ -74,6 +74,7 @@ class Scenario:
     surface: bool = False             # model the water surface (the paper's runs do not)
     thruster_faults: tuple[ThrusterFault, ...] = ()
     battery: BatteryConfig = field(default_factory=BatteryConfig)   # CAN / serial feedback
+    faults: tuple["Fault", ...] = ()  # issue 11: time-stamped faults (the block below)
 
     def with_current_step(self, index: int, speed_mps: float) -> "Scenario":
         """A copy whose ``index``-th scheduled current step has the given speed (sweeps)."""
@@ -105,6 +106,42 @@ def _faults(cfg: Section) -> tuple[ThrusterFault, ...]:
                                  sec.number("at_s", minimum=0.0),
                                  sec.string("kind", choices=FAULT_KINDS)))
     return tuple(sorted(out, key=lambda f: f.at_s))
+
+
+# ---------------------------------------------------------------- faults (issue 11)
+# ``faults: [{kind, at_s, for_s, volts}]``: what the SITL breaks at ``at_s`` (simulated s).
+# ``sensor_link_silent``: the sensor board hangs (no lockstep bundle for ``for_s`` *wall*
+# seconds: the autopilot's loop runs on the sensor ticks, so its silence is wall time).
+# ``battery_sag``: the pack's voltage drops by ``volts`` from then on (a failed cell).
+# ``leak``: the leak detector reads wet, for ``for_s`` simulated s (0: to the end).
+# ``over_temperature`` (``celsius``) / ``over_pressure`` (``pascal``): the electronics housing
+# reads that from then on (its normal: 30 deg C, 101325 Pa).
+HOUSING_C, HOUSING_PA = 30.0, 101325.0
+SCENARIO_FAULT_KINDS = ("sensor_link_silent", "battery_sag", "leak", "over_temperature",
+                        "over_pressure")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One entry of ``faults:``: its kind, when, and the value its kind reads."""
+
+    kind: str
+    at_s: float
+    for_s: float = 0.0                 # sensor_link_silent (wall s), leak (simulated s)
+    volts: float = 0.0                 # battery_sag
+    celsius: float = HOUSING_C         # over_temperature
+    pascal: float = HOUSING_PA         # over_pressure
+
+
+def _scenario_faults(cfg: Section) -> tuple[Fault, ...]:
+    out = [Fault(sec.string("kind", choices=SCENARIO_FAULT_KINDS),
+                 sec.number("at_s", minimum=0.0), sec.number("for_s", 0.0, minimum=0.0),
+                 sec.number("volts", 0.0, minimum=0.0, maximum=100.0),
+                 sec.number("celsius", HOUSING_C, minimum=-40.0, maximum=200.0),
+                 sec.number("pascal", HOUSING_PA, minimum=0.0, maximum=1.0e6))
+           for sec in cfg.mappings("faults", "{kind, at_s, for_s, volts, celsius, pascal}")]
+    return tuple(sorted(out, key=lambda f: f.at_s))
+# ---------------------------------------------------------------- end of the faults block
 
 
 def merged(base: dict, overrides: dict) -> dict:
@@ -190,6 +227,7 @@ def load_scenario(name: str) -> Scenario:
         surface=cfg.boolean("surface", False),
         thruster_faults=_faults(cfg),
         battery=BatteryConfig.from_section(cfg.section("battery", {})),
+        faults=_scenario_faults(cfg),
     )
     check_ranges(cfg, scenario)
     if scenario.reference == "hold" and scenario.hold_eta is None:

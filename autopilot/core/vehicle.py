@@ -8,6 +8,12 @@ ArduSub is the reference for every behaviour a ground station can see:
   ``vehicle_system_status()`` (STABILIZE_ENABLED | MANUAL_INPUT_ENABLED | CUSTOM_MODE_ENABLED
   always, GUIDED_ENABLED in AUTO/GUIDED/POSHOLD, SAFETY_ARMED when armed, never AUTO_ENABLED;
   CRITICAL while any failsafe is active, else ACTIVE armed, STANDBY disarmed);
+- sensor loss: ArduSub/failsafe.cpp ``mainloop_failsafe_check`` (no main-loop tick for 2 s:
+  motors to minimum, then disarm; cleared when the loop runs again, the vehicle staying
+  disarmed). Here the loop runs on the sensor ticks, so a silent or lost sensor link is that
+  failsafe: thrust is zeroed at the output at once, the core disarms and cancels a scripted
+  start, and when sensing returns it stays disarmed until the pilot arms again (no mission
+  resumes by itself);
 - GCS failsafe: ArduSub/failsafe.cpp ``failsafe_gcs_check`` with FS_GCS_ENABLE 0 disabled,
   1 warn only, 2 disarm, 3 depth hold ("depth hold or position hold if available",
   ArduSub/defines.h: here POSHOLD when the position is valid, else ALT_HOLD), 4 surface; it
@@ -31,12 +37,27 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from autopilot.messages import Estimate, Mode
+from autopilot.core.battery import (FS_BATT_DISARM, FS_BATT_SURFACE, BatteryMonitor,
+                                    BatterySettings)
+from autopilot.core.battery import text as battery_text
+from autopilot.core.enclosure import OverLimit
+from autopilot.messages import EnclosureSample, Estimate, Mode, PowerSample
 
 
 NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
 POSITION_CONTROL = NEEDS_POSITION
 DEPTH_CONTROL = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO, Mode.GUIDED))
+
+# FS_LEAK_ENABLE values (ArduSub/defines.h)
+FS_LEAK_DISABLED = 0
+FS_LEAK_WARN_ONLY = 1
+FS_LEAK_SURFACE = 2
+LEAK_WARN_PERIOD_S = 20.0         # ArduSub repeats "Leak Detected" every 20 s
+
+# FS_PILOT_INPUT values (ArduSub/defines.h)
+FS_PILOT_INPUT_DISABLED = 0
+FS_PILOT_INPUT_WARN_ONLY = 1
+FS_PILOT_INPUT_DISARM = 2
 
 # FS_GCS_ENABLE values (ArduSub/defines.h)
 FS_GCS_DISABLED = 0
@@ -57,6 +78,7 @@ MAV_STATE_ACTIVE = 4
 MAV_STATE_CRITICAL = 5
 SEVERITY_CRITICAL = 2
 SEVERITY_WARNING = 4
+SEVERITY_NOTICE = 5
 SEVERITY_INFO = 6
 
 GCS_WARN_PERIOD_S = 30.0          # ArduSub repeats "heartbeat lost" every 30 s
@@ -100,6 +122,14 @@ class VehicleSettings:
     fs_gcs_enable: int = FS_GCS_DISARM        # FS_GCS_ENABLE (ArduSub default: disarm)
     fs_gcs_timeout_s: float = 5.0             # FS_GCS_TIMEOUT (ArduSub FS_GCS_TIMEOUT_S)
     depth_max_m: float = 0.0                  # 0: no depth limit; else SURFACE beyond it
+    battery: BatterySettings = BatterySettings()   # BATT_* (autopilot/core/battery.py)
+    fs_leak_enable: int = FS_LEAK_WARN_ONLY   # FS_LEAK_ENABLE (ArduSub default: warn only)
+    fs_temp_enable: int = 0                   # FS_TEMP_ENABLE (0 disabled, 1 warn only)
+    fs_pilot_input: int = FS_PILOT_INPUT_WARN_ONLY   # FS_PILOT_INPUT (ArduSub default)
+    fs_pilot_timeout_s: float = 3.0           # FS_PILOT_TIMEOUT (ArduSub default)
+    fs_temp_max_c: float = 62.0               # FS_TEMP_MAX
+    fs_press_enable: int = 0                  # FS_PRESS_ENABLE (0 disabled, 1 warn only)
+    fs_press_max_pa: float = 105000.0         # FS_PRESS_MAX
 
     @classmethod
     def from_params(cls, get: Callable[[str], object]) -> "VehicleSettings":
@@ -123,7 +153,14 @@ class VehicleSettings:
             depth_max = max(0.0, -value("FENCE_ALT_MIN", 0.0))
         return cls(fs_gcs_enable=int(value("FS_GCS_ENABLE", d.fs_gcs_enable)),
                    fs_gcs_timeout_s=value("FS_GCS_TIMEOUT", d.fs_gcs_timeout_s),
-                   depth_max_m=depth_max)
+                   depth_max_m=depth_max, battery=BatterySettings.from_params(value),
+                   fs_leak_enable=int(value("FS_LEAK_ENABLE", d.fs_leak_enable)),
+                   fs_temp_enable=int(value("FS_TEMP_ENABLE", d.fs_temp_enable)),
+                   fs_pilot_input=int(value("FS_PILOT_INPUT", d.fs_pilot_input)),
+                   fs_pilot_timeout_s=value("FS_PILOT_TIMEOUT", d.fs_pilot_timeout_s),
+                   fs_temp_max_c=value("FS_TEMP_MAX", d.fs_temp_max_c),
+                   fs_press_enable=int(value("FS_PRESS_ENABLE", d.fs_press_enable)),
+                   fs_press_max_pa=value("FS_PRESS_MAX", d.fs_press_max_pa))
 
 
 class Vehicle:
@@ -140,6 +177,13 @@ class Vehicle:
         self.failsafe_gcs = False
         self.failsafe_position = False
         self.failsafe_depth = False
+        self.failsafe_sensors = False
+        self.battery = BatteryMonitor()
+        self.failsafe_leak = False
+        self._leak_warned_s: float | None = None
+        self.internal_temperature = OverLimit("Internal temperature critical!")
+        self.failsafe_pilot = False
+        self.internal_pressure = OverLimit("Internal pressure critical!")
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
         self.thrusters_out = ""        # e.g. "1 (front_right) silent": set by the ESC monitor
@@ -162,7 +206,14 @@ class Vehicle:
     def failsafes(self) -> frozenset:
         return frozenset(name for name, on in (("gcs", self.failsafe_gcs),
                                               ("position", self.failsafe_position),
-                                              ("depth", self.failsafe_depth)) if on)
+                                              ("depth", self.failsafe_depth),
+                                              ("sensors", self.failsafe_sensors),
+                                              ("battery", self.battery.level > 0),
+                                              ("leak", self.failsafe_leak),
+                                              ("pilot", self.failsafe_pilot),
+                                              ("temperature", self.internal_temperature.active),
+                                              ("pressure", self.internal_pressure.active))
+                         if on)
 
     @property
     def custom_mode(self) -> int:
@@ -244,6 +295,23 @@ class Vehicle:
         self.mode = m
         return Outcome(True)
 
+    def sensors_lost(self, now_s: float) -> list[Event]:
+        """The sensor link went down or silent (no tick runs): disarm, once per loss."""
+        if self.failsafe_sensors:
+            return []
+        self.failsafe_sensors = True
+        was_armed = self.armed
+        self.disarm(now_s)
+        text = "Sensor data lost: disarmed" if was_armed else "Sensor data lost"
+        return [Event(text, SEVERITY_CRITICAL)]
+
+    def sensors_back(self, now_s: float) -> list[Event]:
+        """Ticks again: the failsafe clears; the vehicle stays disarmed until the pilot arms."""
+        if not self.failsafe_sensors:
+            return []
+        self.failsafe_sensors = False
+        return [Event("Sensor data back: disarmed until armed", SEVERITY_NOTICE)]
+
     def _failsafe_mode(self, mode: Mode, now_s: float) -> bool:
         """Enter a failsafe mode; ArduSub disarms when that is impossible."""
         if self.set_mode(mode, now_s).ok:
@@ -254,7 +322,9 @@ class Vehicle:
     # ------------------------------------------------------------------ the step
     def update(self, now_s: float, estimate: Estimate | None,
                gcs_heartbeat_age_s: float | None, mission_ended: bool = False,
-               surface_at_end: bool = False) -> list[Event]:
+               surface_at_end: bool = False, power: PowerSample | None = None,
+               leak: bool = False, enclosure: EnclosureSample | None = None,
+               pilot_age_s: float | None = None) -> list[Event]:
         """One step: record the estimate, run the failsafes, return the events to report.
 
         ``gcs_heartbeat_age_s``: seconds since the last GCS HEARTBEAT, None if none was ever
@@ -267,7 +337,70 @@ class Vehicle:
         self._position_check(now_s, events)
         self._depth_check(now_s, events)
         self._gcs_check(now_s, gcs_heartbeat_age_s, events)
+        self._battery_check(now_s, power, events)
+        self._leak_check(now_s, leak, events)
+        self._enclosure_check(now_s, enclosure, events)
+        self._pilot_check(now_s, pilot_age_s, events)
         return events
+
+    def _pilot_check(self, now_s, age, events) -> None:
+        """ArduSub failsafe_pilot_input_check: no MANUAL_CONTROL for FS_PILOT_TIMEOUT: "Lost
+        manual control" CRITICAL once, sticks neutral (guidance centres them after the same
+        timeout), disarm if FS_PILOT_INPUT is 2; new input clears it. ``age`` None (no input
+        ever): no failsafe, as the GCS failsafe does not fire on a GCS never heard."""
+        s = self.settings
+        if s.fs_pilot_input == FS_PILOT_INPUT_DISABLED or age is None \
+                or age < s.fs_pilot_timeout_s:
+            self.failsafe_pilot = False
+            return
+        if self.failsafe_pilot:
+            return
+        self.failsafe_pilot = True
+        events.append(Event("Lost manual control", SEVERITY_CRITICAL))
+        if s.fs_pilot_input == FS_PILOT_INPUT_DISARM:
+            self.disarm(now_s)
+
+    def _enclosure_check(self, now_s, sample, events) -> None:
+        """FS_TEMP_* / FS_PRESS_* (autopilot/core/enclosure.py): warn only, as ArduSub."""
+        s = self.settings
+        temp = sample.temperature_c if sample is not None else None
+        press = sample.pressure_pa if sample is not None else None
+        for check, value, limit, on in (
+                (self.internal_temperature, temp, s.fs_temp_max_c, s.fs_temp_enable == 1),
+                (self.internal_pressure, press, s.fs_press_max_pa, s.fs_press_enable == 1)):
+            text = check.update(now_s, value, limit, on)
+            if text:
+                events.append(Event(text, SEVERITY_WARNING))
+
+    def _leak_check(self, now_s, wet, events) -> None:
+        """ArduSub failsafe_leak_check: dry (or FS_LEAK_ENABLE 0) clears; wet: "Leak Detected"
+        CRITICAL every 20 s, and once per leak SURFACE if FS_LEAK_ENABLE is 2 and armed."""
+        enable = self.settings.fs_leak_enable
+        if not wet or enable == FS_LEAK_DISABLED:
+            self.failsafe_leak = False
+            return
+        w = self._leak_warned_s
+        if w is None or now_s < w or now_s - w >= LEAK_WARN_PERIOD_S:
+            self._leak_warned_s = now_s
+            events.append(Event("Leak Detected", SEVERITY_CRITICAL))
+        if self.failsafe_leak:
+            return
+        self.failsafe_leak = True
+        if enable == FS_LEAK_SURFACE and self.armed:
+            self.set_mode(Mode.SURFACE, now_s)
+
+    def _battery_check(self, now_s, sample, events) -> None:
+        """BATT_* (autopilot/core/battery.py): a rising level is reported, then its action."""
+        s = self.settings.battery
+        level = self.battery.update(now_s, sample, self.armed, s)
+        if level is None:
+            return
+        events.append(Event(battery_text(level, sample), SEVERITY_CRITICAL))
+        action = s.crt_action if level == 2 else s.low_action
+        if action == FS_BATT_DISARM:
+            self.disarm(now_s)
+        elif action == FS_BATT_SURFACE:
+            self.set_mode(Mode.SURFACE, now_s)
 
     def _hold_mode(self) -> Mode:
         return Mode.POSHOLD if self._position_ok() else Mode.ALT_HOLD

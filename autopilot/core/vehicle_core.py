@@ -25,7 +25,7 @@ from autopilot.core.vehicle import SEVERITY_INFO, SEVERITY_WARNING, Vehicle, Veh
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
-from autopilot.messages import Estimate, Mode, ThrusterReport
+from autopilot.messages import EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
 from autopilot.thruster_health import ThrusterHealth
 
 CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
@@ -109,6 +109,9 @@ class VehicleCore:
         self._restart_mission = False
         self._was_armed = False
         self._pending: list = []               # events from calls between ticks
+        self.power: PowerSample | None = None  # the power module's last sample (the runtime's)
+        self.leak = False                      # the leak detector's last reading
+        self.enclosure: EnclosureSample | None = None
 
     # ------------------------------------------------------------------ each control tick
     def step(self, t: float, est: Estimate, reports: list[ThrusterReport] | None,
@@ -117,7 +120,10 @@ class VehicleCore:
         then the reference for this tick."""
         events, self._pending = self._pending, []
         ended, surface = self._mission_progress(t, events)
-        for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface):
+        pilot_t = ground.pilot.time_s
+        for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
+                                      self.leak, self.enclosure,
+                                      t - pilot_t if math.isfinite(pilot_t) else None):
             events.append(Text(str(ev), getattr(ev, "severity", SEVERITY_WARNING)))
         self._sync_mode(t, est, events)
         if self.start_pending:
@@ -192,6 +198,26 @@ class VehicleCore:
                 f"{i + 1} ({names[i]}) {state}" for i, state in enumerate(self.health.states)
                 if state != "ok")
         return reset
+
+    def board_sample(self, sample: PowerSample | LeakSample | EnclosureSample) -> None:
+        """The sensor board's power module and leak detector, for the next tick's failsafes."""
+        if isinstance(sample, LeakSample):
+            self.leak = bool(sample.wet)
+        elif isinstance(sample, EnclosureSample):
+            self.enclosure = sample
+        else:
+            self.power = sample
+
+    def sensor_link(self, t: float, up: bool) -> list:
+        """The runtime's word on the sensor link (silent or lost, then ticking again): the
+        sensor-loss failsafe (autopilot/core/vehicle.py). A scripted start does not survive a
+        loss: the vehicle never arms or resumes a mission by itself afterwards."""
+        if up:
+            evs = self.vehicle.sensors_back(t)
+        else:
+            evs = self.vehicle.sensors_lost(t)
+            self.start_pending = self.start_pending and not evs
+        return [Text(str(ev), ev.severity, logged=True) for ev in evs]
 
     # ------------------------------------------------------------------ ground-station calls
     def has_mission(self) -> bool:
@@ -276,7 +302,8 @@ class VehicleCore:
         return GuidanceSettings(speed_mps=get("WPNAV_SPEED") / 100.0,
                                 accel_mps2=get("WPNAV_ACCEL") / 100.0,
                                 climb_mps=get("WPNAV_SPEED_UP") / 100.0,
-                                turn_radius_m=get("WP_RADIUS_M"))
+                                turn_radius_m=get("WP_RADIUS_M"),
+                                pilot_timeout_s=get("FS_PILOT_TIMEOUT"))
 
     def _plan_settings(self) -> PlanSettings:
         g = self._guidance_settings()
@@ -302,7 +329,7 @@ class VehicleCore:
     def _param_changed(self, name: str, _value: float) -> None:
         self.vehicle.settings = VehicleSettings.from_params(self.params.get)
         self._apply_all_gains()
-        if name.startswith("WP"):
+        if name.startswith(("WP", "FS_PILOT")):
             self.guidance.s = self._guidance_settings()
         if name.startswith("MOT_"):
             self.motor_direction = self._motor_directions()

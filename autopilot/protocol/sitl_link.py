@@ -24,7 +24,7 @@ import math
 from autopilot.geodesy import HomeFrame
 from autopilot.hydrostatics import depth_from_pressure
 from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
-                                PressureSample)
+                                EnclosureSample, LeakSample, PowerSample, PressureSample)
 from autopilot.model import finite
 from autopilot.protocol.mavlink_dialect import mavlink
 
@@ -104,6 +104,30 @@ class SensorEncoder:
         msg = self.mav.hil_sensor_encode(int(round(imu.time_s * 1e6)), ax, ay, az, gx, gy, gz,
                                          mx, my, mz, abs_hpa, 0.0, -depth_m, temperature_c,
                                          bits, 0)
+        return msg.pack(self.mav)
+
+    def power(self, sample: PowerSample) -> bytes:
+        """The power module as BATTERY_STATUS: voltages[0] mV, current cA, consumed mAh."""
+        volts = [65535] * 10
+        volts[0] = int(min(65534, max(0, round(sample.voltage_v * 1e3))))
+        cur = int(min(32767, max(-32767, round(sample.current_a * 100.0))))
+        msg = self.mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL,
+                                             mavlink.MAV_BATTERY_TYPE_LION, 32767, volts, cur,
+                                             int(min(2**31 - 1, max(0, sample.consumed_mah))),
+                                             -1, -1)
+        return msg.pack(self.mav)
+
+    def leak(self, wet: bool, time_s: float) -> bytes:
+        """The leak detector as NAMED_VALUE_INT "LEAK": 1 wet, 0 dry."""
+        msg = self.mav.named_value_int_encode(int(round(time_s * 1e3)) & 0xFFFFFFFF, b"LEAK",
+                                              1 if wet else 0)
+        return msg.pack(self.mav)
+
+    def enclosure(self, sample: EnclosureSample, time_s: float) -> bytes:
+        """The housing's barometer as SCALED_PRESSURE (hPa, cdegC)."""
+        msg = self.mav.scaled_pressure_encode(
+            int(round(time_s * 1e3)) & 0xFFFFFFFF, sample.pressure_pa / 100.0, 0.0,
+            int(min(32767, max(-32767, round(sample.temperature_c * 100.0)))))
         return msg.pack(self.mav)
 
     def position(self, fix: PositionFix, depth_m: float) -> bytes:
@@ -231,4 +255,18 @@ class SensorDecoder:
             return self.hil_gps(m)
         if kind == "ODOMETRY":
             return self.odometry(m)
+        if kind == "BATTERY_STATUS":
+            return self.battery_status(m)
+        if kind == "SCALED_PRESSURE":
+            if not finite(m.press_abs):
+                return self._reject()
+            return [EnclosureSample(m.press_abs * 100.0, m.temperature / 100.0)]
+        if kind == "NAMED_VALUE_INT" and m.name == "LEAK":
+            return [LeakSample(m.value != 0)]
         return []
+
+    def battery_status(self, m) -> list:
+        if m.voltages[0] == 65535:
+            return self._reject()
+        current = m.current_battery / 100.0 if m.current_battery != -1 else 0.0
+        return [PowerSample(m.voltages[0] / 1e3, current, float(max(0, m.current_consumed)))]

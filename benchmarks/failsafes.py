@@ -1,0 +1,181 @@
+"""The failsafes of issue 11, each from its fault scenario (config/scenarios/faults/) in the
+full two-process SITL:
+
+    python -m benchmarks.failsafes [--json]
+
+Per scenario: ``rov-sitl --scenario faults/<name> --json`` to completion; the wall time from
+the SITL's fault line to the autopilot's failsafe line on the launcher's stderr (each line
+timed as it arrives), the texts and HEARTBEATs of gcs.tlog, and what the thrusters did (the
+SITL's log). Prints the table row of each; asserts nothing (tests/test_failsafe_scenarios.py
+asserts the outcomes).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
+import numpy as np
+from pymavlink import mavutil  # noqa: E402
+
+from autopilot.core.parameters import PERSIST_FORMAT, PERSIST_VERSION  # noqa: E402
+from sitl.scenario import load_scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+
+@dataclass(frozen=True)
+class Failsafe:
+    parameters: str
+    injected_by: str
+    text: str                      # the STATUSTEXT it starts with
+    action: str
+    cleared_by: str
+    fault_at_s: float | None       # simulated time of the fault; None: a wall-time fault, its
+                                   # delay from the autopilot's "(<s> s since a tick)"
+    params: tuple = ()             # (name, value) set before the run (its --state)
+
+
+FAILSAFES = {
+    "sensor_link_silent": Failsafe(
+        "none (SENSOR_SILENT_S 1.0 s, autopilot/runtime.py)",
+        "faults: sensor_link_silent (the SITL sends nothing for 2 s wall)",
+        "Sensor data lost", "disarm (CRITICAL text, system_status CRITICAL)",
+        "ticks again: NOTICE text, failsafe cleared, stays disarmed until the pilot arms", None),
+    "battery_low": Failsafe(
+        "BATT_LOW_VOLT 10.5, BATT_LOW_TIMER 10, BATT_FS_LOW_ACT 3 (default 0; also "
+        "BATT_CRT_VOLT, BATT_LOW_MAH, BATT_CRT_MAH, BATT_CAPACITY, BATT_FS_CRT_ACT)",
+        "faults: battery_sag 7 V at 2 s (a failed cell)",
+        "Battery 1 is low", "BATT_FS_LOW_ACT 3: SURFACE (0 none, 1 warn, 2 disarm); CRITICAL "
+        "text, system_status CRITICAL, SYS_STATUS battery unhealthy",
+        "latched until restart (ArduPilot)", 2.0, (("BATT_FS_LOW_ACT", 3),)),
+    "leak": Failsafe(
+        "FS_LEAK_ENABLE 1 (0 disabled, 1 warn only, 2 surface)",
+        "faults: leak at 3 s for 3 s (NAMED_VALUE_INT LEAK on the lockstep link)",
+        "Leak Detected", "FS_LEAK_ENABLE 1: warn (CRITICAL text every 20 s, system_status "
+        "CRITICAL); 2: SURFACE", "dry again: cleared at once (system_status ACTIVE)", 3.0),
+    "over_temperature": Failsafe(
+        "FS_TEMP_ENABLE 1 (default 0), FS_TEMP_MAX 62", "faults: over_temperature 70 C at 3 s",
+        "Internal temperature critical!", "warn only (WARNING text every 30 s, system_status "
+        "CRITICAL)", "a reading below FS_TEMP_MAX: cleared at once", 3.0,
+        (("FS_TEMP_ENABLE", 1),)),
+    "over_pressure": Failsafe(
+        "FS_PRESS_ENABLE 1 (default 0), FS_PRESS_MAX 105000",
+        "faults: over_pressure 110000 Pa at 3 s", "Internal pressure critical!",
+        "warn only (WARNING text every 30 s, system_status CRITICAL)",
+        "a reading below FS_PRESS_MAX: cleared at once", 3.0, (("FS_PRESS_ENABLE", 1),)),
+}
+
+
+@dataclass
+class FaultRun:
+    name: str
+    code: int
+    result: dict
+    log_dir: Path
+    stderr: str = ""
+
+    def detected_after_s(self, text: str) -> float | None:
+        """The autopilot's own figure: wall s from the last tick to the failsafe."""
+        m = re.search(re.escape(text) + r"[^(\n]*\((\d+\.\d+) s since a tick\)", self.stderr)
+        return float(m.group(1)) if m else None
+
+    def tlog(self) -> list:
+        conn = mavutil.mavlink_connection(str(self.log_dir / "gcs.tlog"))
+        msgs = []
+        try:
+            while (m := conn.recv_match(blocking=False)) is not None:
+                msgs.append(m)
+        finally:
+            conn.close()
+        return msgs
+
+    def sitl_log(self) -> tuple[np.ndarray, list]:
+        with np.load(self.log_dir / "sitl.npz") as f:
+            return f["data"].copy(), [str(c) for c in f["columns"]]
+
+
+def run_fault(name: str, log_dir: Path, timeout_s: float = 150.0) -> FaultRun:
+    """``rov-sitl --scenario faults/<name> --json --log log_dir`` to completion, its stderr
+    lines timed as they arrive. The process group is killed on the way out."""
+    cmd = [sys.executable, "-m", "sitl.launcher", "--scenario", f"faults/{name}", "--json",
+           "--log", str(log_dir), "--state", str(_state(name, log_dir))]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    run = FaultRun(name, -1, {}, log_dir)
+    try:
+        out, run.stderr = proc.communicate(timeout=timeout_s)
+        run.code = proc.returncode
+        run.result = json.loads(out) if run.code == 0 else {}
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return run
+
+
+def _state(name: str, log_dir: Path) -> Path:
+    """A --state folder holding the failsafe's parameters (as a GCS would have set them)."""
+    state = log_dir.parent / f"{log_dir.name}-state"
+    state.mkdir(parents=True, exist_ok=True)
+    gains = load_scenario(f"faults/{name}").gains
+    (state / f"params-{gains}.json").write_text(json.dumps(
+        {"format": PERSIST_FORMAT, "version": PERSIST_VERSION,
+         "params": dict(FAILSAFES[name].params)}))
+    return state
+
+
+def sim_time_s(msgs: list, msg) -> float:
+    """Simulated time of a tlog message: the tlog stamps sim time from a base that the
+    messages with time_boot_ms give."""
+    ref = next(m for m in msgs if hasattr(m, "time_boot_ms"))
+    return msg._timestamp - (ref._timestamp - ref.time_boot_ms / 1000.0)
+
+
+def row(run: FaultRun) -> dict:
+    f = FAILSAFES[run.name]
+    msgs = run.tlog()
+    texts = [m for m in msgs if m.get_type() == "STATUSTEXT"]
+    hit = next((m for m in texts if m.text.startswith(f.text)), None)
+    if f.fault_at_s is None:
+        after = run.detected_after_s(f.text)
+    else:
+        after = None if hit is None else round(sim_time_s(msgs, hit) - f.fault_at_s, 3)
+    return {"failsafe": run.name, "parameters": f.parameters, "injected_by": f.injected_by,
+            "detected_after_s": after, "action": f.action, "cleared_by": f.cleared_by,
+            "exit": run.code, "text": None if hit is None else hit.text,
+            "texts": [f"{m.text} ({m.severity})" for m in texts
+                      if not m.text.startswith(("Mission", "Arm"))]}
+
+
+COLUMNS = ("failsafe", "parameters", "injected_by", "detected_after_s", "action", "cleared_by")
+
+
+def table(rows: list[dict]) -> str:
+    """The issue note's table, in Markdown."""
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(str(r[c]) for c in COLUMNS) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = [row(run_fault(name, Path(tmp) / name)) for name in FAILSAFES]
+    print(json.dumps(rows, indent=1) if args.json else table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""Issue 11: one scenario per failsafe (config/scenarios/faults/), each run in the full
+two-process SITL (``rov-sitl``, by benchmarks/failsafes.py) and its expected outcome asserted:
+the texts and their severities, the HEARTBEAT, the thrusters, and when it happened."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks.failsafes import row, run_fault
+
+MAV_STATE_CRITICAL = 5
+ARMED_BIT = 128
+
+
+def index_of(msgs, prefix: str) -> int:
+    found = [i for i, m in enumerate(msgs)
+             if m.get_type() == "STATUSTEXT" and m.text.startswith(prefix)]
+    assert found, f"no STATUSTEXT {prefix!r}"
+    return found[0]
+
+
+def test_sensor_link_silent_disarms_and_no_mission_resumes(tmp_path):
+    run = run_fault("sensor_link_silent", tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    assert 0.9 < row(run)["detected_after_s"] < 1.5        # SENSOR_SILENT_S 1.0 + a loop pass
+    msgs = run.tlog()
+    lost, back = index_of(msgs, "Sensor data lost"), index_of(msgs, "Sensor data back")
+    assert msgs[lost].text == "Sensor data lost: disarmed" and msgs[lost].severity == 2
+    assert msgs[back].text == "Sensor data back: disarmed until armed"
+    assert msgs[back].severity == 5 and lost < back
+    beats = [(i, m) for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT"]
+    assert [m for i, m in beats if i < lost][-1].base_mode & ARMED_BIT, "armed in AUTO first"
+    during = [m for i, m in beats if lost < i < back]
+    assert during and all(m.system_status == MAV_STATE_CRITICAL for m in during)
+    after = [m for i, m in beats if i > lost]
+    assert after and not any(m.base_mode & ARMED_BIT for m in after), "re-armed by itself"
+    sitl, cols = run.sitl_log()
+    t = sitl[:, cols.index("t")]
+    cmds = sitl[:, [i for i, c in enumerate(cols) if c.startswith("cmd")]]
+    assert np.abs(cmds[t < 4.0]).max() > 0.0, "the thrusters flew before the fault"
+    assert np.all(cmds[t > 4.1] == 0.0), "thrust after the sensor loss: a mission resumed"
+    assert "Traceback" not in run.stderr
+
+
+def test_battery_low_after_its_timer_reported_and_latched(tmp_path):
+    run = run_fault("battery_low", tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    r = row(run)
+    assert 10.0 <= r["detected_after_s"] <= 10.6, r            # BATT_LOW_TIMER, 10 Hz samples
+    msgs = run.tlog()
+    low = index_of(msgs, "Battery 1 is low")
+    assert msgs[low].severity == 2 and msgs[low].text.endswith("mAh")
+    assert sum(1 for m in msgs if m.get_type() == "STATUSTEXT"
+               and m.text.startswith("Battery")) == 1            # reported once, latched
+    beats = [(i, m) for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT"]
+    after = [m for i, m in beats if i > low]
+    assert after and all(m.system_status == MAV_STATE_CRITICAL for m in after[:-1])
+    assert all(m.base_mode & ARMED_BIT for m in after[:-1])
+    assert after[0].custom_mode == 3 or after[1].custom_mode == 9  # AUTO, then SURFACE
+    assert all(m.custom_mode == 9 for m in after[2:-1])           # BATT_FS_LOW_ACT 3: SURFACE
+    status = [(i, m) for i, m in enumerate(msgs) if m.get_type() == "SYS_STATUS"]
+    battery_bit = 1 << 25                                         # MAV_SYS_STATUS_SENSOR_BATTERY
+    early = [m for i, m in status if i < low]
+    assert early[0].voltage_battery > 15000                       # a full 4S pack
+    assert max(m.current_battery for m in early) > 0             # the thrusters' draw
+    assert all(m.onboard_control_sensors_health & battery_bit for m in early)
+    late = [m for i, m in status if i > low]
+    assert late and not late[0].onboard_control_sensors_health & battery_bit
+    assert late[0].voltage_battery < 10500 and 0 <= late[0].battery_remaining <= 100
+    batt = [m for m in msgs if m.get_type() == "BATTERY_STATUS"]
+    assert batt[-1].current_consumed > 0 and batt[-1].voltages[0] < 10500
+
+
+def test_leak_warns_while_wet_and_clears_when_dry(tmp_path):
+    from benchmarks.failsafes import sim_time_s
+    run = run_fault("leak", tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    assert 0.0 <= row(run)["detected_after_s"] <= 0.15          # read at 10 Hz
+    msgs = run.tlog()
+    wet = index_of(msgs, "Leak Detected")
+    assert msgs[wet].severity == 2
+    beats = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    during = [m for m in beats if 3.2 < sim_time_s(msgs, m) < 5.9]
+    assert during and all(m.system_status == MAV_STATE_CRITICAL for m in during)
+    assert all(m.base_mode & ARMED_BIT and m.custom_mode == 3 for m in during)   # AUTO flies on
+    dry = [m for m in beats if 6.3 < sim_time_s(msgs, m) < 9.9]
+    assert dry and all(m.system_status == 4 for m in dry)       # MAV_STATE_ACTIVE: cleared
+
+
+@pytest.mark.parametrize("name, text", [("over_temperature", "Internal temperature critical!"),
+                                        ("over_pressure", "Internal pressure critical!")])
+def test_enclosure_failsafe_after_2_s_warns_and_flies_on(tmp_path, name, text):
+    from benchmarks.failsafes import sim_time_s
+    run = run_fault(name, tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    assert 2.0 <= row(run)["detected_after_s"] <= 2.15, row(run)    # 2 s above, 10 Hz reading
+    msgs = run.tlog()
+    hit = index_of(msgs, text)
+    assert msgs[hit].severity == 4                                  # MAV_SEVERITY_WARNING
+    beats = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    before = [m for m in beats if 1.0 < sim_time_s(msgs, m) < 4.9]
+    assert before and all(m.system_status == 4 for m in before)     # ACTIVE until 2 s above
+    after = [m for m in beats if 5.3 < sim_time_s(msgs, m) < 9.9]
+    assert after and all(m.system_status == MAV_STATE_CRITICAL and m.base_mode & ARMED_BIT
+                         for m in after)
