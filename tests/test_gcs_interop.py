@@ -1,6 +1,7 @@
 """A ground station that knows only the MAVLink specs drives the vehicle in SITL: pymavlink
-only, nothing from autopilot/. Connect, list parameters, set one, upload a mission, arm,
-AUTO, watch it finish."""
+only, nothing from autopilot/ (but the vehicle's key file, for the signed run). Connect, list
+parameters, set one, upload a mission, arm, AUTO, watch it finish; unsigned and signed."""
+import hashlib
 import os
 import socket
 import subprocess
@@ -11,6 +12,8 @@ import pytest
 
 import autopilot.protocol.mavlink_dialect  # noqa: F401,E402  (MAVLink 2)
 from pymavlink import mavutil  # noqa: E402
+
+from autopilot.mavlink.signing import KeyFile  # noqa: E402  (the vehicle's key file, as installed)
 
 HOME = (36.07, 120.38)                 # config/scenarios/default.yaml
 M_PER_DEG_LAT = 111_000.0
@@ -45,14 +48,23 @@ def _stop(proc: subprocess.Popen) -> None:
         proc.wait()
 
 
-@pytest.fixture()
-def vehicle(tmp_path):
+@pytest.fixture(params=["unsigned", "signed"])
+def vehicle(tmp_path, request):
+    """The launcher's vehicle and a pymavlink GCS; "signed": the vehicle starts with a signing
+    key in its --state (as deploy/install.sh leaves one) and the GCS signs with it."""
     port = _free_udp_port()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
                                       source_component=190)
+    state = []
+    if request.param == "signed":
+        key = hashlib.sha256(b"test_gcs_interop").digest()     # MAVProxy's passphrase -> key
+        KeyFile(tmp_path / "state" / "signing.json").save(key, 0)   # the vehicle's side
+        conn.setup_signing(key, sign_outgoing=True)             # pymavlink's own signing
+        state = ["--state", str(tmp_path / "state")]
+    conn.expect_signed = request.param == "signed"
     proc = subprocess.Popen([sys.executable, "-m", "sitl.launcher", "--scenario", "default",
                              "--speedup", "8", "--duration", "600", "--log", str(tmp_path),
-                             "--gcs-peer", f"127.0.0.1:{port}"],
+                             "--gcs-peer", f"127.0.0.1:{port}", *state],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     last = [0.0]
@@ -80,6 +92,7 @@ def _item(conn, seq, north, east, depth, command=16):
 def test_spec_only_gcs_flies_a_mission(vehicle):
     conn, beat = vehicle
     hb = _wait(conn, "HEARTBEAT", 60, lambda m: m.get_srcSystem() == 1, beat)
+    assert hb._signed == conn.expect_signed           # the vehicle signs once it holds a key
     assert hb.type == mavutil.mavlink.MAV_TYPE_SUBMARINE
     assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
     conn.target_system, conn.target_component = 1, 1
