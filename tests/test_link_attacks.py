@@ -91,3 +91,37 @@ def test_rov_mission_installs_a_key_signs_with_it_and_removes_it(tmp_path):
         assert cli.main(["upload", str(plan), *link]) == 0                  # signing off again
     finally:
         vehicle.stop()
+
+
+def test_enforced_vehicle_obeys_its_gcs_only_and_still_informs_another(session):
+    """SYSID_ENFORCE=1 over real UDP: a second ground station (sysid 200, its own port) gets
+    the telemetry and its answers, but its arming and parameter writes change nothing."""
+    from pymavlink import mavutil
+    vehicle, gcs = session()
+    host, port = gcs.connect()
+    assert gcs.set_param(b"SYSID_ENFORCE", 1.0) is not None
+    other = mavutil.mavlink_connection(f"udpout:{host}:{port}", source_system=200,
+                                       source_component=190)
+    seen, acks = set(), []
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and not ({"HEARTBEAT", "ATTITUDE"} <= seen and acks):
+            mav = other.mav
+            mav.heartbeat_send(6, 8, 0, 0, 4)                            # MAV_TYPE_GCS
+            mav.command_long_send(1, 1, ARM, 0, 1.0, 0, 0, 0, 0, 0, 0)
+            mav.param_set_send(1, 1, b"WPNAV_SPEED", 77.0, 9)
+            for _ in range(20):
+                m = other.recv_match(blocking=True, timeout=0.02)
+                if m is not None and m.get_srcSystem() == 1:
+                    seen.add(m.get_type())
+                    if m.get_type() == "COMMAND_ACK" and m.command == ARM:
+                        acks.append(m.result)
+    finally:
+        other.close()
+    assert {"HEARTBEAT", "ATTITUDE"} <= seen                  # telemetry reaches it
+    assert acks and set(acks) == {mavutil.mavlink.MAV_RESULT_DENIED}
+    hb = gcs.wait("HEARTBEAT", 5.0)
+    assert hb is not None and not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    gcs.conn.mav.param_request_read_send(1, 1, b"WPNAV_SPEED", -1)
+    pv = gcs.wait("PARAM_VALUE", 5.0, lambda m: m.param_id == "WPNAV_SPEED")
+    assert pv is not None and pv.param_value != 77.0
