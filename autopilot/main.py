@@ -190,7 +190,7 @@ def _start(args, lifeline: Lifeline) -> int:
         return _fly(args, plan, runtime, output)
     finally:
         ignore_interrupts()             # a second signal must not cut the cleanup short
-        runtime.log.finish(npz, keep=not (lifeline.gone and lifeline.owns(plan.log_dir)))
+        runtime.log.finish(npz, keep=not (lifeline.gone_after_signal() and lifeline.owns(plan.log_dir)))
         if gcs is not None:
             gcs.close()
 

@@ -416,7 +416,7 @@ def _serve(args, lifeline: Lifeline) -> int:
         port.close()
         wall = time.monotonic() - (loop.first_reply or wall0)
         loop.log.finish(args.log and args.log / "sitl.npz",
-                        keep=not (lifeline.gone and lifeline.owns(args.log)))
+                        keep=not (lifeline.gone_after_signal() and lifeline.owns(args.log)))
         log(f"{loop.ticks} ticks, {world.time_s:.2f} s simulated in {wall:.2f} s wall "
             f"(x{world.time_s / max(wall, 1e-9):.1f})")
         done = {"ticks": loop.ticks, "sim_time_s": world.time_s, "loop_wall_s": wall,

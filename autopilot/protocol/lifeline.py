@@ -23,6 +23,7 @@ import ctypes
 import os
 import shutil
 import signal
+import time
 import sys
 import tempfile
 from pathlib import Path
@@ -75,6 +76,15 @@ class Lifeline:
     @property
     def gone(self) -> bool:
         return self.active and os.getppid() != self.parent_pid
+
+    def gone_after_signal(self, grace_s: float = 0.3) -> bool:
+        """``gone``, asked on the way out after a signal: the parent-death SIGTERM can arrive
+        a moment before getppid() shows the new parent (seen: the children then kept their
+        logs in a dead launcher's folder), so look again for up to ``grace_s``."""
+        deadline = time.monotonic() + grace_s
+        while self.active and not self.gone and time.monotonic() < deadline:
+            time.sleep(0.005)
+        return self.gone
 
     def check(self) -> None:
         if self.active and os.getppid() != self.parent_pid:
@@ -135,7 +145,7 @@ def run_child(body, own_files, say) -> int:
         say("interrupted")
         return 130
     finally:
-        if lifeline.gone:                  # nobody reads the logs: leave no file behind
+        if lifeline.gone_after_signal():   # nobody reads the logs: leave no file behind
             lifeline.leave(own_files)
 
 
