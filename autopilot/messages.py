@@ -49,6 +49,8 @@ class ImuSample:
     gyro_radps: Vec3                  # body rates p, q, r
     accel_mps2: Vec3                  # specific force (gravity included: at rest (0, 0, -9.81))
     mag_gauss: Vec3 | None = None     # body-frame field; None when not updated in this sample
+    fresh: bool = True                # False: the tick came without an IMU reading (gyro and
+                                      # accel hold nothing; HIL_SENSOR's IMU bits were clear)
 
 
 @dataclass(slots=True)

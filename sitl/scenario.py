@@ -11,7 +11,7 @@ from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance
 
 REFERENCES = REFERENCE_NAMES + ("none",)
-FAULT_KINDS = ("silent", "fault")
+FAULT_KINDS = ("silent", "fault", "stuck")
 
 # Every key a scenario may hold, in one place: a misspelt key is refused (the nearest valid one
 # suggested) instead of silently falling back to a default. A new block is one more name here.
@@ -37,12 +37,15 @@ MIN_CONTROL_RATE_HZ = 1.0           # a lockstep tick of a second at most
 @dataclass(frozen=True)
 class ThrusterFault:
     """At ``at_s`` thruster ``thruster`` (frame order) fails: ``silent`` (its ESC dies: no thrust,
-    no status) or ``fault`` (its ESC stops driving and reports errors). Needs CAN or serial
-    thrusters: HIL has no ESC to fail."""
+    no status) or ``fault`` (its ESC stops driving and reports errors), both needing CAN or
+    serial thrusters (HIL has no ESC to fail); or ``stuck``: it keeps driving ``command``
+    (-1..1) whatever it is sent, on any thruster path (a jammed ESC or a fouled propeller
+    held by the plant)."""
 
     thruster: int
     at_s: float
     kind: str
+    command: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -101,24 +104,43 @@ def _mismatch(sec: Section) -> dict:
 
 def _faults(cfg: Section) -> tuple[ThrusterFault, ...]:
     out = []
-    for sec in cfg.mappings("thruster_faults", "{thruster, at_s, kind}"):
+    for sec in cfg.mappings("thruster_faults", "{thruster, at_s, kind, command}"):
+        sec.only(("thruster", "at_s", "kind", "command"), "a thruster_faults key")
         out.append(ThrusterFault(sec.integer("thruster", minimum=0),
                                  sec.number("at_s", minimum=0.0),
-                                 sec.string("kind", choices=FAULT_KINDS)))
+                                 sec.string("kind", choices=FAULT_KINDS),
+                                 sec.number("command", 0.0, minimum=-1.0, maximum=1.0)))
     return tuple(sorted(out, key=lambda f: f.at_s))
 
 
 # ---------------------------------------------------------------- faults (issue 11)
-# ``faults: [{kind, at_s, for_s, volts}]``: what the SITL breaks at ``at_s`` (simulated s).
+# ``faults: [{kind, at_s, ...}]``: what the SITL breaks at ``at_s`` (simulated s). ``for_s`` is how
+# long it lasts (0: to the end of the run) unless said otherwise.
 # ``sensor_link_silent``: the sensor board hangs (no lockstep bundle for ``for_s`` *wall*
 # seconds: the autopilot's loop runs on the sensor ticks, so its silence is wall time).
 # ``battery_sag``: the pack's voltage drops by ``volts`` from then on (a failed cell).
 # ``leak``: the leak detector reads wet, for ``for_s`` simulated s (0: to the end).
 # ``over_temperature`` (``celsius``) / ``over_pressure`` (``pascal``): the electronics housing
 # reads that from then on (its normal: 30 deg C, 101325 Pa).
+# ``sensor_dropout`` / ``sensor_freeze`` of ``sensor`` (SENSOR_NAMES): no samples / the same
+# values as at ``at_s`` repeated with new times, for ``for_s``. ``dvl_bottom_lock_loss``: the
+# DVL's bottom track stops (its water track goes on), for ``for_s``. ``sensor_bias``: ``sensor``
+# reads ``value`` off (compass: deg of heading; depth: m; dvl: m/s on surge; usbl, gps: m
+# north), for ``for_s``.
+# ``gcs_silent`` / ``pilot_silent``: the launcher's scripted ground station (a pymavlink GCS on
+# the autopilot's link) stops its HEARTBEAT / MANUAL_CONTROL at ``at_s``, for ``for_s``.
+# ``current_step``: the current jumps to ``speed_mps`` towards ``direction_deg`` for ``for_s``,
+# then returns to its schedule. ``disturbance_step``: ``tau`` [X, Y, Z, N] (N, N m) is added to
+# the disturbance for ``for_s``.
 HOUSING_C, HOUSING_PA = 30.0, 101325.0
+SENSOR_NAMES = ("imu", "compass", "depth", "dvl", "usbl", "gps")
 SCENARIO_FAULT_KINDS = ("sensor_link_silent", "battery_sag", "leak", "over_temperature",
-                        "over_pressure")
+                        "over_pressure", "sensor_dropout", "sensor_freeze",
+                        "dvl_bottom_lock_loss", "sensor_bias", "gcs_silent", "pilot_silent",
+                        "current_step", "disturbance_step")
+NEEDS_SENSOR = ("sensor_dropout", "sensor_freeze", "sensor_bias")
+FAULT_KEYS = ("kind", "at_s", "for_s", "volts", "celsius", "pascal", "sensor", "value",
+              "speed_mps", "direction_deg", "tau")
 
 
 @dataclass(frozen=True)
@@ -127,19 +149,42 @@ class Fault:
 
     kind: str
     at_s: float
-    for_s: float = 0.0                 # sensor_link_silent (wall s), leak (simulated s)
+    for_s: float = 0.0                 # how long (0: to the end); sensor_link_silent: wall s
     volts: float = 0.0                 # battery_sag
     celsius: float = HOUSING_C         # over_temperature
     pascal: float = HOUSING_PA         # over_pressure
+    sensor: str = ""                   # sensor_dropout / sensor_freeze / sensor_bias
+    value: float = 0.0                 # sensor_bias
+    speed_mps: float = 0.0             # current_step
+    direction_deg: float = 0.0         # current_step
+    tau: tuple = (0.0, 0.0, 0.0, 0.0)  # disturbance_step
+
+    def active(self, t: float) -> bool:
+        """Whether the fault holds at simulated time ``t`` (for the kinds that last)."""
+        return t >= self.at_s - 1e-9 and (self.for_s <= 0.0 or t < self.at_s + self.for_s - 1e-9)
+
+
+def _fault(sec: Section) -> Fault:
+    sec.only(FAULT_KEYS, "a fault key")
+    kind = sec.string("kind", choices=SCENARIO_FAULT_KINDS)
+    sensor = sec.string("sensor", "", choices=SENSOR_NAMES + ("",))
+    if kind in NEEDS_SENSOR and not sensor:
+        raise sec.fail("sensor", f"is needed by a {kind} fault ({', '.join(SENSOR_NAMES)})")
+    tau = sec.vector("tau", 4, (0.0, 0.0, 0.0, 0.0))
+    if max(map(abs, tau)) > MAX_DISTURBANCE:
+        raise sec.fail("tau", f"must be within +-{MAX_DISTURBANCE:g}")
+    return Fault(kind, sec.number("at_s", minimum=0.0), sec.number("for_s", 0.0, minimum=0.0),
+                 sec.number("volts", 0.0, minimum=0.0, maximum=100.0),
+                 sec.number("celsius", HOUSING_C, minimum=-40.0, maximum=200.0),
+                 sec.number("pascal", HOUSING_PA, minimum=0.0, maximum=1.0e6), sensor,
+                 sec.number("value", 0.0, minimum=-1.0e3, maximum=1.0e3),
+                 sec.number("speed_mps", 0.0, minimum=0.0, maximum=MAX_CURRENT_MPS),
+                 sec.number("direction_deg", 0.0, minimum=-360.0, maximum=360.0),
+                 tuple(tau))
 
 
 def _scenario_faults(cfg: Section) -> tuple[Fault, ...]:
-    out = [Fault(sec.string("kind", choices=SCENARIO_FAULT_KINDS),
-                 sec.number("at_s", minimum=0.0), sec.number("for_s", 0.0, minimum=0.0),
-                 sec.number("volts", 0.0, minimum=0.0, maximum=100.0),
-                 sec.number("celsius", HOUSING_C, minimum=-40.0, maximum=200.0),
-                 sec.number("pascal", HOUSING_PA, minimum=0.0, maximum=1.0e6))
-           for sec in cfg.mappings("faults", "{kind, at_s, for_s, volts, celsius, pascal}")]
+    out = [_fault(sec) for sec in cfg.mappings("faults", "{kind, at_s, ...}")]
     return tuple(sorted(out, key=lambda f: f.at_s))
 # ---------------------------------------------------------------- end of the faults block
 
