@@ -128,6 +128,11 @@ class Estimate:
     position_sigma_m: float           # 1-sigma horizontal position uncertainty
     heading_sigma_rad: float
     position_valid: bool              # False once dead reckoning has drifted past its limit
+    # Innovation test ratios of the last velocity (DVL) and compass samples: |innovation| over
+    # the gate (gate sigma x its predicted sigma), 1.0 at the gate, where a sample is no longer
+    # fused (ArduPilot's EKF "variances", which FS_EKF_THRESH is compared with).
+    velocity_ratio: float = 0.0
+    compass_ratio: float = 0.0
 
 
 # ---------------------------------------------------------------- thruster feedback (DESIGN 4.6)

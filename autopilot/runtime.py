@@ -19,6 +19,7 @@ from pathlib import Path
 from autopilot.allocation import Allocator
 from autopilot.control import load_gains, make_controller
 from autopilot.estimation import make_estimator
+from autopilot.estimation.sensor_health import SensorHealth
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import (DepthSample, DvlVelocity, EnclosureSample, ImuSample,
                                 LeakSample, PositionFix, PowerSample)
@@ -49,6 +50,7 @@ class Pipeline:
         self.vehicle_params = load_vehicle(settings.vehicle)
         self.frame = load_frame(settings.frame)
         self.estimator = make_estimator(settings.estimator)
+        self.sensor_health = SensorHealth()
         self.controller = make_controller(settings.controller, self.vehicle_params,
                                           load_gains(settings.gains))
         self.reference = (make_reference(settings.reference, settings.hold_eta)
@@ -69,7 +71,9 @@ class Pipeline:
             est.update_dvl(sample)
 
     def estimate_step(self, imu: ImuSample, pending: list):
-        """Predict to the IMU time, then apply the measurements that came with it."""
+        """Screen the samples (what is lost or frozen is not fused), predict to the IMU time,
+        then apply the measurements that came with it."""
+        imu, pending = self.sensor_health.screen(imu, pending)
         self.estimator.predict(imu)
         for sample in pending:
             self.measure(sample)
@@ -183,7 +187,8 @@ class Runtime:
         self.pending = []
         self.output.poll(t)
         escs = self.output.reports(t)
-        step = self.core.step(t, est, escs, self._ground_input(wall))
+        step = self.core.step(t, est, escs, self._ground_input(wall),
+                              self.pipeline.sensor_health.states())
         if step.setpoint.reset_faults:         # disarmed: faulted ESCs may be tried again
             self.output.reset_faults()
         alloc = self.pipeline.control_step(t, step.setpoint)
@@ -262,7 +267,8 @@ class Runtime:
             return
         self.last_idle_heartbeat = wall
         t = self.last_tick_s or 0.0
-        self.gcs.send(self.surface.heartbeat(t), t)
+        for msg in self.surface.idle_status(t):
+            self.gcs.send(msg, t)
 
     def _watch_sensors(self) -> None:
         """A link that stays up but stops delivering (a hung sensor board): no tick runs, so

@@ -117,7 +117,7 @@ settings:
     description: "Action on a leak (ArduSub values): 0 Disabled, 1 Warn only, 2 Enter surface mode"
   FS_PILOT_INPUT:
     type: INT32
-    default: 1         # ArduSub's default (warn only)
+    default: 2         # ArduSub's default (FS_PILOT_INPUT_DISARM, ArduSub/Parameters.cpp)
     min: 0
     max: 2
     description: "Action on loss of pilot input (MANUAL_CONTROL): 0 Disabled, 1 Warn only, 2 Disarm"
@@ -154,6 +154,24 @@ settings:
     max: 200000.0
     units: Pa
     description: Internal pressure above which (for 2 s) the pressure failsafe triggers
+  FS_EKF_ACTION:
+    type: INT32
+    default: 0         # ArduSub's default (disabled)
+    min: 0
+    max: 2
+    description: "Action when the EKF's velocity or compass innovation test ratio stays above FS_EKF_THRESH for 2 s: 0 Disabled, 1 Warn only, 2 Disarm"
+  FS_EKF_THRESH:
+    type: REAL32
+    default: 0.8       # ArduSub's default
+    min: 0.1
+    max: 2.0
+    description: "EKF failsafe threshold on the innovation test ratio (1.0: at the innovation gate): 0.6 Strict, 0.8 Default, 1.0 Relaxed"
+  FS_CRASH_CHECK:
+    type: INT32
+    default: 0         # ArduSub's default (disabled)
+    min: 0
+    max: 2
+    description: "Action when the heading error stays over 30 deg for 2 s in a controlled mode: 0 Disabled, 1 Warn only, 2 Disarm"
   # The battery failsafe (issue 11; AP_BattMonitor's names, autopilot/core/battery.py), on the
   # power module's BATTERY_STATUS. 0 disables a threshold, as in ArduPilot.
   BATT_CAPACITY:

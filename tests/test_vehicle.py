@@ -261,7 +261,8 @@ def test_enclosure_failsafes_after_2_s_warn_only():
 
 
 def test_pilot_input_failsafe_as_ardusub():
-    v = armed_vehicle(Mode.MANUAL, fs_pilot_input=2)
+    v = armed_vehicle(Mode.MANUAL)                                       # default 2: disarm
+    assert v.settings.fs_pilot_input == 2                               # ArduSub's default
     assert v.update(1.0, est(), None, pilot_age_s=None) == []          # no pilot ever
     assert v.update(2.0, est(), None, pilot_age_s=2.9) == []
     evs = v.update(3.0, est(), None, pilot_age_s=3.0)
@@ -269,7 +270,7 @@ def test_pilot_input_failsafe_as_ardusub():
     assert not v.armed and v.failsafes == {"pilot"}                      # 2: disarm
     assert v.update(3.5, est(), None, pilot_age_s=3.5) == []            # once
     assert v.update(4.0, est(), None, pilot_age_s=0.0) == [] and not v.failsafes
-    w = armed_vehicle(Mode.MANUAL)                                       # default 1: warn
+    w = armed_vehicle(Mode.MANUAL, fs_pilot_input=1)                     # 1: warn only
     assert [str(e) for e in w.update(1.0, est(), None, pilot_age_s=5.0)] == [
         "Lost manual control"]
     assert w.armed and w.system_status == MAV_STATE_CRITICAL

@@ -357,7 +357,8 @@ def test_sensor_silence_while_armed_disarms_and_stays_disarmed(tmp_path, procs, 
 
 
 def test_pilot_input_lost_after_fs_pilot_timeout(tmp_path, procs, bench):
-    """FS_PILOT_INPUT 1 (warn only), FS_PILOT_TIMEOUT 3 s: MANUAL_CONTROL stops while armed ->
+    """FS_PILOT_INPUT 1 (warn only; ArduSub's default 2 disarms), FS_PILOT_TIMEOUT 3 s:
+    MANUAL_CONTROL stops while armed ->
     "Lost manual control" (CRITICAL) 3 s of sensor time later, HEARTBEAT CRITICAL, still armed;
     new sticks clear it."""
     sensor, board, gcs = bench
@@ -366,6 +367,10 @@ def test_pilot_input_lost_after_fs_pilot_timeout(tmp_path, procs, bench):
     beat = lambda: gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 4))   # noqa: E731
     sticks = lambda: gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0, 0))  # noqa: E731
     beat()
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"FS_PILOT_INPUT", 1,
+                                      mavlink.MAV_PARAM_TYPE_INT32))
+    run.until("FS_PILOT_INPUT 1", lambda: any(
+        m.param_id == "FS_PILOT_INPUT" and m.param_value == 1 for m in gcs.of("PARAM_VALUE")))
     gcs.send(gcs.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
     run.until("armed", lambda: gcs.of("HEARTBEAT")[-1].base_mode & ARMED_BIT)
     sticks()

@@ -25,6 +25,8 @@ ArduSub is the reference for every behaviour a ground station can see:
   hands horizontal control to the pilot when ``!position_ok()``, which is what ALT_HOLD is).
   SURFACE only needs depth here (ArduSub marks it requires_GPS, but surfacing is the last
   failsafe and must stay available without a position);
+- sensor health, EKF (FS_EKF_ACTION, FS_EKF_THRESH) and crash check (FS_CRASH_CHECK):
+  autopilot/core/nav_failsafes.py;
 - arming: ArduPilot AP_Arming; reasons read "Arm: ..."; ``force`` (MAV_CMD_COMPONENT_ARM_DISARM
   param2 = 21196) skips the checks as ArduPilot does; disarming is always allowed (ArduSub).
 
@@ -33,56 +35,26 @@ False.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import Callable
 
-from autopilot.core.battery import (FS_BATT_DISARM, FS_BATT_SURFACE, BatteryMonitor,
-                                    BatterySettings)
+from autopilot.core.battery import FS_BATT_DISARM, FS_BATT_SURFACE, BatteryMonitor
 from autopilot.core.battery import text as battery_text
 from autopilot.core.enclosure import OverLimit
+from autopilot.core.nav_failsafes import DISARM, MANUAL, CrashCheck, EkfCheck, SensorFailsafes
+from autopilot.core.vehicle_settings import (  # noqa: F401  (re-exported: the FS_* values)
+    FS_GCS_DISABLED, FS_GCS_DISARM, FS_GCS_HOLD, FS_GCS_SURFACE, FS_GCS_WARN_ONLY,
+    FS_LEAK_DISABLED, FS_LEAK_SURFACE, FS_LEAK_WARN_ONLY, FS_PILOT_INPUT_DISABLED,
+    FS_PILOT_INPUT_DISARM, FS_PILOT_INPUT_WARN_ONLY, GCS_WARN_PERIOD_S, LEAK_WARN_PERIOD_S,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_GUIDED_ENABLED,
+    MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED,
+    MAV_MODE_FLAG_STABILIZE_ENABLED, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_STANDBY,
+    SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_NOTICE, SEVERITY_WARNING, VehicleSettings)
 from autopilot.messages import EnclosureSample, Estimate, Mode, PowerSample
 
 
 NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
 POSITION_CONTROL = NEEDS_POSITION
 DEPTH_CONTROL = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO, Mode.GUIDED))
-
-# FS_LEAK_ENABLE values (ArduSub/defines.h)
-FS_LEAK_DISABLED = 0
-FS_LEAK_WARN_ONLY = 1
-FS_LEAK_SURFACE = 2
-LEAK_WARN_PERIOD_S = 20.0         # ArduSub repeats "Leak Detected" every 20 s
-
-# FS_PILOT_INPUT values (ArduSub/defines.h)
-FS_PILOT_INPUT_DISABLED = 0
-FS_PILOT_INPUT_WARN_ONLY = 1
-FS_PILOT_INPUT_DISARM = 2
-
-# FS_GCS_ENABLE values (ArduSub/defines.h)
-FS_GCS_DISABLED = 0
-FS_GCS_WARN_ONLY = 1
-FS_GCS_DISARM = 2
-FS_GCS_HOLD = 3
-FS_GCS_SURFACE = 4
-
-# MAV_MODE_FLAG / MAV_STATE / MAV_SEVERITY values (common.xml), here to keep this module free of
-# pymavlink.
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_MODE_FLAG_GUIDED_ENABLED = 8
-MAV_MODE_FLAG_STABILIZE_ENABLED = 16
-MAV_MODE_FLAG_MANUAL_INPUT_ENABLED = 64
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_STATE_STANDBY = 3
-MAV_STATE_ACTIVE = 4
-MAV_STATE_CRITICAL = 5
-SEVERITY_CRITICAL = 2
-SEVERITY_WARNING = 4
-SEVERITY_NOTICE = 5
-SEVERITY_INFO = 6
-
-GCS_WARN_PERIOD_S = 30.0          # ArduSub repeats "heartbeat lost" every 30 s
-
 
 class Event(str):
     """A failsafe or state event for the operator (a STATUSTEXT): a string with a severity."""
@@ -117,52 +89,6 @@ class Outcome(tuple):
         return self[1]
 
 
-@dataclass(frozen=True)
-class VehicleSettings:
-    fs_gcs_enable: int = FS_GCS_DISARM        # FS_GCS_ENABLE (ArduSub default: disarm)
-    fs_gcs_timeout_s: float = 5.0             # FS_GCS_TIMEOUT (ArduSub FS_GCS_TIMEOUT_S)
-    depth_max_m: float = 0.0                  # 0: no depth limit; else SURFACE beyond it
-    battery: BatterySettings = BatterySettings()   # BATT_* (autopilot/core/battery.py)
-    fs_leak_enable: int = FS_LEAK_WARN_ONLY   # FS_LEAK_ENABLE (ArduSub default: warn only)
-    fs_temp_enable: int = 0                   # FS_TEMP_ENABLE (0 disabled, 1 warn only)
-    fs_pilot_input: int = FS_PILOT_INPUT_WARN_ONLY   # FS_PILOT_INPUT (ArduSub default)
-    fs_pilot_timeout_s: float = 3.0           # FS_PILOT_TIMEOUT (ArduSub default)
-    fs_temp_max_c: float = 62.0               # FS_TEMP_MAX
-    fs_press_enable: int = 0                  # FS_PRESS_ENABLE (0 disabled, 1 warn only)
-    fs_press_max_pa: float = 105000.0         # FS_PRESS_MAX
-
-    @classmethod
-    def from_params(cls, get: Callable[[str], object]) -> "VehicleSettings":
-        """From a parameter getter (``get(name)`` -> value, None or KeyError when absent):
-        FS_GCS_ENABLE, FS_GCS_TIMEOUT, and the depth limit FENCE_ALT_MIN (ArduSub's sign:
-        metres, negative below the surface; config/autopilot.yaml enforces it always, so it
-        applies unless a FENCE_ENABLE parameter exists and is not 1)."""
-        def value(name, default):
-            try:
-                v = get(name)
-            except (KeyError, LookupError):
-                return default
-            if v is None:
-                return default
-            v = float(v)
-            return v if math.isfinite(v) else default
-
-        d = cls()
-        depth_max = 0.0
-        if value("FENCE_ENABLE", 1.0) == 1.0:
-            depth_max = max(0.0, -value("FENCE_ALT_MIN", 0.0))
-        return cls(fs_gcs_enable=int(value("FS_GCS_ENABLE", d.fs_gcs_enable)),
-                   fs_gcs_timeout_s=value("FS_GCS_TIMEOUT", d.fs_gcs_timeout_s),
-                   depth_max_m=depth_max, battery=BatterySettings.from_params(value),
-                   fs_leak_enable=int(value("FS_LEAK_ENABLE", d.fs_leak_enable)),
-                   fs_temp_enable=int(value("FS_TEMP_ENABLE", d.fs_temp_enable)),
-                   fs_pilot_input=int(value("FS_PILOT_INPUT", d.fs_pilot_input)),
-                   fs_pilot_timeout_s=value("FS_PILOT_TIMEOUT", d.fs_pilot_timeout_s),
-                   fs_temp_max_c=value("FS_TEMP_MAX", d.fs_temp_max_c),
-                   fs_press_enable=int(value("FS_PRESS_ENABLE", d.fs_press_enable)),
-                   fs_press_max_pa=value("FS_PRESS_MAX", d.fs_press_max_pa))
-
-
 class Vehicle:
     """Armed state, mode and failsafes. Feed it ``update`` every control step; ask it
     ``arm``/``disarm``/``set_mode`` on commands."""
@@ -186,6 +112,9 @@ class Vehicle:
         self.internal_pressure = OverLimit("Internal pressure critical!")
         self._gcs_warned_s: float | None = None
         self._gcs_lost = False
+        self.sensor_failsafes = SensorFailsafes()     # autopilot/core/nav_failsafes.py
+        self.ekf_check = EkfCheck()
+        self.crash_check = CrashCheck()
         self.thrusters_out = ""        # e.g. "1 (front_right) silent": set by the ESC monitor
 
     # ------------------------------------------------------------------ settings, state
@@ -212,7 +141,12 @@ class Vehicle:
                                               ("leak", self.failsafe_leak),
                                               ("pilot", self.failsafe_pilot),
                                               ("temperature", self.internal_temperature.active),
-                                              ("pressure", self.internal_pressure.active))
+                                              ("pressure", self.internal_pressure.active),
+                                              ("imu", "imu" in self.sensor_failsafes.bad),
+                                              ("depth_sensor",
+                                               "depth" in self.sensor_failsafes.bad),
+                                              ("ekf", self.ekf_check.active),
+                                              ("crash", self.crash_check.active))
                          if on)
 
     @property
@@ -250,7 +184,7 @@ class Vehicle:
         except ValueError:
             return Outcome(False, f"Mode {int(mode)} not available", "invalid")
         name = m.name
-        if m in DEPTH_CONTROL and self.estimate is None:
+        if m in DEPTH_CONTROL and (self.estimate is None or "depth" in self.sensor_failsafes.bad):
             return Outcome(False, f"Mode change to {name} failed: requires depth", "temporary")
         if m in NEEDS_POSITION and not self._position_ok():
             return Outcome(False, f"Mode change to {name} failed: requires position",
@@ -264,6 +198,11 @@ class Vehicle:
         m = self.mode if mode is None else Mode(int(mode))
         if self.estimate is None:
             return Outcome(False, "Arm: Waiting for state estimate", "temporary")
+        bad = self.sensor_failsafes.bad
+        if "imu" in bad:
+            return Outcome(False, f"Arm: IMU {bad['imu']}", "temporary")
+        if m in DEPTH_CONTROL and "depth" in bad:
+            return Outcome(False, f"Arm: Depth sensor {bad['depth']}", "temporary")
         if m in NEEDS_POSITION and not self._position_ok():
             return Outcome(False, f"Arm: {m.name} needs a position estimate", "temporary")
         if m is Mode.AUTO and not self._mission_ok():
@@ -324,7 +263,8 @@ class Vehicle:
                gcs_heartbeat_age_s: float | None, mission_ended: bool = False,
                surface_at_end: bool = False, power: PowerSample | None = None,
                leak: bool = False, enclosure: EnclosureSample | None = None,
-               pilot_age_s: float | None = None) -> list[Event]:
+               pilot_age_s: float | None = None, sensors: dict | None = None,
+               heading_error_rad: float | None = None) -> list[Event]:
         """One step: record the estimate, run the failsafes, return the events to report.
 
         ``gcs_heartbeat_age_s``: seconds since the last GCS HEARTBEAT, None if none was ever
@@ -341,7 +281,27 @@ class Vehicle:
         self._leak_check(now_s, leak, events)
         self._enclosure_check(now_s, enclosure, events)
         self._pilot_check(now_s, pilot_age_s, events)
+        self._nav_checks(now_s, sensors, heading_error_rad, events)
         return events
+
+    def _nav_checks(self, now_s, sensors, heading_error_rad, events) -> None:
+        """Sensor health, EKF, crash check (autopilot/core/nav_failsafes.py). ``sensors``:
+        the sensor-health states (None: not screened); ``heading_error_rad``: the reference
+        heading less the estimate's (None: no reference)."""
+        s = self.settings
+        for text, severity, action in self.sensor_failsafes.update(sensors or {}, self.armed):
+            events.append(Event(text, severity))
+            if action == DISARM:
+                self.disarm(now_s)
+            elif action == MANUAL and self.mode in DEPTH_CONTROL:
+                self.set_mode(Mode.MANUAL, now_s)
+        texts, disarm = self.ekf_check.check(now_s, self.estimate, s.fs_ekf_action,
+                                             s.fs_ekf_thresh)
+        texts2, disarm2 = self.crash_check.check(now_s, heading_error_rad, self.armed,
+                                                 self.mode is Mode.MANUAL, s.fs_crash_check)
+        events.extend(Event(t, SEVERITY_WARNING) for t in texts + texts2)
+        if disarm or disarm2:
+            self.disarm(now_s)
 
     def _pilot_check(self, now_s, age, events) -> None:
         """ArduSub failsafe_pilot_input_check: no MANUAL_CONTROL for FS_PILOT_TIMEOUT: "Lost

@@ -26,6 +26,7 @@ from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
 from autopilot.messages import EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
+from autopilot.model import ssa
 from autopilot.thruster_health import ThrusterHealth
 
 CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
@@ -112,18 +113,22 @@ class VehicleCore:
         self.power: PowerSample | None = None  # the power module's last sample (the runtime's)
         self.leak = False                      # the leak detector's last reading
         self.enclosure: EnclosureSample | None = None
+        self.sensor_states: dict[str, str] = {}   # sensor health at the last tick
 
     # ------------------------------------------------------------------ each control tick
     def step(self, t: float, est: Estimate, reports: list[ThrusterReport] | None,
-             ground: GroundInput) -> CoreStep:
+             ground: GroundInput, sensors: dict | None = None) -> CoreStep:
         """Mission progress, failsafes and mode changes, the scripted start, thruster health,
-        then the reference for this tick."""
+        then the reference for this tick. ``sensors``: the sensor-health states
+        (autopilot/estimation/sensor_health.py)."""
         events, self._pending = self._pending, []
+        self.sensor_states = sensors or {}
         ended, surface = self._mission_progress(t, events)
         pilot_t = ground.pilot.time_s
         for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
                                       self.leak, self.enclosure,
-                                      t - pilot_t if math.isfinite(pilot_t) else None):
+                                      t - pilot_t if math.isfinite(pilot_t) else None,
+                                      sensors, self._heading_error(est)):
             events.append(Text(str(ev), getattr(ev, "severity", SEVERITY_WARNING)))
         self._sync_mode(t, est, events)
         if self.start_pending:
@@ -133,6 +138,13 @@ class VehicleCore:
         guidance = self.guidance.guidance(t, est.state.eta, ground.pilot)
         setpoint = Setpoint(guidance, self.vehicle.thrust_allowed, self.motor_direction, reset)
         return CoreStep(setpoint, events)
+
+    def _heading_error(self, est: Estimate) -> float | None:
+        """The last tick's reference heading less the estimate's (rad; the crash check)."""
+        ref = self.pipeline.ref
+        if ref is None or not math.isfinite(ref.eta_d[3]):
+            return None
+        return ssa(ref.eta_d[3] - est.state.eta[3])
 
     def _mission_progress(self, t: float, events: list) -> tuple[bool, bool]:
         """Items reached and the item now flown; (mission ended, it ends at the surface)."""

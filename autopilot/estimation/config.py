@@ -37,6 +37,8 @@ class EstimatorConfig:
     # gate and validity
     position_chi2: float
     position_reinit_after: int
+    velocity_gate_sigma: float
+    heading_gate_sigma: float
     position_valid_sigma_m: float
     max_step_s: float
     max_substeps: int
@@ -83,6 +85,8 @@ def load_estimator_config(name_or_path: str = "default") -> EstimatorConfig:
         min_dvl_sigma_mps=pos(meas, "min_dvl_sigma_mps"),
         position_chi2=pos(gate, "position_chi2"),
         position_reinit_after=gate.integer("position_reinit_after", minimum=0),
+        velocity_gate_sigma=gate.number("velocity_sigma", 5.0, minimum=1.0),
+        heading_gate_sigma=gate.number("heading_sigma", 5.0, minimum=1.0),
         position_valid_sigma_m=pos(cfg, "position_valid_sigma_m"),
         max_step_s=pos(cfg, "max_step_s"),
         max_substeps=cfg.integer("max_substeps", minimum=1),

@@ -40,7 +40,9 @@ Measurements are sequential scalar updates (each row of H has 1 to 4 non-zeros):
 - position fix: x, y with sigma_m from the fix, behind a 2-dof chi-square gate (``outliers``
   counts the gated fixes; after ``position_reinit_after`` consecutive ones the next fix
   re-initialises x, y so that a filter that lost its position can recover);
-- DVL bottom track: u, v, w;  water track: u_r = u - (c vc_n + s vc_e),
+- DVL bottom track: u, v, w (a sample beyond ``gate.velocity_sigma`` on any axis is not fused,
+  nor is a compass heading beyond ``gate.heading_sigma``: ``velocity_ratio``, ``compass_ratio``
+  are those test ratios, 1.0 at the gate, for the EKF failsafe);  water track: u_r = u - (c vc_n + s vc_e),
   v_r = v - (-s vc_n + c vc_e), w_r = w. With both tracks (or fixes plus the water track) the
   current is observable.
 
@@ -105,6 +107,8 @@ class Estimator:
         self._gate = c.position_chi2
         self._reinit_after = c.position_reinit_after
         self._valid_sigma = c.position_valid_sigma_m
+        self._vel_gate = c.velocity_gate_sigma
+        self._hdg_gate = c.heading_gate_sigma
         self._P0 = np.diag(np.square([
             c.sigma0_position_m, c.sigma0_position_m, c.sigma0_depth_m, c.sigma0_heading_rad,
             c.sigma0_velocity_mps, c.sigma0_velocity_mps, c.sigma0_velocity_mps,
@@ -148,6 +152,9 @@ class Estimator:
         self.rejected = 0          # samples with a NaN/inf (or a zero horizontal field)
         self.outliers = 0          # position fixes rejected by the chi-square gate
         self.stale = 0             # samples older than the filter time, applied at it
+        self.gated = 0             # DVL and compass samples beyond their innovation gate
+        self.velocity_ratio = 0.0  # innovation test ratios of the last DVL / compass sample
+        self.compass_ratio = 0.0
 
     @property
     def time_s(self) -> float | None:
@@ -300,7 +307,12 @@ class Estimator:
                 innov = psi_m - self._x[IPSI]
                 if not -_PI <= innov < _PI:
                     innov = ssa(innov)
-                self._update_index(IPSI, innov, sig * sig)
+                ratio = abs(innov) / (self._hdg_gate * _sqrt(self._P[IPSI, IPSI] + sig * sig))
+                self.compass_ratio = ratio
+                if ratio > 1.0:
+                    self.gated += 1
+                else:
+                    self._update_index(IPSI, innov, sig * sig)
 
     # ------------------------------------------------------------------ measurement updates
 
@@ -403,6 +415,9 @@ class Estimator:
             return
         var = _variance(sig, self._dvl_min)
         x = self._x
+        if not self._velocity_gate(s, var):
+            self.gated += 1
+            return
         if s.bottom_track:
             self._update_index(IU, v0 - x[IU], var)
             self._update_index(IV, v1 - x[IV], var)
@@ -426,6 +441,27 @@ class Estimator:
         h[IVCE] = -c
         self._update_row(v1 - (v + s_ * vcn - c * vce), var)
         self._update_index(IW, v2 - x[IW], var)
+
+    def _velocity_gate(self, s: DvlVelocity, var: float) -> bool:
+        """The sample's test ratio (largest over the axes, each innovation against its
+        predicted sigma, before any of them is fused) into ``velocity_ratio``; False beyond
+        the gate. The water track is taken against u_r, v_r without the heading's share of
+        the innovation variance (small next to the velocity's and the current's)."""
+        x = self._x.tolist()
+        P = self._P
+        v0, v1, v2 = s.velocity_mps
+        if s.bottom_track:
+            innov = (v0 - x[IU], v1 - x[IV], v2 - x[IW])
+            pvar = (P[IU, IU], P[IV, IV], P[IW, IW])
+        else:
+            c, s_ = _cos(x[IPSI]), _sin(x[IPSI])
+            innov = (v0 - (x[IU] - c * x[IVCN] - s_ * x[IVCE]),
+                     v1 - (x[IV] + s_ * x[IVCN] - c * x[IVCE]), v2 - x[IW])
+            pvar = (P[IU, IU] + c * c * P[IVCN, IVCN] + s_ * s_ * P[IVCE, IVCE],
+                    P[IV, IV] + s_ * s_ * P[IVCN, IVCN] + c * c * P[IVCE, IVCE], P[IW, IW])
+        ratio = max(abs(i) / _sqrt(max(p, 0.0) + var) for i, p in zip(innov, pvar))
+        self.velocity_ratio = ratio / self._vel_gate
+        return self.velocity_ratio <= 1.0
 
     # ------------------------------------------------------------------ output
 
@@ -458,4 +494,5 @@ class Estimator:
             heading_sigma_rad=hdg_sigma,
             position_valid=(self._position_init and not self._position_lost
                             and pos_sigma <= self._valid_sigma),
+            velocity_ratio=self.velocity_ratio, compass_ratio=self.compass_ratio,
         )

@@ -19,8 +19,8 @@ from autopilot.mavlink.gcs_filter import GcsFilter
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.mission import MissionProtocol
 from autopilot.mavlink.params import ParamProtocol
-from autopilot.mavlink.telemetry import (HEARTBEAT, GcsHeartbeatMonitor, NavOutput, SensorStatus,
-                                         Snapshot, Telemetry)
+from autopilot.mavlink.telemetry import (HEARTBEAT, SYS_STATUS, GcsHeartbeatMonitor, NavOutput,
+                                         SensorStatus, Snapshot, Telemetry)
 
 
 class GcsSurface:
@@ -134,13 +134,19 @@ class GcsSurface:
                         motors_healthy=not saturated, escs=escs,
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
-                        **_power_fields(core, escs))
+                        sensors=sensor_status(core), **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 
-    def heartbeat(self, t: float):
-        """A HEARTBEAT outside the ticks (the sensor link down or silent)."""
-        snap = Snapshot(time_s=t, estimate=self.core.estimate, vehicle=self.core.vehicle)
-        return self.telemetry.build(HEARTBEAT, snap)
+    def idle_status(self, t: float) -> list:
+        """HEARTBEAT and SYS_STATUS outside the ticks: the ground station sees which sensors
+        are gone while the sensor link is silent or down."""
+        snap = self._idle_snapshot(t)
+        return [m for m in (self.telemetry.build(HEARTBEAT, snap),
+                            self.telemetry.build(SYS_STATUS, snap)) if m is not None]
+
+    def _idle_snapshot(self, t: float) -> Snapshot:
+        return Snapshot(time_s=t, estimate=self.core.estimate, vehicle=self.core.vehicle,
+                        sensors=sensor_status(self.core))
 
     def statustext(self, text: str, severity: int = SEVERITY_INFO) -> list:
         return self.telemetry.statustext(text, severity)
@@ -164,14 +170,35 @@ def _battery_voltage(escs) -> float | None:
     return max(volts) if volts else None
 
 
+def _health(states: dict, *names: str) -> bool | None:
+    """One SYS_STATUS bit from the sensor-health states: None if none of ``names`` ever
+    delivered, True if any is ok."""
+    seen = [states.get(n, "absent") for n in names]
+    if all(st == "absent" for st in seen):
+        return None
+    return "ok" in seen
+
+
+def sensor_status(core) -> SensorStatus:
+    """SYS_STATUS's sensors: the sensor-health states of the last tick (all onboard sensors
+    unhealthy while the sensor link is silent or down), the battery failsafe."""
+    v = core.vehicle
+    states = {} if v.failsafe_sensors else core.sensor_states
+    battery = None if core.power is None else v.battery.level == 0
+    imu = bool(_health(states, "imu"))
+    return SensorStatus(gyro=imu, accel=imu, mag=bool(_health(states, "compass")),
+                        pressure=bool(_health(states, "depth")),
+                        gps=_health(states, "gps", "usbl"), battery=battery,
+                        dvl=_health(states, "dvl_bottom", "dvl_water"))
+
+
 def _power_fields(core, escs) -> dict:
     """The snapshot's battery: the power module's sample when there is one (SYS_STATUS voltage,
-    current, remaining, the battery health bit), else the ESCs' supply voltage."""
+    current, remaining), else the ESCs' supply voltage."""
     p = core.power
     if p is None:
         return {"battery_voltage_v": _battery_voltage(escs)}
     v = core.vehicle
     return {"battery_voltage_v": p.voltage_v, "battery_current_a": p.current_a,
             "battery_consumed_mah": p.consumed_mah,
-            "battery_remaining_pct": remaining_pct(p, v.settings.battery.capacity_mah),
-            "sensors": SensorStatus(battery=v.battery.level == 0)}
+            "battery_remaining_pct": remaining_pct(p, v.settings.battery.capacity_mah)}

@@ -84,6 +84,7 @@ class SensorStatus:
     pressure: bool | None = True
     gps: bool | None = None          # the horizontal position fix (GPS at the surface, USBL)
     battery: bool | None = None      # the power module: healthy unless a battery failsafe
+    dvl: bool | None = None          # VISION_POSITION, as ArduSub reports a DVL
 
 
 @dataclass
@@ -265,7 +266,8 @@ class MessageBuilder:
                         (mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG, sen.mag),
                         (mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, sen.pressure),
                         (mavlink.MAV_SYS_STATUS_SENSOR_GPS, sen.gps),
-                        (mavlink.MAV_SYS_STATUS_SENSOR_BATTERY, sen.battery)):
+                        (mavlink.MAV_SYS_STATUS_SENSOR_BATTERY, sen.battery),
+                        (mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION, sen.dvl)):
             if st is not None:
                 present |= bit
                 enabled |= bit
@@ -289,7 +291,7 @@ class MessageBuilder:
                    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
                    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
         e = snap.estimate
-        if e is not None:
+        if e is not None and not v.failsafes & {"ekf", "imu", "sensors"}:
             health |= mavlink.MAV_SYS_STATUS_AHRS
             if e.position_valid:
                 health |= mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL

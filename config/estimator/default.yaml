@@ -40,6 +40,10 @@ gate:
   position_chi2: 13.8                # chi-square (2 dof) gate on a fix's innovation (99.9 %)
   position_reinit_after: 10          # after this many consecutive gated fixes the next one
                                      #   re-initialises x, y (0: never)
+  velocity_sigma: 5.0                # a DVL sample whose innovation passes this many sigma on
+                                     #   any axis is not fused (ArduPilot's EK3_VEL_I_GATE 500)
+  heading_sigma: 5.0                 # the same for a compass heading (EK3_MAG_I_GATE is 3
+                                     #   sigma there; 5 here keeps nominal runs unaffected)
 
 position_valid_sigma_m: 5.0          # m, position_valid is False once position_sigma_m exceeds it
 max_step_s: 0.02                     # s, a longer predict interval is split into sub-steps
