@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from autopilot.control import CONTROLLERS
 from autopilot.messages import REFERENCE_NAMES
 from config.loader import ConfigError, open_config
+from config.scenario_keys import check_keys
 
 
 @dataclass
@@ -27,6 +28,7 @@ class Settings:
 
 def settings_from_scenario(name: str, controller: str | None = None) -> Settings:
     cfg = open_config("scenarios", name)
+    check_keys(cfg)
     sensors = cfg.string("sensors", "ideal")
     home = cfg.section("home", {})
     chosen = controller or cfg.string("controller", "OSMC")

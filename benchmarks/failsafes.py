@@ -73,6 +73,72 @@ FAILSAFES = {
         "faults: over_pressure 110000 Pa at 3 s", "Internal pressure critical!",
         "warn only (WARNING text every 30 s, system_status CRITICAL)",
         "a reading below FS_PRESS_MAX: cleared at once", 3.0, (("FS_PRESS_ENABLE", 1),)),
+    # the navigation failsafes (autopilot/core/nav_failsafes.py), on the sensor-health states
+    "imu_dropout": Failsafe(
+        "none (the main-loop failsafe: sensor health, 0.5 s)",
+        "faults: sensor_dropout imu at 3 s for 2 s (HIL_SENSOR's IMU bits clear)",
+        "IMU data lost", "disarm (CRITICAL text, system_status CRITICAL, SYS_STATUS gyro and "
+        "accel unhealthy)", "IMU back: NOTICE text, stays disarmed until the pilot arms", 3.0),
+    "imu_freeze": Failsafe(
+        "none (sensor health: 10 identical samples over 0.5 s)",
+        "faults: sensor_freeze imu at 3 s", "IMU frozen", "disarm (CRITICAL text)",
+        "IMU varying again: NOTICE text, stays disarmed", 3.0),
+    "depth_dropout": Failsafe(
+        "none (ArduSub failsafe_sensors_check; sensor health 0.5 s)",
+        "faults: sensor_dropout depth at 3 s for 3 s", "Depth sensor error!",
+        "MANUAL if the mode holds depth (CRITICAL text, system_status CRITICAL, SYS_STATUS "
+        "pressure unhealthy)", "healthy again: INFO text, the mode stays MANUAL", 3.0),
+    "depth_freeze": Failsafe(
+        "none (sensor health: 10 identical readings over 0.5 s)",
+        "faults: sensor_freeze depth at 3 s", "Depth sensor error!", "MANUAL (CRITICAL text)",
+        "varying again: INFO text", 3.0),
+    "compass_dropout": Failsafe(
+        "none (sensor health 0.5 s)", "faults: sensor_dropout compass at 3 s for 3 s",
+        "Compass data lost", "warn (WARNING text, SYS_STATUS mag unhealthy); heading on the "
+        "gyro", "back: INFO text", 3.0),
+    "compass_freeze": Failsafe(
+        "none (sensor health)", "faults: sensor_freeze compass at 3 s", "Compass frozen",
+        "warn (WARNING text), not fused", "varying again: INFO text", 3.0),
+    "dvl_dropout": Failsafe(
+        "none (sensor health: 5 periods of each track)",
+        "faults: sensor_dropout dvl at 3 s for 3 s", "DVL bottom lock lost",
+        "warn (WARNING texts, SYS_STATUS VISION_POSITION unhealthy); USBL and IMU carry the "
+        "estimate", "back: INFO texts", 3.0),
+    "dvl_freeze": Failsafe(
+        "none (sensor health)", "faults: sensor_freeze dvl at 3 s", "DVL bottom track frozen",
+        "warn (WARNING text), not fused", "varying again: INFO text", 3.0),
+    "dvl_bottom_lock_loss": Failsafe(
+        "none (sensor health: 5 periods at 10 Hz)", "faults: dvl_bottom_lock_loss at 3 s for 3 s",
+        "DVL bottom lock lost", "warn (WARNING text); the water track goes on",
+        "lock back: INFO text", 3.0),
+    "usbl_dropout": Failsafe(
+        "none (sensor health: 5 periods at 5 Hz); then the position failsafe (sigma > 5 m: "
+        "ALT_HOLD)", "faults: sensor_dropout usbl at 3 s", "USBL data lost",
+        "warn (WARNING text, SYS_STATUS GPS unhealthy); DVL dead reckoning",
+        "fixes back: INFO text", 3.0),
+    "usbl_freeze": Failsafe(
+        "none (sensor health: 10 identical fixes)", "faults: sensor_freeze usbl at 3 s",
+        "USBL frozen", "warn (WARNING text), not fused", "varying again: INFO text", 3.0),
+    "ekf_compass_bias": Failsafe(
+        "FS_EKF_ACTION 2 (default 0; 1 warn only), FS_EKF_THRESH 0.8",
+        "faults: sensor_bias compass 60 deg at 3 s (beyond the 5-sigma innovation gate)",
+        "EKF bad", "FS_EKF_ACTION 2: disarm (WARNING text, system_status CRITICAL, SYS_STATUS "
+        "AHRS unhealthy)", "both test ratios under FS_EKF_THRESH", 3.0,
+        (("FS_EKF_ACTION", 2),)),
+    "crash_yaw_torque": Failsafe(
+        "FS_CRASH_CHECK 2 (default 0; 1 warn only)",
+        "faults: disturbance_step N = 80 N m at 3 s (the thrusters give about 36)",
+        "Crash detected", "FS_CRASH_CHECK 2: disarm (WARNING text)",
+        "heading error back under 30 deg, or disarmed", 3.0, (("FS_CRASH_CHECK", 2),)),
+    "position_lost": Failsafe(
+        "none (position_valid_sigma_m 5 m, config/estimator/default.yaml; ArduSub: POSHOLD "
+        "without position_ok())", "faults: sensor_dropout usbl and dvl at 3 s",
+        "Position estimate lost", "ALT_HOLD (CRITICAL text, SYS_STATUS XY position control "
+        "unhealthy)", "a position fix accepted: INFO text, the mode stays ALT_HOLD", 3.0),
+    "depth_limit": Failsafe(
+        "FENCE_ALT_MIN -0.5 (default -100)", "the helix descending past 0.5 m at 5 s",
+        "Depth limit", "SURFACE (CRITICAL text, system_status CRITICAL)",
+        "back above the limit", 5.0, (("FENCE_ALT_MIN", -0.5),)),
 }
 
 

@@ -7,24 +7,13 @@ from dataclasses import dataclass, field
 from autopilot.messages import REFERENCE_NAMES
 from autopilot.model import COEFFICIENTS, Vec4
 from config.loader import ConfigError, Section, open_config
+from config.scenario_keys import check_keys
 from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance
 
 REFERENCES = REFERENCE_NAMES + ("none",)
 FAULT_KINDS = ("silent", "fault", "stuck")
 
-# Every key a scenario may hold, in one place: a misspelt key is refused (the nearest valid one
-# suggested) instead of silently falling back to a default. A new block is one more name here.
-SCENARIO_KEYS = ("vehicle", "gains", "dt_s", "duration_s", "seed", "reference", "initial",
-                 "current", "disturbance", "tau_limit", "mismatch", "sweep_mps", "frame",
-                 "sensors", "control_rate_hz", "controller", "estimator", "start_armed",
-                 "home", "hold", "sensor_overrides", "speedup", "surface", "thruster_faults",
-                 "battery", "faults")
-SECTION_KEYS = {"initial": ("eta", "nu_r"), "home": ("lat_deg", "lon_deg"),
-                "current": ("speed_mps", "direction_deg", "steps", "gauss_markov"),
-                "disturbance": ("amplitude", "omega_radps"),
-                "battery": ("cells", "capacity_ah", "internal_ohm", "v_full_per_cell",
-                            "v_empty_per_cell", "soc0")}
 # What the plant can integrate and the lockstep wire carry (HIL_STATE_QUATERNION's velocities
 # are int16 cm/s): the strongest tidal streams run at about 5 m/s.
 MAX_CURRENT_MPS = 20.0
@@ -210,14 +199,6 @@ def steps_per_tick(control_rate_hz: float, dt_s: float) -> int:
     if n < 1 or abs(n * control_rate_hz * dt_s - 1.0) > 1e-9:
         raise ValueError("control_rate_hz must divide the physics rate 1/dt_s")
     return int(n)
-
-
-def check_keys(cfg: Section) -> None:
-    """Refuse a key the scenario schema does not have, naming it and the nearest valid one."""
-    cfg.only(SCENARIO_KEYS, "a scenario key")
-    for name, keys in SECTION_KEYS.items():
-        if isinstance(cfg.raw(name, None), dict):
-            cfg.section(name).only(keys, f"a '{name}' key")
 
 
 def check_ranges(cfg: Section, scenario: Scenario) -> None:

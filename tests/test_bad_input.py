@@ -73,6 +73,19 @@ def test_a_misspelt_key_is_refused_with_the_nearest_valid_one(tmp_path):
     assert "'contol_rate_hz'" in text and "did you mean 'control_rate_hz'" in text
 
 
+def test_the_autopilot_refuses_a_misspelt_scenario_key_too(tmp_path, capsys):
+    """``rov-autopilot --scenario`` reads the file on its own (the two processes may run on
+    two machines): the same refusal, exit 2, one line."""
+    data = dict(HELIX)
+    data["contol_rate_hz"] = data.pop("control_rate_hz")
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code, err = run_cli(capsys, autopilot_main.main, ["--scenario", str(path),
+                                                      "--connect-timeout", "0.1"])
+    assert code == 2 and "Traceback" not in err
+    assert "did you mean 'control_rate_hz'" in err.strip().splitlines()[-1]
+
+
 def test_a_misspelt_key_inside_a_block_is_refused(tmp_path):
     text = refused(scenario_file(tmp_path, current__sped_mps=1.0))
     assert "'current.sped_mps'" in text and "did you mean 'current.speed_mps'" in text

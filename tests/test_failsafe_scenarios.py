@@ -103,3 +103,101 @@ def test_enclosure_failsafe_after_2_s_warns_and_flies_on(tmp_path, name, text):
     after = [m for m in beats if 5.3 < sim_time_s(msgs, m) < 9.9]
     assert after and all(m.system_status == MAV_STATE_CRITICAL and m.base_mode & ARMED_BIT
                          for m in after)
+
+
+# ------------------------------------------------------------------ navigation failsafes
+MANUAL, AUTO = 19, 3
+BITS = {"gyro": 1 << 0, "mag": 1 << 2, "pressure": 1 << 3, "gps": 1 << 5, "dvl": 1 << 11}
+
+# scenario: (text, severity, detected after the fault (s, sim), armed after, mode after,
+#            the SYS_STATUS bit that goes unhealthy, the text when it clears or None)
+NAV = {
+    "imu_dropout": ("IMU data lost: disarmed", 2, (0.45, 0.65), False, None, "gyro",
+                    "IMU data back: disarmed until armed"),
+    "imu_freeze": ("IMU frozen: disarmed", 2, (0.45, 0.65), False, None, "gyro", None),
+    "depth_dropout": ("Depth sensor error!", 2, (0.45, 0.65), True, MANUAL, "pressure",
+                      "Depth sensor back"),
+    "depth_freeze": ("Depth sensor error!", 2, (0.45, 0.65), True, MANUAL, "pressure", None),
+    "compass_dropout": ("Compass data lost", 4, (0.45, 0.65), True, AUTO, "mag",
+                        "Compass back"),
+    "compass_freeze": ("Compass frozen", 4, (0.45, 0.65), True, AUTO, "mag", None),
+    "dvl_dropout": ("DVL bottom lock lost", 4, (0.45, 0.65), True, AUTO, "dvl",
+                    "DVL bottom track back"),
+    "dvl_freeze": ("DVL bottom track frozen", 4, (0.9, 1.15), True, AUTO, None, None),
+    "dvl_bottom_lock_loss": ("DVL bottom lock lost", 4, (0.45, 0.65), True, AUTO, None,
+                             "DVL bottom track back"),
+    "usbl_dropout": ("USBL data lost", 4, (0.95, 1.15), True, AUTO, "gps", None),
+    "usbl_freeze": ("USBL frozen", 4, (1.8, 2.25), True, AUTO, "gps", None),
+    "ekf_compass_bias": ("EKF bad", 4, (1.9, 2.3), False, None, None, None),
+    "crash_yaw_torque": ("Crash detected", 4, (2.0, 6.0), False, None, None, None),
+    "position_lost": ("Position estimate lost: ALT_HOLD", 2, (1.0, 26.0), True, 2, None, None),
+    "depth_limit": ("Depth limit 0.5 m exceeded: SURFACE", 2, (-0.5, 1.0), True, 9, None,
+                    None),
+}
+
+
+@pytest.mark.parametrize("name", list(NAV))
+def test_navigation_failsafe(tmp_path, name):
+    from benchmarks.failsafes import sim_time_s
+    text, severity, (lo, hi), armed, mode, bit, cleared = NAV[name]
+    run = run_fault(name, tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    assert "Traceback" not in run.stderr
+    r = row(run)
+    assert r["text"] == text and lo <= r["detected_after_s"] <= hi, r
+    msgs = run.tlog()
+    hit = index_of(msgs, text)
+    assert msgs[hit].severity == severity
+    t_hit = sim_time_s(msgs, msgs[hit])
+    beats = [m for m in msgs[hit + 1:] if m.get_type() == "HEARTBEAT"][:-1]   # not the last
+    assert beats and all(bool(m.base_mode & ARMED_BIT) == armed for m in beats), name
+    if mode is not None:
+        assert all(m.custom_mode == mode for m in beats[1:]), [m.custom_mode for m in beats]
+    if not armed:
+        sitl, cols = run.sitl_log()
+        t = sitl[:, cols.index("t")]
+        cmds = sitl[:, [i for i, c in enumerate(cols) if c.startswith("cmd")]]
+        assert np.all(cmds[t > t_hit + 0.1] == 0.0), "thrust after the disarm"
+    if bit is not None:
+        status = [m for m in msgs if m.get_type() == "SYS_STATUS"]
+        before = [m for m in status if 1.0 < sim_time_s(msgs, m) < 2.9]
+        during = [m for m in status if t_hit + 0.1 < sim_time_s(msgs, m) < t_hit + 1.5]
+        assert before and all(m.onboard_control_sensors_health & BITS[bit] for m in before)
+        assert during and not any(m.onboard_control_sensors_health & BITS[bit] for m in during)
+    if cleared is not None:
+        back = index_of(msgs, cleared)
+        assert back > hit
+
+
+def test_a_stuck_thruster_is_flown_around(tmp_path):
+    """thruster_stuck: front_right at full from 3 s; no failsafe fires, the vehicle stays armed
+    in AUTO, the heading within 30 deg of its reference, the tracking error bounded."""
+    run = run_fault("thruster_stuck", tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    sitl, cols = run.sitl_log()
+    t = sitl[:, cols.index("t")]
+    assert np.allclose(sitl[t > 3.3, cols.index("cmd0")], 1.0), "the thruster was not stuck"
+    msgs = run.tlog()
+    beats = [m for m in msgs if m.get_type() == "HEARTBEAT"][:-1]
+    assert all(m.base_mode & ARMED_BIT and m.custom_mode == AUTO for m in beats[3:])
+    assert not any(m.get_type() == "STATUSTEXT" and m.text.startswith("Crash") for m in msgs)
+    assert run.result["max_err_m"] < 2.0, run.result
+
+
+def test_a_current_beyond_the_thrust_limit_pushes_but_does_not_upset(tmp_path):
+    """current_beyond_thrust: 3 m/s across the helix for 4 s; thrust saturates, the vehicle is
+    pushed off the track but keeps its heading, stays armed, and comes back afterwards."""
+    run = run_fault("current_beyond_thrust", tmp_path / "logs")
+    assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
+    msgs = run.tlog()
+    texts = [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
+    assert any(tx.startswith("Thrust saturated") for tx in texts)
+    assert not any(tx.startswith("Crash") for tx in texts)
+    beats = [m for m in msgs if m.get_type() == "HEARTBEAT"][:-1]
+    assert all(m.base_mode & ARMED_BIT and m.custom_mode == AUTO for m in beats[3:])
+    with np.load(run.log_dir / "run.npz") as f:
+        t, truth, ref = f["t"], f["truth"], f["reference"]
+    err = np.hypot(*(truth[:, :2] - ref[:, :2]).T)
+    pushed = err[(t > 6.0) & (t < 7.0)].max()
+    assert pushed > 0.5, pushed                               # the current won for a while
+    assert err[t > 13.0].max() < 0.5 * pushed, (pushed, err[t > 13.0].max())

@@ -58,6 +58,26 @@ def test_a_bad_item_in_the_file_is_a_corrupt_file(tmp_path):
     assert again.core.missions.items == () and "x is not a number" in again.core.warnings[0]
 
 
+def test_an_item_the_codec_refuses_is_not_loaded_and_the_gcs_told(tmp_path):
+    """A well-formed file whose item an upload would refuse (hand-edited, or written by an older
+    version with other rules): the restored mission goes through the codec's checks again."""
+    rig = Rig(state_dir=tmp_path)
+    rig.upload(rig.gcs, mission_items(rig.core.home, 3))
+    path = tmp_path / MISSION_FILE_NAME
+    data = json.loads(path.read_text())
+    data["items"][2]["z"] = 50.0                             # 50 m above the surface
+    path.write_text(json.dumps(data))
+    again = Rig(state_dir=tmp_path)
+    assert again.core.missions.items == ()
+    assert again.core.warnings == [
+        "saved mission item 2: 50 m above the surface; mission not loaded"]
+    texts = [m for m in again.surface._drain() if m.get_type() == "STATUSTEXT"]
+    assert texts and texts[0].text.startswith("saved mission item 2") and texts[0].severity == 4
+    data["items"][2]["command"] = 31000                      # no command this vehicle flies
+    path.write_text(json.dumps(data))
+    assert "command 31000 not supported" in Rig(state_dir=tmp_path).core.warnings[0]
+
+
 def test_a_failed_save_is_reported_and_not_acknowledged(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")

@@ -111,14 +111,14 @@ class MissionStore:
                            x=int(round(self.home.lat0 * DEG_E7)),
                            y=int(round(self.home.lon0 * DEG_E7)), z=float(self.home.alt0))
 
-    def replace(self, items: Iterable[MissionItem]) -> None:
-        """Hold ``items`` (item 0 becomes home). With ``on_save`` set they are saved first: an
-        OSError from it propagates and the held mission stays as it was."""
+    def replace(self, items: Iterable[MissionItem], save: bool = True) -> None:
+        """Hold ``items`` (item 0 becomes home). With ``on_save`` set (and ``save``) they are
+        saved first: an OSError from it propagates and the held mission stays as it was."""
         items = tuple(items)
         home = self.home_item()
         if items and home is not None:
             items = (home,) + items[1:]
-        if self.on_save is not None:
+        if self.on_save is not None and save:
             self.on_save(items)
         self.items = items
         self.current = self._first_current()

@@ -65,6 +65,8 @@ class SensorFailsafes:
 def _went(name, label, state, severity, action, armed) -> tuple[str, int, str | None]:
     if name == "depth":
         return ("Depth sensor error!", severity, action)      # ArduSub's text
+    if name == "dvl_bottom" and state == "lost":
+        return ("DVL bottom lock lost", severity, action)
     what = "data lost" if state == "lost" else "frozen"
     if action == DISARM and armed:
         return (f"{label} {what}: disarmed", severity, action)

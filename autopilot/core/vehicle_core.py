@@ -250,6 +250,12 @@ class VehicleCore:
         self.missions.replace(saved.items)
         self.missions.on_save = self._save_mission
 
+    def state_problem(self, text: str) -> None:
+        """Something restored from ``--state`` could not be kept: logged at start and told to
+        the ground station."""
+        self.warnings.append(text)
+        self._pending.append(Text(text, SEVERITY_WARNING))
+
     def _save_mission(self, items, home_lat_lon=None) -> None:
         """OSError propagates: the caller refuses what could not be kept."""
         self.mission_file.save(items, home_lat_lon or self.home_lat_lon)

@@ -87,8 +87,10 @@ Each item is decoded and validated by autopilot/mavlink/mission_codec.py (the ru
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Callable
 
 from autopilot.core.mission_items import (
@@ -167,6 +169,20 @@ class MissionProtocol:
             "MISSION_WRITE_PARTIAL_LIST": self._on_partial,
             "MISSION_REQUEST_PARTIAL_LIST": self._on_partial,
         }
+
+    def revalidate(self) -> str | None:
+        """Check the held mission (restored from ``--state``) as an upload is checked; one
+        refused item drops the whole mission from memory (the file stays until the next
+        upload replaces it). The reason, or None when it holds."""
+        for item in self.store.items[1:]:
+            try:
+                build_item(SimpleNamespace(**dataclasses.asdict(item)), False,
+                           supported_commands=self.supported_commands,
+                           max_depth_m=self.max_depth_m, surface_alt_m=self.store.surface_alt_m)
+            except Refused as exc:
+                self.store.replace([], save=False)
+                return f"saved mission item {item.seq}: {exc.reason}; mission not loaded"
+        return None
 
     # --- entry points ---------------------------------------------------------------------
     def handle(self, msg, now_s: float) -> list:

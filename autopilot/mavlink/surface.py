@@ -33,6 +33,9 @@ class GcsSurface:
         # link at 20% loss each way still completes long uploads.
         self.mission = MissionProtocol(mav, core.missions, max_retries=10,
                                        on_new_mission=core.mission_replaced)
+        problem = self.mission.revalidate()
+        if problem:
+            core.state_problem(problem)
         self.telemetry = Telemetry(mav)
         hooks = CommandHooks(has_mission=core.has_mission, mission_start=core.mission_start,
                              set_mission_current=self._set_current, set_home=core.set_home,

@@ -1,0 +1,31 @@
+# The helix scenario (config/scenarios/helix.yaml), 10 s, with a fault:
+# The paper's helix flown for real: realistic IMU, depth and DVL noise, the vectored6 thrusters
+# (limits, deadband, 0.1 s lag), control at 200 Hz, a 1 m/s current along +x from the start,
+# tau_d of Eq. 39, and an acoustic (USBL) position fix at depth, 5 Hz, 0.05 m: the paper
+# assumes a position fix.
+vehicle: lingrui
+gains: sitl
+controller: OSMC
+control_rate_hz: 200
+dt_s: 0.001
+duration_s: 10.0
+seed: 11
+reference: helix
+initial:
+  eta: [0.2, 0.8, 0.0, 0.0]
+  nu_r: [0.0, 0.0, 0.0, 0.0]
+current:
+  speed_mps: 1.0
+  direction_deg: 0.0
+  gauss_markov: {mu: 1.0, psd: 1.0e-5}
+disturbance:
+  amplitude: [10.0, 10.0, 10.0, 10.0]
+  omega_radps: 0.2
+frame: vectored6
+sensors: realistic
+sensor_overrides:
+# issue 11, compass loss from t = 3 s for 3 s: "Compass data lost" (WARNING) 0.5 s later,
+# SYS_STATUS mag unhealthy; the heading is carried by the gyro, AUTO flies on, armed;
+# "Compass back" (INFO) at 6 s.
+faults:
+  - {kind: sensor_dropout, sensor: compass, at_s: 3.0, for_s: 3.0}
