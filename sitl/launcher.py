@@ -5,9 +5,11 @@
 
 Starts ``sitl.main`` (listening on TCP 127.0.0.1, a free port) and ``autopilot.main`` (connecting
 to it, serving ground stations on UDP 14550), forwards Ctrl-C to both and leaves no process
-behind. With ``--json`` it prints one object with the run's figures, computed from the two
-processes' logs: errors of the true 3-D position (the SITL's exact state) against the
-reference the autopilot flew, and of the autopilot's estimate against the truth.
+behind. A scenario with a ``gcs_silent`` or ``pilot_silent`` fault also gets a scripted ground
+station (sitl/scripted_gcs.py), a thread of the launcher. With ``--json`` it prints one object
+with the run's figures, computed from the two processes' logs: errors of the true 3-D position
+(the SITL's exact state) against the reference the autopilot flew, and of the autopilot's
+estimate against the truth.
 """
 from __future__ import annotations
 
@@ -28,7 +30,9 @@ from autopilot.protocol.row_log import npz_chunks
 from config import arguments
 from sitl.metrics import mae_m, rmse_m
 from sitl.scenario import load_scenario
+from sitl.scripted_gcs import ScriptedGcs
 
+AUTOPILOT_GCS_PEERS = ("127.0.0.1:14550", "127.0.0.1:14540")   # its default (gcs_link.py)
 GCS_HELP = ("ground station: QGroundControl listens on UDP 14550 and connects by itself; "
             "MAVProxy: mavproxy.py --master=udpin:127.0.0.1:14550; "
             "pymavlink/MAVSDK: udpin:127.0.0.1:14540")
@@ -144,7 +148,7 @@ def _sim_command(args, speedup: str, log_dir: Path) -> list[str]:
 
 
 def _autopilot_command(args, speedup: str, log_dir: Path, port: int, thrusters: str,
-                       bus: str) -> list[str]:
+                       bus: str, gcs: ScriptedGcs | None = None) -> list[str]:
     cmd = [sys.executable, "-m", "autopilot.main", "--scenario", args.scenario,
            "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir),
            "--thrusters", thrusters] + _bus_args(thrusters, bus)
@@ -152,11 +156,19 @@ def _autopilot_command(args, speedup: str, log_dir: Path, port: int, thrusters: 
         cmd += ["--controller", args.controller]
     if speedup == "max":
         cmd += ["--spin-ms", "5"]
-    for peer in args.gcs_peer or []:
+    for peer in _gcs_peers(args, gcs):
         cmd += ["--gcs-peer", peer]
     if args.state is not None:
         cmd += ["--state", str(args.state)]
     return cmd
+
+
+def _gcs_peers(args, gcs: ScriptedGcs | None) -> list[str]:
+    """The autopilot's --gcs-peer list; the scripted GCS joins it, and then the defaults
+    must be spelled out (one --gcs-peer replaces them)."""
+    if gcs is None:
+        return list(args.gcs_peer or [])
+    return list(args.gcs_peer or AUTOPILOT_GCS_PEERS) + [gcs.peer]
 
 
 def _say_bus(thrusters: str, bus: str) -> None:
@@ -198,9 +210,11 @@ def _raise_interrupt(*_args) -> None:
     raise KeyboardInterrupt
 
 
-def _run_children(args, speedup: str, log_dir: Path, env: dict, signals: _Signals):
-    """Start the SITL, then the autopilot on its port; wait for the run's end (or a signal);
-    stop both. (SITL exit code, autopilot exit code, the SITL's SITL_DONE figures, wall s)."""
+def _run_children(args, speedup: str, log_dir: Path, env: dict, signals: _Signals,
+                  gcs: ScriptedGcs | None = None):
+    """Start the SITL, then the autopilot on its port (and ``gcs`` talking to it); wait for
+    the run's end (or a signal); stop both. (SITL exit code, autopilot exit code, the SITL's
+    SITL_DONE figures, wall s)."""
     sim = subprocess.Popen(_sim_command(args, speedup, log_dir), stdout=subprocess.PIPE,
                            text=True, start_new_session=True, env=env)
     procs = [sim]
@@ -210,9 +224,12 @@ def _run_children(args, speedup: str, log_dir: Path, env: dict, signals: _Signal
         if not line.startswith("SITL_PORT"):
             raise RuntimeError("the simulator did not start (see its messages above)")
         port, thrusters, bus = _sitl_port_line(line)
-        ap = subprocess.Popen(_autopilot_command(args, speedup, log_dir, port, thrusters, bus),
-                              start_new_session=True, env=env)
+        ap = subprocess.Popen(_autopilot_command(args, speedup, log_dir, port, thrusters, bus,
+                                                 gcs), start_new_session=True, env=env)
         procs.append(ap)
+        if gcs is not None:
+            gcs.start()
+            say(f"scripted ground station on udp {gcs.peer}")
         say(f"simulator on tcp 127.0.0.1:{port}, autopilot pid {ap.pid}; {GCS_HELP}")
         _say_bus(thrusters, bus)
         wall0 = time.monotonic()
@@ -241,12 +258,13 @@ def launch(args) -> dict:
     sweep_scratch()                        # folders of launchers killed with SIGKILL
     scratch = None if args.log is not None else make_scratch()
     log_dir = args.log or scratch
+    gcs = ScriptedGcs.for_scenario(scenario)     # None unless a gcs_silent / pilot_silent fault
     try:
         log_dir.mkdir(parents=True, exist_ok=True)
         speedup = args.speedup or scenario.speedup
         with _Signals() as signals:
             sim_exit, ap_exit, done, wall = _run_children(args, speedup, log_dir,
-                                                          child_env(scratch), signals)
+                                                          child_env(scratch), signals, gcs)
             signals.children_stopped()
             _check_exits(sim_exit, ap_exit)
             result = {"scenario": args.scenario, "thrusters": args.thrusters,
@@ -255,6 +273,8 @@ def launch(args) -> dict:
                       "autopilot_exit": ap_exit, "log_dir": str(args.log) if args.log else None}
             result.update(_figures(log_dir, scenario, done, wall, keep=args.log is not None))
     finally:
+        if gcs is not None:
+            gcs.stop()
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)
     return result
