@@ -73,6 +73,19 @@ FAILSAFES = {
         "faults: over_pressure 110000 Pa at 3 s", "Internal pressure critical!",
         "warn only (WARNING text every 30 s, system_status CRITICAL)",
         "a reading below FS_PRESS_MAX: cleared at once", 3.0, (("FS_PRESS_ENABLE", 1),)),
+    "gcs_silent": Failsafe(
+        "FS_GCS_ENABLE 2 (ArduSub's default: disarm; 1 warn, 3 depth hold, 4 surface), "
+        "FS_GCS_TIMEOUT 5 (wall s)",
+        "faults: gcs_silent at 3 s for 8 s (the launcher's scripted GCS stops its HEARTBEAT; "
+        "real time)", "GCS heartbeat lost", "FS_GCS_ENABLE 2: disarm (CRITICAL text)",
+        "a heartbeat again: 'GCS heartbeat regained' (INFO), stays disarmed", 3.0),
+    "pilot_silent": Failsafe(
+        "FS_PILOT_INPUT 2 (default 1, warn only; 0 disabled), FS_PILOT_TIMEOUT 3",
+        "faults: pilot_silent at 3 s for 5 s (the launcher's scripted GCS stops its "
+        "MANUAL_CONTROL, its HEARTBEAT goes on; real time)", "Lost manual control",
+        "FS_PILOT_INPUT 2: disarm (CRITICAL text)",
+        "MANUAL_CONTROL again: cleared at once, stays disarmed", 3.0,
+        (("FS_PILOT_INPUT", 2),)),
 }
 
 
