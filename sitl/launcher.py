@@ -258,9 +258,10 @@ def launch(args) -> dict:
     sweep_scratch()                        # folders of launchers killed with SIGKILL
     scratch = None if args.log is not None else make_scratch()
     log_dir = args.log or scratch
-    gcs = ScriptedGcs.for_scenario(scenario)     # None unless a gcs_silent / pilot_silent fault
+    gcs = None
     try:
         log_dir.mkdir(parents=True, exist_ok=True)
+        gcs = ScriptedGcs.for_scenario(scenario)   # None unless a gcs_silent / pilot_silent fault
         speedup = args.speedup or scenario.speedup
         with _Signals() as signals:
             sim_exit, ap_exit, done, wall = _run_children(args, speedup, log_dir,
