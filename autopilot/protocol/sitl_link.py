@@ -32,6 +32,7 @@ SITL_SYSID, SITL_COMPID = 1, 200
 NAN = float("nan")
 NAN4 = [NAN] * 4
 NAN21 = [NAN] + [0.0] * 20
+ZERO3 = (0.0, 0.0, 0.0)
 
 # HIL_SENSOR.fields_updated
 IMU_BITS = 0x7 | 0x38                  # accel, gyro
@@ -91,7 +92,9 @@ class SensorEncoder:
 
     def hil_sensor(self, imu: ImuSample, pressure_pa: float | None, depth_m: float,
                    temperature_c: float) -> bytes:
-        bits = IMU_BITS
+        """The tick marker; a non-fresh ``imu`` (no IMU reading this tick) goes with its IMU
+        bits clear and zeros in their fields."""
+        bits = IMU_BITS if imu.fresh else 0
         mx = my = mz = 0.0
         if imu.mag_gauss is not None:
             bits |= MAG_BITS
@@ -100,7 +103,8 @@ class SensorEncoder:
         if pressure_pa is not None:
             bits |= BARO_BITS
             abs_hpa = pressure_pa / 100.0
-        (ax, ay, az), (gx, gy, gz) = imu.accel_mps2, imu.gyro_radps
+        accel, gyro = (imu.accel_mps2, imu.gyro_radps) if imu.fresh else (ZERO3, ZERO3)
+        (ax, ay, az), (gx, gy, gz) = accel, gyro
         msg = self.mav.hil_sensor_encode(int(round(imu.time_s * 1e6)), ax, ay, az, gx, gy, gz,
                                          mx, my, mz, abs_hpa, 0.0, -depth_m, temperature_c,
                                          bits, 0)
@@ -208,15 +212,18 @@ class SensorDecoder:
         return []
 
     def hil_sensor(self, m) -> list:
+        """The tick's samples; without all IMU bits set the ImuSample still comes (it drives the
+        tick) but ``fresh=False`` with zero gyro and accel (their fields hold no reading)."""
         t = m.time_usec * 1e-6
-        gyro = (m.xgyro, m.ygyro, m.zgyro)
-        accel = (m.xacc, m.yacc, m.zacc)
+        fresh = m.fields_updated & IMU_BITS == IMU_BITS
+        gyro = (m.xgyro, m.ygyro, m.zgyro) if fresh else ZERO3
+        accel = (m.xacc, m.yacc, m.zacc) if fresh else ZERO3
         if not finite(*gyro, *accel):
             return self._reject()
         mag = None
         if m.fields_updated & MAG_BITS == MAG_BITS and finite(m.xmag, m.ymag, m.zmag):
             mag = (m.xmag, m.ymag, m.zmag)
-        out: list = [ImuSample(t, gyro, accel, mag)]
+        out: list = [ImuSample(t, gyro, accel, mag, fresh)]
         if m.fields_updated & ABS_PRESSURE_BIT:
             if finite(m.abs_pressure) and m.abs_pressure > 0:
                 out.append(DepthSample(t, depth_from_pressure(m.abs_pressure * 100.0)))
