@@ -8,7 +8,8 @@ the step (zero-order hold):
     f_{k+1} = f_ss + exp(-dt / T) (f_k - f_ss)            (T = 0: f_{k+1} = f_ss, no lag)
 
 The body force/moment is tau = B f with the frame's allocation columns, in plain Python: this
-runs once per 1 kHz physics step. No watchdog here (a later issue).
+runs once per 1 kHz physics step. No watchdog here (a later issue). A stuck thruster (a
+scenario fault, ``stick``) drives its own command whatever it is sent.
 """
 from __future__ import annotations
 
@@ -35,7 +36,15 @@ class ThrusterArray:
         self._columns = tuple(t.column for t in frame.thrusters)
         self._dt_cached_s = -1.0
         self._decay: tuple[float, ...] = ()
+        self.stuck: dict[int, float] = {}      # thruster -> the command it drives (a fault)
         self.reset()
+
+    def stick(self, thruster: int, command: float) -> None:
+        """A stuck thruster (scenario fault): it drives ``command`` from now on, whatever it is
+        sent (a jammed ESC, a fouled propeller held by the plant)."""
+        if not 0 <= thruster < self.count:
+            raise ValueError(f"thruster index must be 0..{self.count - 1}, got {thruster}")
+        self.stuck[thruster] = command
 
     def reset(self) -> None:
         """All thrust back to zero, commands to neutral."""
@@ -70,6 +79,8 @@ class ThrusterArray:
         """Apply ``commands`` (one per thruster, normalised; outside [-1, 1] clipped, NaN -> 0)
         for ``dt_s`` seconds; returns tau = B f (N, N m) from the thrust at the end of the step."""
         raw = commands if type(commands) is tuple else tuple(commands)
+        if self.stuck:
+            raw = tuple([self.stuck.get(i, c) for i, c in enumerate(raw)])
         if raw != self._raw:        # commands are held between control updates: skip the curves
             self._set_commands(raw)
         decay = self._decay if dt_s == self._dt_cached_s else self._decays(dt_s)
