@@ -36,9 +36,11 @@ from sitl.metrics import RecentSamples
 from sitl.plant import Plant
 from sitl.scenario import (HOUSING_C, HOUSING_PA, Scenario, load_scenario, merged,
                            steps_per_tick)
+from sitl.sensor_faults import SensorFaults
 from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
+from sitl.world_faults import WORLD_FAULT_KINDS, describe, environment_with_faults
 from autopilot.protocol.lifeline import Lifeline, ignore_interrupts, run_child, write_line
 from autopilot.protocol.row_log import RowWriter, stream_path
 from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
@@ -67,13 +69,16 @@ class World:
         self.plant = Plant(vehicle.scaled(scenario.mismatch) if scenario.mismatch else vehicle,
                            scenario.dt_s, scenario.eta0, scenario.nu_r0, scenario.tau_limit,
                            surface=scenario.surface)
-        self.current = OceanCurrent(scenario.current, scenario.seed)
-        self.tau_d = scenario.disturbance
+        self.current, self.tau_d = environment_with_faults(
+            OceanCurrent(scenario.current, scenario.seed), scenario.disturbance, scenario.faults)
         self.thrusters = ThrusterArray(load_frame(scenario.frame))
         base = open_config("sensors", scenario.sensors)
         sensor_cfg = Section(merged(base.data, scenario.sensor_overrides), base.path)
         self.sensors = SensorSuite.from_config(sensor_cfg, scenario.seed + 1,
                                                imu_rate_hz=control_rate_hz)
+        env = self.sensors.cfg.environment
+        self.sensor_faults = SensorFaults(scenario.faults,
+                                          env.water_density_kgm3 * env.gravity_mps2)
         self.steps_per_tick = steps_per_tick(control_rate_hz, scenario.dt_s)
         self.step_count = 0
         self.time_s = 0.0
@@ -94,7 +99,8 @@ class World:
         return Truth(self.time_s, x[0:4], self.plant.nu(vc), x[4:8], self._accel_ned(), vc)
 
     def sample(self) -> list:
-        return self.sensors.sample(self.truth())
+        samples = self.sensors.sample(self.truth())
+        return self.sensor_faults.apply(samples) if self.sensor_faults else samples
 
     def advance(self, commands) -> list:
         """Integrate one tick under ``commands``; the sensor samples that came due, in order."""
@@ -257,10 +263,7 @@ class Lockstep:
 
     def _apply_faults(self, t: float) -> None:
         while self.faults and self.faults[0].at_s <= t + 1e-9:
-            f = self.faults.pop(0)
-            self.port.fail(f.thruster, f.kind)
-            name = self.world.thrusters.frame.thrusters[f.thruster].name
-            log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) ESC {f.kind}")
+            self._thruster_fault(t, self.faults.pop(0))
         while self.scenario_faults and self.scenario_faults[0].at_s <= t + 1e-9:
             f = self.scenario_faults.pop(0)
             if f.kind == "sensor_link_silent":
@@ -270,9 +273,22 @@ class Lockstep:
             elif f.kind == "leak":
                 self.wet_until = t + f.for_s if f.for_s > 0 else math.inf
                 log(f"t = {t:.3f} s: leak ({f.for_s:g} s)")
-            elif getattr(self.port, "power", None) is not None:     # battery_sag
-                self.port.power.sag_v += f.volts
-                log(f"t = {t:.3f} s: battery sags by {f.volts:g} V")
+            elif f.kind == "battery_sag":
+                if getattr(self.port, "power", None) is not None:
+                    self.port.power.sag_v += f.volts
+                    log(f"t = {t:.3f} s: battery sags by {f.volts:g} V")
+            elif f.kind in WORLD_FAULT_KINDS:         # the World applies them by sample time
+                log(f"t = {t:.3f} s: {describe(f)}")
+            # gcs_silent, pilot_silent: the launcher's ground station (sitl/launcher.py)
+
+    def _thruster_fault(self, t: float, f) -> None:
+        name = self.world.thrusters.frame.thrusters[f.thruster].name
+        if f.kind == "stuck":                      # in the plant: the same on every path
+            self.world.thrusters.stick(f.thruster, f.command)
+            log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) stuck at {f.command:g}")
+        else:
+            self.port.fail(f.thruster, f.kind)
+            log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) ESC {f.kind}")
 
     def _enclosure_fault(self, t: float, f) -> None:
         e = self.enclosure
