@@ -42,7 +42,8 @@ class SensorFaults:
         return sum(f.value for f in self._active("sensor_bias", sensor, t))
 
     def _report(self, channel: str, sensor: str, t: float, values: tuple) -> tuple:
-        """``values`` biased, or the held ones while ``sensor`` is frozen."""
+        """``values`` as reported (and held for a later freeze), or the held ones while
+        ``sensor`` is frozen."""
         held = self.held.get(channel)
         if held is not None and self._active("sensor_freeze", sensor, t):
             return held
