@@ -139,6 +139,16 @@ FAILSAFES = {
         "FENCE_ALT_MIN -0.5 (default -100)", "the helix descending past 0.5 m at 5 s",
         "Depth limit", "SURFACE (CRITICAL text, system_status CRITICAL)",
         "back above the limit", 5.0, (("FENCE_ALT_MIN", -0.5),)),
+    # faults no ArduSub failsafe covers: what the vehicle does (tests/test_failsafe_scenarios.py)
+    "thruster_stuck": Failsafe(
+        "none (ArduSub has none; HIL gives no ESC feedback)",
+        "thruster_faults: front_right stuck at +0.5 (17 N) from 3 s", "Thrust saturated",
+        "none: the others saturate, depth and heading held, pushed off the track, armed in AUTO",
+        "-", 3.0),
+    "current_beyond_thrust": Failsafe(
+        "none", "faults: current_step 3 m/s across the helix at 3 s for 4 s (holds ~1.5)",
+        "Thrust saturated", "none: pushed off the track, heading and depth held, armed in AUTO",
+        "the current back on its schedule: the track regained", 3.0),
     "gcs_silent": Failsafe(
         "FS_GCS_ENABLE 2 (ArduSub's default: disarm; 1 warn, 3 depth hold, 4 surface), "
         "FS_GCS_TIMEOUT 5 (wall s)",

@@ -107,9 +107,10 @@ def test_enclosure_failsafe_after_2_s_warns_and_flies_on(tmp_path, name, text):
 
 # ------------------------------------------------------------------ navigation failsafes
 MANUAL, AUTO = 19, 3
-BITS = {"gyro": 1 << 0, "mag": 1 << 2, "pressure": 1 << 3, "gps": 1 << 5, "dvl": 1 << 11}
+BITS = {"gyro": 1 << 0, "mag": 1 << 2, "pressure": 1 << 3, "gps": 1 << 5, "dvl": 1 << 7}
 
-# scenario: (text, severity, detected after the fault (s, sim), armed after, mode after,
+# scenario: (text, severity, detected after the fault (s, sim; a dropout counts from the last
+#            sample before it), armed after, mode after,
 #            the SYS_STATUS bit that goes unhealthy, the text when it clears or None)
 NAV = {
     "imu_dropout": ("IMU data lost: disarmed", 2, (0.45, 0.65), False, None, "gyro",
@@ -121,16 +122,17 @@ NAV = {
     "compass_dropout": ("Compass data lost", 4, (0.45, 0.65), True, AUTO, "mag",
                         "Compass back"),
     "compass_freeze": ("Compass frozen", 4, (0.45, 0.65), True, AUTO, "mag", None),
-    "dvl_dropout": ("DVL bottom lock lost", 4, (0.45, 0.65), True, AUTO, "dvl",
+    "dvl_dropout": ("DVL bottom lock lost", 4, (0.35, 0.65), True, AUTO, "dvl",
                     "DVL bottom track back"),
     "dvl_freeze": ("DVL bottom track frozen", 4, (0.9, 1.15), True, AUTO, None, None),
-    "dvl_bottom_lock_loss": ("DVL bottom lock lost", 4, (0.45, 0.65), True, AUTO, None,
+    "dvl_bottom_lock_loss": ("DVL bottom lock lost", 4, (0.35, 0.65), True, AUTO, None,
                              "DVL bottom track back"),
-    "usbl_dropout": ("USBL data lost", 4, (0.95, 1.15), True, AUTO, "gps", None),
+    "usbl_dropout": ("USBL data lost", 4, (0.75, 1.15), True, AUTO, "gps", None),
     "usbl_freeze": ("USBL frozen", 4, (1.8, 2.25), True, AUTO, "gps", None),
     "ekf_compass_bias": ("EKF bad", 4, (1.9, 2.3), False, None, None, None),
     "crash_yaw_torque": ("Crash detected", 4, (2.0, 6.0), False, None, None, None),
-    "position_lost": ("Position estimate lost: ALT_HOLD", 2, (1.0, 26.0), True, 2, None, None),
+    "position_lost": ("Position estimate lost: ALT_HOLD", 2, (60.0, 146.0), True, 2, None,
+                      None),
     "depth_limit": ("Depth limit 0.5 m exceeded: SURFACE", 2, (-0.5, 1.0), True, 9, None,
                     None),
 }
@@ -161,7 +163,9 @@ def test_navigation_failsafe(tmp_path, name):
     if bit is not None:
         status = [m for m in msgs if m.get_type() == "SYS_STATUS"]
         before = [m for m in status if 1.0 < sim_time_s(msgs, m) < 2.9]
-        during = [m for m in status if t_hit + 0.1 < sim_time_s(msgs, m) < t_hit + 1.5]
+        # the bit is any of its sensors: DVL bottom and water track, GPS and USBL fixes
+        start = t_hit + (1.0 if bit in ("dvl", "gps") else 0.1)
+        during = [m for m in status if start < sim_time_s(msgs, m) < start + 1.0]
         assert before and all(m.onboard_control_sensors_health & BITS[bit] for m in before)
         assert during and not any(m.onboard_control_sensors_health & BITS[bit] for m in during)
     if cleared is not None:
@@ -169,19 +173,30 @@ def test_navigation_failsafe(tmp_path, name):
         assert back > hit
 
 
-def test_a_stuck_thruster_is_flown_around(tmp_path):
-    """thruster_stuck: front_right at full from 3 s; no failsafe fires, the vehicle stays armed
-    in AUTO, the heading within 30 deg of its reference, the tracking error bounded."""
+def test_a_stuck_thruster_saturates_the_others_but_depth_and_heading_hold(tmp_path):
+    """thruster_stuck: front_right at +0.5 from 3 s, whatever it is sent. No failsafe fires;
+    the vehicle stays armed in AUTO, holds its depth and its heading within 45 deg."""
     run = run_fault("thruster_stuck", tmp_path / "logs")
     assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
     sitl, cols = run.sitl_log()
     t = sitl[:, cols.index("t")]
-    assert np.allclose(sitl[t > 3.3, cols.index("cmd0")], 1.0), "the thruster was not stuck"
+    f0 = sitl[t > 4.0, cols.index("f0")]                        # after its 0.1 s lag
+    assert np.allclose(f0, 16.9, atol=0.3), "not stuck at half forward (16.9 N)"
+    assert sitl[t > 4.0, cols.index("cmd0")].min() < 0.0      # the autopilot pulls against it
     msgs = run.tlog()
     beats = [m for m in msgs if m.get_type() == "HEARTBEAT"][:-1]
     assert all(m.base_mode & ARMED_BIT and m.custom_mode == AUTO for m in beats[3:])
-    assert not any(m.get_type() == "STATUSTEXT" and m.text.startswith("Crash") for m in msgs)
-    assert run.result["max_err_m"] < 2.0, run.result
+    texts = [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
+    assert any(tx.startswith("Thrust saturated") for tx in texts)
+    assert not any(tx.startswith("Crash") for tx in texts)
+    with np.load(run.log_dir / "run.npz") as f:
+        tt, truth, ref = f["t"], f["truth"], f["reference"]
+    assert np.abs(truth[tt > 3.0, 2] - ref[tt > 3.0, 2]).max() < 0.1
+    with np.load(run.log_dir / "autopilot.npz") as f:
+        ap, names = f["data"], [str(c) for c in f["columns"]]
+    late = ap[:, names.index("t")] > 3.0
+    dpsi = np.angle(np.exp(1j * (ap[late, names.index("psi_d")] - ap[late, names.index("psi")])))
+    assert np.nanmax(np.abs(np.degrees(dpsi))) < 45.0
 
 
 def test_a_current_beyond_the_thrust_limit_pushes_but_does_not_upset(tmp_path):

@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, compass loss from t = 3 s for 3 s: "Compass data lost" (WARNING) 0.5 s later,
 # SYS_STATUS mag unhealthy; the heading is carried by the gyro, AUTO flies on, armed;
 # "Compass back" (INFO) at 6 s.

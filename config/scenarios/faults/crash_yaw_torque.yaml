@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, the crash check (FS_CRASH_CHECK): a yaw torque of 80 N m from t = 3 s (a snagged
 # tether; the four horizontal thrusters give about 36 N m) turns the vehicle away from its
 # heading. Run with FS_CRASH_CHECK 2 (ArduSub's default 0 is disabled): once the heading error

@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, a current step beyond the thrust limit: 3 m/s along +y (the vehicle holds about
 # 1.5 m/s) from t = 3 s for 4 s. No ArduSub failsafe covers it; expected: "Thrust saturated"
 # while it lasts, the vehicle pushed off the helix but its heading and depth held (no crash),

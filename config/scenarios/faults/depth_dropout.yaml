@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, depth sensor loss (ArduSub's failsafe_sensors_check): no pressure from t = 3 s
 # for 3 s. Expected: "Depth sensor error!" (CRITICAL) 0.5 s later, MANUAL (the mode held
 # depth), still armed, HEARTBEAT CRITICAL, SYS_STATUS pressure unhealthy; "Depth sensor back"

@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, a frozen depth sensor from t = 3 s: "Depth sensor error!" (CRITICAL) 0.5 s later
 # (10 identical readings over 0.5 s), MANUAL, still armed.
 faults:

@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, the depth limit (FENCE_ALT_MIN): run with FENCE_ALT_MIN -0.5 (benchmarks/failsafes.py
 # sets it in the run's --state; the default -100 is Lingrui's rating). The helix descends at
 # 0.1 m/s and passes 0.5 m at t = 5 s. Expected (tests/test_failsafe_scenarios.py): "Depth limit

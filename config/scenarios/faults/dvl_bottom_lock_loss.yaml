@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, DVL bottom-lock loss (the seabed out of range) from t = 3 s for 3 s: "DVL bottom
 # lock lost" (WARNING) within 0.5 s, the water track going on; AUTO flies on; "DVL bottom
 # track back" (INFO) after 6 s.

@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, DVL loss (both tracks) from t = 3 s for 3 s: "DVL bottom lock lost" and "DVL
 # water track data lost" (WARNING) within 1 s (5 periods of each track's rate), SYS_STATUS
 # VISION_POSITION unhealthy; the USBL fixes and the IMU carry the estimate, AUTO flies on;

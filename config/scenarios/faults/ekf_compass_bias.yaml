@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, the EKF failsafe (FS_EKF_ACTION, FS_EKF_THRESH): magnetic interference turns
 # the compass by 60 deg from t = 3 s. Its heading is beyond the EKF's innovation gate, so it is
 # not fused and the compass test ratio stays above FS_EKF_THRESH 0.8: after 2 s "EKF bad"

@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, IMU loss (ArduSub's loop runs on the IMU: its main-loop failsafe): the IMU stops
 # at t = 3 s for 2 s (HIL_SENSOR still ticks, its IMU bits clear). Expected
 # (tests/test_failsafe_scenarios.py): "IMU data lost: disarmed" (CRITICAL) 0.5 s later (the

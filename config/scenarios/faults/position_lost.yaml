@@ -1,4 +1,4 @@
-# The helix scenario (config/scenarios/helix.yaml), 30 s, with a fault:
+# The helix scenario (config/scenarios/helix.yaml), 150 s, with a fault:
 # The paper's helix flown for real: realistic IMU, depth and DVL noise, the vectored6 thrusters
 # (limits, deadband, 0.1 s lag), control at 200 Hz, a 1 m/s current along +x from the start,
 # tau_d of Eq. 39, and an acoustic (USBL) position fix at depth, 5 Hz, 0.05 m: the paper
@@ -8,7 +8,7 @@ gains: sitl
 controller: OSMC
 control_rate_hz: 200
 dt_s: 0.001
-duration_s: 30.0
+duration_s: 150.0
 seed: 11
 reference: helix
 initial:
@@ -24,10 +24,13 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, the position failsafe: the acoustic fix and the DVL both stop at t = 3 s, leaving
 # the IMU alone to carry the position. Expected (tests/test_failsafe_scenarios.py): "USBL data
 # lost" and "DVL bottom lock lost" (WARNING) within about 1 s, then, once the position sigma
-# has grown past position_valid_sigma_m 5 m (config/estimator/default.yaml), "Position
+# has grown past position_valid_sigma_m 5 m (config/estimator/default.yaml; IMU-only dead
+# reckoning takes about two minutes to get there), "Position
 # estimate lost: ALT_HOLD" (CRITICAL): ALT_HOLD, armed, depth still held.
 faults:
   - {kind: sensor_dropout, sensor: usbl, at_s: 3.0}

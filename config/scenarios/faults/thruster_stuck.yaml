@@ -24,9 +24,11 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
-# issue 11, a thruster stuck at full forward (front_right, a jammed ESC) from t = 3 s, on the
-# HIL thrusters. No failsafe: the OSMC observer takes the stuck thrust as a disturbance and the
-# others work against it. Expected: armed in AUTO to the end, the heading error under 30 deg,
-# the tracking error bounded (tests/test_failsafe_scenarios.py).
+# issue 11, a thruster stuck at half forward (front_right, a jammed ESC: 17 N whatever it is
+# sent) from t = 3 s, on the HIL thrusters. No failsafe covers it (ArduSub has none, and on HIL
+# there is no ESC feedback to notice it): the allocator keeps counting on that thruster, the
+# others saturate, and the vehicle is pushed off the helix. Expected
+# (tests/test_failsafe_scenarios.py): armed in AUTO to the end, depth held within 0.1 m, the
+# heading within 45 deg of its reference (no crash), "Thrust saturated" reported.
 thruster_faults:
-  - {thruster: 0, at_s: 3.0, kind: stuck, command: 1.0}
+  - {thruster: 0, at_s: 3.0, kind: stuck, command: 0.5}

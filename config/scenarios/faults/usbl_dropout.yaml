@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, acoustic fix loss from t = 3 s: "USBL data lost" (WARNING) 1 s later (5 periods
 # at 5 Hz), SYS_STATUS GPS (the position fix) unhealthy; DVL dead reckoning carries the
 # position (its sigma grows slowly), AUTO flies on.

@@ -24,6 +24,8 @@ disturbance:
 frame: vectored6
 sensors: realistic
 sensor_overrides:
+  usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
+home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, a frozen acoustic fix from t = 3 s: "USBL frozen" (WARNING) 2 s later (10
 # identical 5 Hz fixes), not fused from then on; AUTO flies on dead reckoning.
 faults:
