@@ -43,6 +43,7 @@ class Failsafe:
     fault_at_s: float | None       # simulated time of the fault; None: a wall-time fault, its
                                    # delay from the autopilot's "(<s> s since a tick)"
     params: tuple = ()             # (name, value) set before the run (its --state)
+    thrusters: str = "hil"         # rov-sitl --thrusters
 
 
 FAILSAFES = {
@@ -149,6 +150,16 @@ FAILSAFES = {
         "none", "faults: current_step 3 m/s across the helix at 3 s for 4 s (holds ~1.5)",
         "Thrust saturated", "none: pushed off the track, heading and depth held, armed in AUTO",
         "the current back on its schedule: the track regained", 3.0),
+    "esc_silent": Failsafe(
+        "none (the ESC status timeout 0.5 s, thruster_health.py)",
+        "thruster_faults: front_right silent at 3 s (CAN)", "Thruster 1 (front_right) ESC silent",
+        "re-allocate over the five others (CRITICAL text, SYS_STATUS motor outputs unhealthy)",
+        "status heard again: NOTICE text, back in the allocation", 3.0, thrusters="can"),
+    "esc_fault": Failsafe(
+        "none (the ESC's own fault report, thruster_health.py)",
+        "thruster_faults: rear_left fault at 3 s (serial board)", "Thruster 4 (rear_left) ESC fault",
+        "re-allocate over the five others (CRITICAL text)", "latched until disarmed", 3.0,
+        thrusters="serial"),
     "gcs_silent": Failsafe(
         "FS_GCS_ENABLE 2 (ArduSub's default: disarm; 1 warn, 3 depth hold, 4 surface), "
         "FS_GCS_TIMEOUT 5 (wall s)",
@@ -197,7 +208,8 @@ def run_fault(name: str, log_dir: Path, timeout_s: float = 150.0) -> FaultRun:
     """``rov-sitl --scenario faults/<name> --json --log log_dir`` to completion, its stderr
     lines timed as they arrive. The process group is killed on the way out."""
     cmd = [sys.executable, "-m", "sitl.launcher", "--scenario", f"faults/{name}", "--json",
-           "--log", str(log_dir), "--state", str(_state(name, log_dir))]
+           "--log", str(log_dir), "--state", str(_state(name, log_dir)),
+           "--thrusters", FAILSAFES[name].thrusters]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     run = FaultRun(name, -1, {}, log_dir)
