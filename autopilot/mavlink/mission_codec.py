@@ -20,9 +20,16 @@ Validation (each refusal ends the upload with the MAV_MISSION_RESULT named):
   hold time, acceptance radius, loiter and delay times >= 0; CONDITION_YAW angle 0..360,
   rate >= 0, direction -1/0/1, relative 0/1; DO_CHANGE_SPEED type 0..3, speed and throttle
   >= -2. -> MAV_MISSION_INVALID_PARAMn.
+- Reserved params (common.xml "Empty" / "Reserved"): CONDITION_DELAY 2-4, DO_CHANGE_SPEED 4,
+  NAV_RETURN_TO_LAUNCH 1-4, NAV_LOITER_UNLIM 1-2, NAV_LAND 3: whatever comes (MAVSDK and QGC
+  send 0 or NaN there) is accepted and stored as 0, so a download gives back a stable value.
+- x, y, z are checked only for the commands that carry a location (ArduPilot's
+  AP_Mission::mavlink_int_to_mission_cmd reads them only for those, `stored_in_location`):
+  for the others (CONDITION_DELAY, CONDITION_YAW, DO_CHANGE_SPEED, NAV_RETURN_TO_LAUNCH) they
+  are unused, anything is accepted (MAVSDK's DO_CHANGE_SPEED has z = NaN) and stored as 0.
 - x, y: legacy float NaN/inf -> INVALID_PARAM5_X / INVALID_PARAM6_Y; for a position,
   |lat| <= 90 deg and |lon| <= 180 deg, else the same codes.
-- z: NaN/inf -> INVALID_PARAM7. For a position (not NAV_LAND, whose target is the surface
+- z (a location's): NaN/inf -> INVALID_PARAM7. For a position (not NAV_LAND, whose target is the surface
   whatever z says): above the surface (z > 0 relative, z > home altitude absolute) or deeper
   than `max_depth_m` -> MAV_MISSION_INVALID_PARAM7.
 - MISSION_COUNT > `max_items` (item 0 included) -> MAV_MISSION_NO_SPACE.
@@ -100,6 +107,12 @@ def _one_of(*values):
     return lambda v: v in values
 
 
+# Params (1-based) common.xml leaves empty / reserved: accepted whatever they hold, stored as 0.
+RESERVED_PARAMS = {CMD_CONDITION_DELAY: {2, 3, 4}, CMD_DO_CHANGE_SPEED: {4},
+                   CMD_NAV_RETURN_TO_LAUNCH: {1, 2, 3, 4}, CMD_NAV_LOITER_UNLIM: {1, 2},
+                   CMD_NAV_LAND: {3}}
+
+
 # Parameter ranges from common.xml (minValue / maxValue / enum); NaN, where allowed, skips them.
 PARAM_RANGES = {
     CMD_NAV_WAYPOINT: {1: _at_least(0.0), 2: _at_least(0.0)},
@@ -121,10 +134,14 @@ class Refused(Exception):
         self.reason = reason
 
 
-def _check_params(command: int, params) -> None:
+def _check_params(command: int, params) -> tuple[float, ...]:
+    """The params as held (reserved ones 0); raises Refused."""
     nan_ok = NAN_ALLOWED.get(command, ())
+    reserved = RESERVED_PARAMS.get(command, ())
     ranges = PARAM_RANGES.get(command, {})
     for i, v in enumerate(params, start=1):
+        if i in reserved:
+            continue
         if isinstance(v, float) and math.isnan(v):
             if i in nan_ok:
                 continue
@@ -134,6 +151,7 @@ def _check_params(command: int, params) -> None:
         check = ranges.get(i)
         if check is not None and not check(v):
             raise Refused(INVALID_PARAM[i], f"param{i} {v:g} out of range")
+    return tuple(0.0 if i in reserved else float(v) for i, v in enumerate(params, start=1))
 
 
 def _coordinate(value, legacy: bool, global_frame: bool, index: int) -> int:
@@ -172,23 +190,25 @@ def build_item(msg, legacy: bool, *, supported_commands=DEFAULT_COMMANDS,
     positional = command in POSITIONAL_COMMANDS
     if canonical not in (POSITION_FRAMES if positional else NO_POSITION_FRAMES):
         raise Refused(UNSUPPORTED_FRAME, f"frame {frame} not supported")
-    _check_params(command, params)
+    held = _check_params(command, params)
+    if not positional:                    # x, y, z unused: stored as 0 (ArduPilot)
+        return MissionItem(seq, canonical, command, int(msg.current), int(msg.autocontinue),
+                           *held, 0, 0, 0.0, mission_type)
     x = _coordinate(msg.x, legacy, global_frame, 5)
     y = _coordinate(msg.y, legacy, global_frame, 6)
     z = msg.z
     if not finite(z):
         raise Refused(INVALID_PARAM[7], f"param7 is {z}")
     item = MissionItem(seq, canonical, command, int(msg.current), int(msg.autocontinue),
-                       *(float(p) for p in params), x, y, float(z), mission_type)
-    if positional:
-        if abs(x) > LAT_MAX_E7:
-            raise Refused(INVALID_PARAM[5], f"latitude {x / DEG_E7:g} out of range")
-        if abs(y) > LON_MAX_E7:
-            raise Refused(INVALID_PARAM[6], f"longitude {y / DEG_E7:g} out of range")
-        if command != CMD_NAV_LAND:       # the surface, whatever z says
-            depth = item.depth_m(surface_alt_m)
-            if depth < 0.0:
-                raise Refused(INVALID_PARAM[7], f"{-depth:g} m above the surface")
-            if depth > max_depth_m:
-                raise Refused(INVALID_PARAM[7], f"depth {depth:g} m > {max_depth_m:g} m")
+                       *held, x, y, float(z), mission_type)
+    if abs(x) > LAT_MAX_E7:
+        raise Refused(INVALID_PARAM[5], f"latitude {x / DEG_E7:g} out of range")
+    if abs(y) > LON_MAX_E7:
+        raise Refused(INVALID_PARAM[6], f"longitude {y / DEG_E7:g} out of range")
+    if command != CMD_NAV_LAND:       # the surface, whatever z says
+        depth = item.depth_m(surface_alt_m)
+        if depth < 0.0:
+            raise Refused(INVALID_PARAM[7], f"{-depth:g} m above the surface")
+        if depth > max_depth_m:
+            raise Refused(INVALID_PARAM[7], f"depth {depth:g} m > {max_depth_m:g} m")
     return item

@@ -1,0 +1,63 @@
+"""Issue 12, the vehicle side of third-party ground stations (MAVSDK, QGroundControl, MAVProxy):
+mission items with unused fields, MISSION_CURRENT's state, the telemetry they expect, MAVLink FTP
+answered with a NAK, and state texts that do not flap. In-process, over the rig's real frames."""
+from __future__ import annotations
+
+
+import pytest
+
+from autopilot.protocol.mavlink_dialect import mavlink
+from tests.gcs_rig import Rig, mission_items
+
+NAN = float("nan")
+R = mavlink
+
+
+def _download(rig: Rig) -> list:
+    station = rig.gcs
+    count = rig.send(station, station.mav.mission_request_list_encode(1, 1, 0))[-1].count
+    items = []
+    for seq in range(count):
+        items += rig.send(station, station.mav.mission_request_int_encode(1, 1, seq, 0))
+    rig.send(station, station.mav.mission_ack_encode(1, 1, 0, 0))
+    return items
+
+
+def _mavsdk_mission(rig: Rig) -> list:
+    """Home, a waypoint, MAVSDK's DO_CHANGE_SPEED (frame MISSION, x = y = 0, z = NaN), a
+    CONDITION_YAW and a CONDITION_DELAY with NaN in their unused fields, a last waypoint."""
+    items = mission_items(rig.core.home, 2)
+    last = mission_items(rig.core.home, 3)[2]
+    items.append([2, 2, R.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0, 0.8, -1.0, NAN, 0, 0, NAN, 0])
+    items.append([3, 2, R.MAV_CMD_CONDITION_YAW, 0, 1, 90.0, 10.0, 1.0, 0.0, 0, 0, NAN, 0])
+    items.append([4, 2, R.MAV_CMD_CONDITION_DELAY, 0, 1, 1.0, NAN, NAN, NAN, 7, 9, NAN, 0])
+    items.append([5] + last[1:])
+    return items
+
+
+# --- 1. mission items: x, y, z and reserved params only checked where they mean something ----
+def test_mavsdk_do_change_speed_with_nan_z_is_accepted_and_downloads_as_zero():
+    rig = Rig()
+    ack = rig.upload(rig.gcs, _mavsdk_mission(rig))[-1]
+    assert ack.get_type() == "MISSION_ACK" and ack.type == R.MAV_MISSION_ACCEPTED
+    got = {m.seq: m for m in _download(rig) if m.get_type() == "MISSION_ITEM_INT"}
+    assert len(got) == 6
+    for seq in (2, 3, 4):
+        m = got[seq]
+        assert (m.x, m.y, m.z) == (0, 0, 0.0), seq        # canonical, stable on download
+    assert (got[2].param1, got[2].param2, got[2].param3, got[2].param4) == \
+        (1.0, pytest.approx(0.8), -1.0, 0.0)
+    assert (got[4].param1, got[4].param2, got[4].param3, got[4].param4) == (1.0, 0.0, 0.0, 0.0)
+    assert got[5].z == -5.0 and got[5].x != 0          # a location is kept as sent
+
+
+def test_a_location_still_needs_a_finite_z_and_used_params_are_still_checked():
+    rig = Rig()
+    bad_wp = mission_items(rig.core.home, 2)
+    bad_wp[1][11] = NAN
+    assert rig.upload(rig.gcs, bad_wp)[-2].type == R.MAV_MISSION_INVALID_PARAM7
+    bad_speed = mission_items(rig.core.home, 2) + [
+        [2, 2, R.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0, NAN, -1.0, 0.0, 0, 0, 0.0, 0]]
+    acks = [m for m in rig.upload(rig.gcs, bad_speed) if m.get_type() == "MISSION_ACK"]
+    assert acks[-1].type == R.MAV_MISSION_INVALID_PARAM2
+
