@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import pytest
 
+from autopilot.core.vehicle_core import CurrentItem, ItemReached
+from autopilot.messages import Mode
 from autopilot.protocol.mavlink_dialect import mavlink
 from tests.gcs_rig import Rig, mission_items
 
@@ -61,3 +63,55 @@ def test_a_location_still_needs_a_finite_z_and_used_params_are_still_checked():
     acks = [m for m in rig.upload(rig.gcs, bad_speed) if m.get_type() == "MISSION_ACK"]
     assert acks[-1].type == R.MAV_MISSION_INVALID_PARAM2
 
+
+
+# --- 2. MISSION_CURRENT: the state ArduPilot reports, the NAV item flown ---------------------
+def _current(rig: Rig):
+    m = rig.surface.mission.mission_current()
+    return m.seq, m.mission_state, m.mission_mode
+
+
+def _set_mode(rig: Rig, mode) -> None:
+    rig.command(rig.gcs, R.MAV_CMD_DO_SET_MODE, R.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+    rig.step(n=2)
+
+
+def _fly_to_end(rig: Rig, limit_s: float = 400.0) -> list:
+    events = []
+    while rig.core.vehicle.mode == Mode.AUTO and rig.t < limit_s:
+        events += rig.step(dt=0.05, n=20)
+    return events
+
+
+def test_mission_state_from_no_mission_to_complete_and_the_nav_item_as_current():
+    rig = Rig()
+    assert _current(rig)[1:] == (R.MISSION_STATE_NO_MISSION, 0)
+    items = _mavsdk_mission(rig)
+    rig.upload(rig.gcs, items)
+    assert _current(rig)[1:] == (R.MISSION_STATE_NOT_STARTED, 0)
+    rig.fly_auto(items)
+    assert _current(rig) == (1, R.MISSION_STATE_ACTIVE, 1)
+    events = _fly_to_end(rig)
+    assert rig.core.vehicle.mode != Mode.AUTO, "the mission should end"
+    currents = [e.seq for e in events if isinstance(e, CurrentItem)]
+    assert currents and set(currents) <= {1, 5}, currents   # never a DO / CONDITION item
+    reached = [e.seq for e in events if isinstance(e, ItemReached)]
+    assert reached[-1] == len(items) - 1                    # MAVSDK: last reached + 1 == count
+    assert _current(rig) == (len(items) - 1, R.MISSION_STATE_COMPLETE, 0)
+    rig.step(n=5)
+    assert _current(rig)[1] == R.MISSION_STATE_COMPLETE
+
+
+def test_leaving_auto_mid_mission_pauses_it_and_auto_makes_it_active_again():
+    rig = Rig()
+    items = _mavsdk_mission(rig)
+    rig.fly_auto(items)
+    rig.step(dt=0.05, n=40)
+    _set_mode(rig, Mode.POSHOLD if rig.core.vehicle.mode != Mode.POSHOLD else Mode.ALT_HOLD)
+    assert rig.core.vehicle.mode != Mode.AUTO
+    assert _current(rig)[1:] == (R.MISSION_STATE_PAUSED, 2)
+    _set_mode(rig, Mode.AUTO)
+    assert _current(rig)[1:] == (R.MISSION_STATE_ACTIVE, 1)
+    rig.upload(rig.gcs, [])                                 # cleared: no mission
+    _set_mode(rig, Mode.ALT_HOLD)
+    assert _current(rig)[1:] == (R.MISSION_STATE_NO_MISSION, 0)

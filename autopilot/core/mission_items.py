@@ -18,6 +18,13 @@ FRAME_GLOBAL_RELATIVE_ALT_INT = 6   # MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: above h
 MISSION_TYPE_MISSION = 0            # MAV_MISSION_TYPE_MISSION
 MISSION_STATE_NO_MISSION = 1        # MISSION_STATE
 MISSION_STATE_NOT_STARTED = 2
+MISSION_STATE_ACTIVE = 3
+MISSION_STATE_PAUSED = 4
+MISSION_STATE_COMPLETE = 5
+MISSION_MODE_UNKNOWN = 0            # MISSION_CURRENT.mission_mode: not in mission mode
+MISSION_MODE_MISSION = 1            # in mission mode (AUTO)
+MISSION_MODE_SUSPENDED = 2          # left mid-mission
+NAV_LAST = 95                       # MAV_CMD_NAV_LAST: commands below it are NAV commands
 CMD_NAV_WAYPOINT = 16               # MAV_CMD
 CMD_NAV_LOITER_UNLIM = 17
 CMD_NAV_LOITER_TIME = 19
@@ -84,7 +91,9 @@ class MissionStore:
 
     `items` is a tuple replaced whole (never edited in place), so a reader holding it sees one
     mission. `state` (a MISSION_STATE) and `mission_mode` (0 unknown, 1 in mission mode,
-    2 suspended) are for the runtime to set; with `state` None it is derived."""
+    2 suspended) are set by the vehicle core as it flies (VehicleCore._mission_status); with
+    `state` None it is derived (NO_MISSION / NOT_STARTED); NO_MISSION whenever only home is
+    held."""
 
     def __init__(self, home: HomeFrame | None = None, items: Iterable[MissionItem] = ()):
         self.home = home
@@ -137,9 +146,19 @@ class MissionStore:
     def _first_current(self) -> int:
         return 1 if len(self.items) > 1 else 0
 
+    def nav_seq(self, seq: int) -> int:
+        """The NAV command flown at ``seq``: ``seq`` if it is one, else the next NAV item (a DO
+        or CONDITION item is done on the way to it, as ArduPilot's current nav index), else
+        the last NAV item before it; ``seq`` when the mission has none."""
+        navs = [it.seq for it in self.items[1:] if it.command < NAV_LAST]
+        later = [s for s in navs if s >= seq]
+        if later:
+            return later[0]
+        return navs[-1] if navs else seq
+
     def mission_state(self) -> int:
-        if self.state is not None:
-            return self.state
         if len(self.items) <= 1:
             return MISSION_STATE_NO_MISSION
+        if self.state is not None:
+            return self.state
         return MISSION_STATE_NOT_STARTED

@@ -19,7 +19,9 @@ from autopilot.control import load_gains, make_controller
 from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
                                           gains_from_parameters)
 from autopilot.core.mission_file import MISSION_FILE_NAME, MissionFile
-from autopilot.core.mission_items import MissionStore
+from autopilot.core.mission_items import (
+    MISSION_MODE_MISSION, MISSION_MODE_SUSPENDED, MISSION_MODE_UNKNOWN, MISSION_STATE_ACTIVE,
+    MISSION_STATE_COMPLETE, MISSION_STATE_PAUSED, MissionStore)
 from autopilot.core.parameters import ParameterStore, build_parameters
 from autopilot.core.vehicle import SEVERITY_INFO, SEVERITY_WARNING, Vehicle, VehicleSettings
 from autopilot.geodesy import HomeFrame
@@ -134,6 +136,7 @@ class VehicleCore:
         if self.start_pending:
             self._auto_start(t)
             self._sync_mode(t, est, events)
+        self._mission_status()
         reset = self._thruster_health(t, reports, events)
         guidance = self.guidance.guidance(t, est.state.eta, ground.pilot)
         setpoint = Setpoint(guidance, self.vehicle.thrust_allowed, self.motor_direction, reset)
@@ -147,23 +150,44 @@ class VehicleCore:
         return ssa(ref.eta_d[3] - est.state.eta[3])
 
     def _mission_progress(self, t: float, events: list) -> tuple[bool, bool]:
-        """Items reached and the item now flown; (mission ended, it ends at the surface)."""
+        """Items reached and the NAV item now flown; (mission ended, it ends at the surface).
+        At the end the mission is COMPLETE and its current item the last (MAVSDK's mission_raw
+        ignores a MISSION_CURRENT naming the item last reached, so its progress stays whole)."""
         plan = self.guidance.mission
         mt = self.guidance.mission_time(t)
         flying = self.vehicle.mode == Mode.AUTO and plan is not None and mt is not None
+        ended = flying and plan.ended(mt)
         if flying:
-            for seq in plan.reached(self._mission_prev_t, mt):   # before the end switches mode
+            reached = plan.reached(self._mission_prev_t, mt)    # before the end switches mode
+            for seq in reached:
                 if 0 <= seq < self.missions.count:
                     events.append(ItemReached(seq))
-                self._set_current(plan.item_at(mt), events)
             self._mission_prev_t = mt
-        return (flying and plan.ended(mt)), (plan.ends_at_surface if plan is not None else False)
+            if ended and self.missions.state != MISSION_STATE_COMPLETE:
+                self.missions.state = MISSION_STATE_COMPLETE
+                self._set_current(self.missions.count - 1, events)
+            elif reached and not ended:
+                self._set_current(self.missions.nav_seq(plan.item_at(mt)), events)
+        return ended, (plan.ends_at_surface if plan is not None else False)
 
     def _set_current(self, seq: int, events: list) -> bool:
         if not self.missions.set_current(seq):
             return False
         events.append(CurrentItem(seq))
         return True
+
+    def _mission_status(self) -> None:
+        """MISSION_CURRENT's mission_state and mission_mode (the store's): ACTIVE while AUTO
+        flies the plan, PAUSED (mode 2, suspended) once AUTO is left mid-mission, COMPLETE after
+        the last item; mission_mode 1 in AUTO. NO_MISSION / NOT_STARTED are the store's own."""
+        m = self.missions
+        auto = self.vehicle.mode == Mode.AUTO
+        if m.count <= 1:
+            m.state = None
+        elif m.state == MISSION_STATE_ACTIVE and not auto:
+            m.state = MISSION_STATE_PAUSED
+        m.mission_mode = (MISSION_MODE_MISSION if auto else MISSION_MODE_SUSPENDED
+                          if m.state == MISSION_STATE_PAUSED else MISSION_MODE_UNKNOWN)
 
     def _sync_mode(self, t: float, est: Estimate, events: list) -> None:
         """A new mode (or MISSION_START) takes what it holds from the current pose."""
@@ -183,8 +207,9 @@ class VehicleCore:
                                  if len(items) > 1 else None)
         self.guidance.enter(Mode.AUTO, t, eta)
         self._mission_prev_t = 0.0
+        self.missions.state = MISSION_STATE_ACTIVE if self.guidance.mission is not None else None
         if self.guidance.mission is not None:
-            self._set_current(self.guidance.mission.first_seq, events)
+            self._set_current(self.missions.nav_seq(self.guidance.mission.first_seq), events)
 
     def _auto_start(self, t: float) -> None:
         """Scripted scenarios: AUTO and armed once the estimator has what AUTO needs."""
@@ -238,6 +263,8 @@ class VehicleCore:
     def mission_replaced(self, _items: list) -> None:
         if self.vehicle.mode == Mode.AUTO and self.guidance.mission is not None:
             self._pending.append(Text("New mission: restart AUTO to fly it"))
+        else:
+            self.missions.state = None          # NOT_STARTED (NO_MISSION when cleared)
 
     def _restore_mission(self) -> None:
         """The mission and home the last run saved (a restart comes back disarmed with them)."""
