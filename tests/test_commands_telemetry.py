@@ -341,7 +341,7 @@ def test_default_rates(rig):
                 "BATTERY_STATUS": 10}
     for name, n in expected.items():
         assert abs(counts.get(name, 0) - n) <= 1, (name, counts.get(name))
-    assert "EXTENDED_SYS_STATE" not in counts
+    assert abs(counts.get("EXTENDED_SYS_STATE", 0) - 10) <= 1   # issue 12: EXTENDED_STATUS
 
 
 def test_set_message_interval_changes_the_rate(rig):
@@ -355,7 +355,7 @@ def test_set_message_interval_changes_the_rate(rig):
     assert "ATTITUDE" not in run(tel, snap)
     assert tel.set_interval(C.MAVLINK_MSG_ID_ATTITUDE, 0)
     assert abs(run(tel, snap)["ATTITUDE"] - 100) <= 1
-    assert tel.set_interval(C.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1e6)   # off by default
+    assert tel.set_interval(C.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1e6)
     assert abs(run(tel, snap)["EXTENDED_SYS_STATE"] - 10) <= 1
 
 

@@ -4,12 +4,14 @@ answered with a NAK, and state texts that do not flap. In-process, over the rig'
 from __future__ import annotations
 
 
+import math
+
 import pytest
 
 from autopilot.core.vehicle_core import CurrentItem, ItemReached
 from autopilot.messages import Mode
 from autopilot.protocol.mavlink_dialect import mavlink
-from tests.gcs_rig import Rig, mission_items
+from tests.gcs_rig import Rig, estimate, mission_items
 
 NAN = float("nan")
 R = mavlink
@@ -115,3 +117,61 @@ def test_leaving_auto_mid_mission_pauses_it_and_auto_makes_it_active_again():
     rig.upload(rig.gcs, [])                                 # cleared: no mission
     _set_mode(rig, Mode.ALT_HOLD)
     assert _current(rig)[1:] == (R.MISSION_STATE_NO_MISSION, 0)
+
+
+# --- 3. telemetry: ATTITUDE_QUATERNION, GPS_RAW_INT, EXTENDED_SYS_STATE, the fence bit ---------
+def _telemetry(rig: Rig, seconds: float = 2.0, est=None) -> dict:
+    """The messages the vehicle streams over ``seconds`` of vehicle time, by type."""
+    got: dict = {}
+    for _ in range(int(seconds / 0.05)):
+        rig.t += 0.05
+        rig.core.pipeline.estimate = est if est is not None else estimate(rig.t)
+        for m in rig._deliver(rig.gcs, rig.surface.report(rig.t, [], (0.0,) * 8, False, None,
+                                                          0.5)):
+            got.setdefault(m.get_type(), []).append(m)
+    return got
+
+
+def test_attitude_quaternion_gps_raw_int_and_extended_sys_state_are_streamed():
+    rig = Rig()
+    rig.step(n=5)
+    got = _telemetry(rig)
+    q = got["ATTITUDE_QUATERNION"][-1]
+    att = got["ATTITUDE"][-1]
+    yaw = math.atan2(2 * (q.q1 * q.q4 + q.q2 * q.q3), 1 - 2 * (q.q3 ** 2 + q.q4 ** 2))
+    assert yaw == pytest.approx(att.yaw, abs=1e-6) and len(got["ATTITUDE_QUATERNION"]) >= 15
+    gps = got["GPS_RAW_INT"][-1]
+    assert 1 <= len(got["GPS_RAW_INT"]) <= 3                          # EXTENDED_STATUS, 1 Hz
+    pos = got["GLOBAL_POSITION_INT"][-1]
+    assert gps.fix_type == R.GPS_FIX_TYPE_3D_FIX and gps.satellites_visible > 0
+    assert (gps.lat, gps.lon) == (pos.lat, pos.lon)
+    assert gps.alt == -2000                                           # 2 m deep: alt = -depth
+    assert gps.eph < 65535 and gps.epv < 65535
+    landed = got["EXTENDED_SYS_STATE"][-1].landed_state
+    assert landed == R.MAV_LANDED_STATE_ON_GROUND                      # disarmed
+    rig.core.vehicle.armed = True
+    assert _telemetry(rig)["EXTENDED_SYS_STATE"][-1].landed_state == R.MAV_LANDED_STATE_IN_AIR
+
+
+def test_gps_raw_int_without_a_valid_position_has_no_fix():
+    rig = Rig()
+    rig.step(n=5)
+    est = estimate(rig.t)
+    lost = type(est)(est.time_s, est.state, est.current_ned, est.position_sigma_m,
+                     est.heading_sigma_rad, False)
+    gps = _telemetry(rig, est=lost)["GPS_RAW_INT"][-1]
+    assert gps.fix_type in (R.GPS_FIX_TYPE_NO_GPS, R.GPS_FIX_TYPE_NO_FIX)
+    assert gps.satellites_visible == 0 and gps.eph == 65535
+
+
+def test_the_depth_fence_is_present_enabled_and_healthy_unless_breached():
+    rig = Rig()
+    rig.step(n=5)
+    assert rig.core.vehicle.settings.depth_max_m > 0.0
+    bit = R.MAV_SYS_STATUS_GEOFENCE
+    st = _telemetry(rig)["SYS_STATUS"][-1]
+    assert st.onboard_control_sensors_present & bit and st.onboard_control_sensors_enabled & bit
+    assert st.onboard_control_sensors_health & bit                   # MAVProxy: no "fence breach"
+    rig.core.vehicle.failsafe_depth = True
+    st = _telemetry(rig)["SYS_STATUS"][-1]
+    assert st.onboard_control_sensors_enabled & bit and not st.onboard_control_sensors_health & bit

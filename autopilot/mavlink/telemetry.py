@@ -6,11 +6,18 @@ the vehicle; ``due`` returns the pymavlink message objects to send now, the call
 Default rates (Hz) and the REQUEST_DATA_STREAM group of each message (ArduPilot's GCS_MAVLink
 stream tables; ArduSub adds NAMED_VALUE_FLOAT to EXTENDED_STATUS):
 
-    HEARTBEAT 1, HOME_POSITION 0.2, EXTENDED_SYS_STATE off    in no group
-    SYS_STATUS 1, MISSION_CURRENT 1, NAV_CONTROLLER_OUTPUT 4,
-      NAMED_VALUE_FLOAT "CUR_SPD"/"CUR_DIR" 1                 EXTENDED_STATUS
+    HEARTBEAT 1, HOME_POSITION 0.2                             in no group
+    SYS_STATUS 1, MISSION_CURRENT 1, NAV_CONTROLLER_OUTPUT 4, GPS_RAW_INT 1,
+      EXTENDED_SYS_STATE 1,
+      NAMED_VALUE_FLOAT "CUR_SPD"/"CUR_DIR"/"SATURATN" 1      EXTENDED_STATUS
     GLOBAL_POSITION_INT 5, LOCAL_POSITION_NED 5                POSITION
-    ATTITUDE 10                                                EXTRA1
+    ATTITUDE 10, ATTITUDE_QUATERNION 10                        EXTRA1
+
+GPS_RAW_INT is in EXTENDED_STATUS as ArduPilot's MSG_GPS_RAW (GCS_Common.cpp, ArduSub's
+GCS_MAVLink_Sub.cpp). ArduPilot streams ATTITUDE_QUATERNION and EXTENDED_SYS_STATE in no group
+(only on SET_MESSAGE_INTERVAL / REQUEST_MESSAGE): here they go with EXTRA1 (beside ATTITUDE)
+and EXTENDED_STATUS so MAVSDK's attitude_quaternion and in_air and QGC's landed state work
+without a request; SET_MESSAGE_INTERVAL -1 turns either off.
     VFR_HUD 4                                                  EXTRA2
     BATTERY_STATUS 1                                           EXTRA3
     SCALED_PRESSURE 2                                          RAW_SENSORS
@@ -35,7 +42,7 @@ import math
 
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.telemetry_messages import (  # noqa: F401  (re-exported for the surface)
-    ATTITUDE, AUTOPILOT_VERSION, BATTERY_STATUS, DEFAULT_CAPABILITIES, ESC_INFO, ESC_STATUS,
+    ATTITUDE, ATTITUDE_QUATERNION, AUTOPILOT_VERSION, BATTERY_STATUS, GPS_RAW_INT, DEFAULT_CAPABILITIES, ESC_INFO, ESC_STATUS,
     EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
     MISSION_CURRENT, NAMED_VALUE_FLOAT, NAV_CONTROLLER_OUTPUT, SCALED_PRESSURE,
     SERVO_OUTPUT_RAW, SYS_STATUS, VFR_HUD, MessageBuilder, NavOutput, SensorStatus, Snapshot,
@@ -48,6 +55,8 @@ STREAMS: dict[int, tuple[float | None, int | None]] = {
     HEARTBEAT: (1.0, None),
     SYS_STATUS: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     ATTITUDE: (10.0, mavlink.MAV_DATA_STREAM_EXTRA1),
+    ATTITUDE_QUATERNION: (10.0, mavlink.MAV_DATA_STREAM_EXTRA1),
+    GPS_RAW_INT: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     GLOBAL_POSITION_INT: (5.0, mavlink.MAV_DATA_STREAM_POSITION),
     LOCAL_POSITION_NED: (5.0, mavlink.MAV_DATA_STREAM_POSITION),
     VFR_HUD: (4.0, mavlink.MAV_DATA_STREAM_EXTRA2),
@@ -58,7 +67,7 @@ STREAMS: dict[int, tuple[float | None, int | None]] = {
     NAMED_VALUE_FLOAT: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     BATTERY_STATUS: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
     HOME_POSITION: (0.2, None),
-    EXTENDED_SYS_STATE: (None, None),
+    EXTENDED_SYS_STATE: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     ESC_STATUS: (10.0, mavlink.MAV_DATA_STREAM_EXTRA3),
     ESC_INFO: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
 }

@@ -62,6 +62,8 @@ AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
 EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
+ATTITUDE_QUATERNION = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+GPS_RAW_INT = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
 
 # SYS_STATUS bits
 _CONTROL_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
@@ -127,6 +129,7 @@ class Snapshot:
                                                # SYS_STATUS motor-outputs health
     esc_bus: str = "can"                       # the output type: "can", else SERIAL
     esc_timeout_s: float = 0.5                 # heard within this (s): online in ESC_INFO
+    saturation: float | None = None            # fraction of the last second's ticks saturated
 
 
 def _i(x, lo: int, hi: int, default: int = 0) -> int:
@@ -218,6 +221,36 @@ class MessageBuilder:
         yaw = math.atan2(math.sin(psi), math.cos(psi))           # ATTITUDE.yaw: -pi..pi
         return self.mav.attitude_encode(self._boot_ms(snap), 0.0, 0.0, yaw, 0.0, 0.0, r)
 
+    def _attitude_quaternion(self, snap):
+        e = snap.estimate
+        if e is None:
+            return None
+        half = 0.5 * e.state.eta[3]                  # roll = pitch = 0: a rotation about z
+        return self.mav.attitude_quaternion_encode(self._boot_ms(snap), math.cos(half), 0.0,
+                                                   0.0, math.sin(half), 0.0, 0.0,
+                                                   e.state.nu[3], [0.0] * 4)
+
+    def _gps_raw(self, snap):
+        """The position the estimate holds around home as the GPS a GCS expects: fix 3D while
+        it is valid; else NO_FIX (1) with a position sensor, NO_GPS (0) without (ArduPilot)."""
+        e, home = snap.estimate, self._homeframe(snap)
+        if e is None or home is None:
+            return None
+        (x, y, z, _), (vn, ve, _) = e.state.eta, self._ned_velocity(e)
+        lat, lon, _ = home.to_geodetic(x, y, z)
+        fix = e.position_valid and finite(e.position_sigma_m)
+        fix_type = (mavlink.GPS_FIX_TYPE_3D_FIX if fix else mavlink.GPS_FIX_TYPE_NO_FIX
+                    if snap.sensors.gps is not None else mavlink.GPS_FIX_TYPE_NO_GPS)
+        i32, u16 = 2 ** 31 - 1, 65535
+        sigma = e.position_sigma_m if fix else math.nan
+        return self.mav.gps_raw_int_encode(
+            self._time_us(snap), fix_type, _i(lat * 1e7, -i32, i32), _i(lon * 1e7, -i32, i32),
+            _i((snap.home_alt_m - z) * 1e3, -i32, i32),              # alt = -depth (AMSL)
+            100 if fix else u16, 100 if fix else u16,                # HDOP, VDOP 1.0
+            _i(math.hypot(vn, ve) * 100, 0, u16 - 1, u16),
+            _i(math.degrees(math.atan2(ve, vn)) % 360.0 * 100, 0, 35999, u16),
+            10 if fix else 0, 0, _i(sigma * 1e3, 0, 2 ** 32 - 1), 100 if fix else 0)
+
     def _local_position(self, snap):
         if snap.estimate is None:
             return None
@@ -300,6 +333,12 @@ class MessageBuilder:
             health |= mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
         if v.armed or v.arming_checks().ok:
             health |= mavlink.MAV_SYS_STATUS_PREARM_CHECK    # QGC's "Ready to dive"
+        settings = getattr(v, "settings", None)
+        if getattr(settings, "depth_max_m", 0.0) > 0.0:      # the depth fence, FENCE_ALT_MIN
+            present |= mavlink.MAV_SYS_STATUS_GEOFENCE
+            enabled |= mavlink.MAV_SYS_STATUS_GEOFENCE
+            if not getattr(v, "failsafe_depth", False):      # unhealthy only while breached
+                health |= mavlink.MAV_SYS_STATUS_GEOFENCE
         volt = (_i(snap.battery_voltage_v * 1e3, 0, 65534, 65535)
                 if snap.battery_voltage_v is not None else 65535)
         return self.mav.sys_status_encode(present, enabled, health, _i(snap.load * 1000, 0, 1000),
@@ -352,9 +391,12 @@ class MessageBuilder:
             cur = snap.estimate.current_ned
         vn, ve = cur[0], cur[1]
         ms = self._boot_ms(snap)
-        return [self.mav.named_value_float_encode(ms, b"CUR_SPD", math.hypot(vn, ve)),
-                self.mav.named_value_float_encode(
-                    ms, b"CUR_DIR", math.degrees(math.atan2(ve, vn)) % 360.0)]  # towards, deg
+        out = [self.mav.named_value_float_encode(ms, b"CUR_SPD", math.hypot(vn, ve)),
+               self.mav.named_value_float_encode(
+                   ms, b"CUR_DIR", math.degrees(math.atan2(ve, vn)) % 360.0)]  # towards, deg
+        if snap.saturation is not None:
+            out.append(self.mav.named_value_float_encode(ms, b"SATURATN", snap.saturation))
+        return out
 
     def _battery(self, snap):
         volts = [65535] * 10                                     # UINT16_MAX: unknown
@@ -402,8 +444,10 @@ class MessageBuilder:
         return out
 
     def _extended_sys_state(self, snap):
-        return self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED,
-                                                  mavlink.MAV_LANDED_STATE_UNDEFINED)
+        """ON_GROUND disarmed, IN_AIR (under way) armed: MAVSDK's in_air and QGC read it."""
+        landed = (mavlink.MAV_LANDED_STATE_IN_AIR if snap.vehicle.armed
+                  else mavlink.MAV_LANDED_STATE_ON_GROUND)
+        return self.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
 
     BUILDERS = {
         HEARTBEAT: _heartbeat, SYS_STATUS: _sys_status, ATTITUDE: _attitude,
@@ -412,6 +456,7 @@ class MessageBuilder:
         MISSION_CURRENT: _mission_current, NAV_CONTROLLER_OUTPUT: _nav_output,
         HOME_POSITION: _home_position, NAMED_VALUE_FLOAT: _current, BATTERY_STATUS: _battery,
         EXTENDED_SYS_STATE: _extended_sys_state, ESC_STATUS: _esc_status, ESC_INFO: _esc_info,
+        ATTITUDE_QUATERNION: _attitude_quaternion, GPS_RAW_INT: _gps_raw,
     }
 
 
