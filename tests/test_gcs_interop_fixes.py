@@ -5,13 +5,14 @@ from __future__ import annotations
 
 
 import math
+import struct
 
 import pytest
 
 from autopilot.core.vehicle_core import CurrentItem, ItemReached
 from autopilot.messages import Mode
 from autopilot.protocol.mavlink_dialect import mavlink
-from tests.gcs_rig import Rig, estimate, mission_items
+from tests.gcs_rig import MY_GCS, Rig, estimate, mission_items
 
 NAN = float("nan")
 R = mavlink
@@ -175,3 +176,37 @@ def test_the_depth_fence_is_present_enabled_and_healthy_unless_breached():
     rig.core.vehicle.failsafe_depth = True
     st = _telemetry(rig)["SYS_STATUS"][-1]
     assert st.onboard_control_sensors_enabled & bit and not st.onboard_control_sensors_health & bit
+
+
+# --- 4. MAVLink FTP: a NAK at once, so MAVProxy / QGC fall back to PARAM_REQUEST_LIST ----------
+def _ftp_request(seq: int, opcode: int, path: bytes = b"", session: int = 0) -> list:
+    head = struct.pack("<HBBBBBBI", seq, session, opcode, len(path), 0, 0, 0, 0)
+    return list((head + path).ljust(251, b"\0"))
+
+
+def _ftp_reply(rig: Rig, payload: list, target=(1, 1)):
+    replies = rig.send(rig.gcs, rig.gcs.mav.file_transfer_protocol_encode(0, *target, payload))
+    ftp = [m for m in replies if m.get_type() == "FILE_TRANSFER_PROTOCOL"]
+    assert len(ftp) <= 1
+    if not ftp:
+        return None
+    m = ftp[0]
+    assert (m.target_system, m.target_component) == MY_GCS
+    return struct.unpack_from("<HBBBBBBI", bytes(m.payload)) + (bytes(m.payload)[12],)
+
+
+def test_ftp_open_param_file_and_list_directory_are_nakked_at_once():
+    rig = Rig()
+    open_params = _ftp_request(7, 4, b"@PARAM/param.pck")
+    seq, _, opcode, size, req, _, _, _, err = _ftp_reply(rig, open_params)
+    assert (seq, opcode, size, req, err) == (8, 129, 1, 4, 10)         # NAK FileNotFound
+    seq, _, opcode, size, req, _, _, _, err = _ftp_reply(rig, _ftp_request(8, 3, b"/"))
+    assert (seq, opcode, req, err) == (9, 129, 3, 10)
+    seq, _, opcode, _, req, _, _, _, err = _ftp_reply(rig, _ftp_request(9, 5, session=3))
+    assert (seq, opcode, req, err) == (10, 129, 5, 4)                  # ReadFile: InvalidSession
+    assert _ftp_reply(rig, _ftp_request(10, 200))[2:] == (129, 1, 200, 0, 0, 0, 7)   # unknown
+    assert _ftp_reply(rig, _ftp_request(65535, 2))[:3] == (0, 0, 128)  # ResetSessions: ACK
+    assert _ftp_reply(rig, _ftp_request(11, 129)) is None             # a NAK is not answered
+    assert _ftp_reply(rig, _ftp_request(12, 4, b"x"), target=(2, 1)) is None   # another system
+    version = rig.surface.telemetry.autopilot_version()
+    assert not version.capabilities & R.MAV_PROTOCOL_CAPABILITY_FTP

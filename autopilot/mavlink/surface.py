@@ -15,6 +15,7 @@ from autopilot.core.vehicle import SEVERITY_INFO
 from autopilot.core.vehicle_core import CurrentItem, GroundInput, ItemReached, Text, VehicleCore
 from autopilot.guidance.modes import PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
+from autopilot.mavlink.ftp import FtpService
 from autopilot.mavlink.gcs_filter import GcsFilter
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.mission import MissionProtocol
@@ -42,6 +43,7 @@ class GcsSurface:
                              change_speed=core.change_speed)
         self.commands = CommandProtocol(mav, core.vehicle, hooks, telemetry=self.telemetry)
         self.params = ParamProtocol(mav, core.params)
+        self.ftp = FtpService(mav)             # a NAK for every request: no files
         self.gate = GcsFilter(core.params)     # SYSID_MYGCS / SYSID_ENFORCE
         self.heartbeats = GcsHeartbeatMonitor(self.gate.my_gcs())
         self.pilot = PilotInput()
@@ -71,6 +73,8 @@ class GcsSurface:
             out = self.commands.handle(msg, wall_s)
         elif kind == "REQUEST_DATA_STREAM":
             out = self.telemetry.handle(msg, wall_s)
+        elif kind == "FILE_TRANSFER_PROTOCOL":
+            out = self.ftp.handle(msg)
         elif kind == "MANUAL_CONTROL" and msg.target in (0, 1):
             self.heartbeats.seen(wall_s)        # ArduSub: it counts as the GCS's heartbeat
             self.pilot = PilotInput.from_manual_control(msg.x, msg.y, msg.z, msg.r, sim_s)
