@@ -9,7 +9,7 @@ import struct
 
 import pytest
 
-from autopilot.core.vehicle_core import CurrentItem, ItemReached
+from autopilot.core.vehicle_core import CurrentItem, ItemReached, Text
 from autopilot.messages import Mode
 from autopilot.protocol.mavlink_dialect import mavlink
 from tests.gcs_rig import MY_GCS, Rig, estimate, mission_items
@@ -210,3 +210,67 @@ def test_ftp_open_param_file_and_list_directory_are_nakked_at_once():
     assert _ftp_reply(rig, _ftp_request(12, 4, b"x"), target=(2, 1)) is None   # another system
     version = rig.surface.telemetry.autopilot_version()
     assert not version.capabilities & R.MAV_PROTOCOL_CAPABILITY_FTP
+
+
+# --- 5. STATUSTEXT debounce: no flapping texts, saturation as NAMED_VALUE_FLOAT SATURATN ------
+def _report(rig: Rig, seconds: float, saturated, events=()) -> dict:
+    """``surface.report`` every 5 ms tick; saturated(k) for tick k. Messages by type."""
+    got: dict = {}
+    for k in range(int(round(seconds / 0.005))):
+        rig.t += 0.005
+        rig.core.pipeline.estimate = estimate(rig.t)
+        out = rig.surface.report(rig.t, list(events) if k == 0 else [], (0.0,) * 8,
+                                 saturated(k), None, 0.5)
+        for m in rig._deliver(rig.gcs, out):
+            got.setdefault(m.get_type(), []).append((rig.t, m))
+    return got
+
+
+def _texts(got: dict) -> list:
+    return [(t, m.text) for t, m in got.get("STATUSTEXT", [])]
+
+
+def test_thrust_saturation_flapping_is_not_a_stream_of_texts_but_a_number():
+    rig = Rig()
+    flap = lambda k: (k // 20) % 2 == 0           # noqa: E731  saturated 0.1 s in every 0.2 s
+    got = _report(rig, 20.0, flap)
+    texts = _texts(got)
+    last: dict = {}
+    for t, text in texts:
+        assert text not in last or t - last[text] >= 5.0, (text, t, last[text])
+        last[text] = t
+    assert texts[0][1].startswith("Thrust saturated") and len(texts) <= 4
+    sat = [m.value for _, m in got["NAMED_VALUE_FLOAT"] if m.name == "SATURATN"]
+    assert 15 <= len(sat) <= 25                                      # 1 Hz
+    assert all(v == pytest.approx(0.5, abs=0.05) for v in sat[1:])
+    calm = _report(rig, 6.0, lambda k: False)           # it ends: the last word is "back"
+    assert [text for _, text in texts + _texts(calm)][-1] == "Thrust back within limits"
+    assert len(_texts(calm)) <= 1
+    assert [m.value for _, m in calm["NAMED_VALUE_FLOAT"] if m.name == "SATURATN"][-1] == 0.0
+
+
+def test_a_change_that_reverts_within_the_window_is_not_announced():
+    rig = Rig()
+    first = _report(rig, 12.0, lambda k: k < 10)   # saturated, back 5 s later (the window)
+    assert [text for _, text in _texts(first)] == [
+        "Thrust saturated: demand beyond thruster limits", "Thrust back within limits"]
+    blip = _report(rig, 2.0, lambda k: k < 10)     # 7 s after the last notice: announced
+    assert [text for _, text in _texts(blip)] == [
+        "Thrust saturated: demand beyond thruster limits"]
+    rest = _report(rig, 8.0, lambda k: k % 400 == 0)   # blips, each reverted within 5 s
+    assert [text for _, text in _texts(rest)] == ["Thrust back within limits"]
+
+
+def test_identical_state_texts_are_merged_but_failsafes_always_pass():
+    rig = Rig()
+    info = Text("Position estimate regained", R.MAV_SEVERITY_INFO)
+    crit = Text("Depth limit 100.0 m exceeded: SURFACE", R.MAV_SEVERITY_CRITICAL)
+    got = []
+    for k in range(40):                            # one every 0.25 s for 10 s
+        rig.t += 0.25
+        rig.surface.report(rig.t, [], (0.0,) * 8, False, None, 0.5)
+        got += [(rig.t, m.text) for m in rig._deliver(rig.gcs, rig.surface.encode_events(
+            [info, crit])) if m.get_type() == "STATUSTEXT"]
+    assert len([1 for _, t in got if t == info.text]) == 2         # t = 0.25 and 5.25
+    crits = [t for t, text in got if text == crit.text]
+    assert len(crits) == 10 and all(b - a >= 1.0 for a, b in zip(crits, crits[1:]))

@@ -22,6 +22,7 @@ from autopilot.mavlink.mission import MissionProtocol
 from autopilot.mavlink.params import ParamProtocol
 from autopilot.mavlink.telemetry import (HEARTBEAT, SYS_STATUS, GcsHeartbeatMonitor, NavOutput,
                                          SensorStatus, Snapshot, Telemetry)
+from autopilot.mavlink.text_gate import SaturationMeter, StateNotice, TextGate
 
 
 class GcsSurface:
@@ -48,7 +49,10 @@ class GcsSurface:
         self.heartbeats = GcsHeartbeatMonitor(self.gate.my_gcs())
         self.pilot = PilotInput()
         self.nav = NavOutput()
-        self.saturated_last = False
+        self.texts = TextGate()                # an identical text at most once per 5 s
+        self.saturation_notice = StateNotice()  # thrust saturation: no flapping texts ...
+        self.saturation = SaturationMeter()    # ... but NAMED_VALUE_FLOAT SATURATN at 1 Hz
+        self._text_time = -math.inf            # the vehicle time of the last report
         self._outbox: list = []
 
     # ------------------------------------------------------------------ messages in
@@ -115,7 +119,8 @@ class GcsSurface:
         out: list = []
         for ev in events:
             if isinstance(ev, Text):
-                out += self.telemetry.statustext(ev.text, ev.severity)
+                if self.texts.allow(ev.text, ev.severity, self._text_time):
+                    out += self.telemetry.statustext(ev.text, ev.severity)
             elif isinstance(ev, ItemReached):
                 out += self.mission.reached(ev.seq)
             elif isinstance(ev, CurrentItem):
@@ -126,12 +131,13 @@ class GcsSurface:
                esc_timeout_s: float) -> list:
         """This tick's events, the saturation notice, and the telemetry due. ``escs``: the
         output's ThrusterReports (None: no ESC feedback, HIL)."""
+        self._text_time = t
         out = self.encode_events(events)
-        if saturated != self.saturated_last:
-            self.saturated_last = saturated
-            out += self.telemetry.statustext(
-                "Thrust saturated: demand beyond thruster limits" if saturated
-                else "Thrust back within limits")
+        self.saturation.add(t, saturated)
+        notice = self.saturation_notice.update(saturated, t)
+        if notice is not None:
+            out += self.encode_events([Text("Thrust saturated: demand beyond thruster limits"
+                                            if notice else "Thrust back within limits")])
         core = self.core
         lat, lon = core.home_lat_lon
         snap = Snapshot(time_s=t, estimate=core.estimate, vehicle=core.vehicle,
@@ -141,7 +147,8 @@ class GcsSurface:
                         motors_healthy=not saturated, escs=escs,
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
-                        sensors=sensor_status(core), **_power_fields(core, escs))
+                        sensors=sensor_status(core), saturation=self.saturation.fraction,
+                        **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 
     def idle_status(self, t: float) -> list:
