@@ -15,12 +15,14 @@ from autopilot.core.vehicle import SEVERITY_INFO
 from autopilot.core.vehicle_core import CurrentItem, GroundInput, ItemReached, Text, VehicleCore
 from autopilot.guidance.modes import PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
+from autopilot.mavlink.ftp import FtpService
 from autopilot.mavlink.gcs_filter import GcsFilter
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.mission import MissionProtocol
 from autopilot.mavlink.params import ParamProtocol
 from autopilot.mavlink.telemetry import (HEARTBEAT, SYS_STATUS, GcsHeartbeatMonitor, NavOutput,
                                          SensorStatus, Snapshot, Telemetry)
+from autopilot.mavlink.text_gate import SaturationMeter, StateNotice, TextGate
 
 
 class GcsSurface:
@@ -42,11 +44,15 @@ class GcsSurface:
                              change_speed=core.change_speed)
         self.commands = CommandProtocol(mav, core.vehicle, hooks, telemetry=self.telemetry)
         self.params = ParamProtocol(mav, core.params)
+        self.ftp = FtpService(mav)             # a NAK for every request: no files
         self.gate = GcsFilter(core.params)     # SYSID_MYGCS / SYSID_ENFORCE
         self.heartbeats = GcsHeartbeatMonitor(self.gate.my_gcs())
         self.pilot = PilotInput()
         self.nav = NavOutput()
-        self.saturated_last = False
+        self.texts = TextGate()                # an identical text at most once per 5 s
+        self.saturation_notice = StateNotice()  # thrust saturation: no flapping texts ...
+        self.saturation = SaturationMeter()    # ... but NAMED_VALUE_FLOAT SATURATN at 1 Hz
+        self._text_time = -math.inf            # the vehicle time of the last report
         self._outbox: list = []
 
     # ------------------------------------------------------------------ messages in
@@ -71,6 +77,8 @@ class GcsSurface:
             out = self.commands.handle(msg, wall_s)
         elif kind == "REQUEST_DATA_STREAM":
             out = self.telemetry.handle(msg, wall_s)
+        elif kind == "FILE_TRANSFER_PROTOCOL":
+            out = self.ftp.handle(msg)
         elif kind == "MANUAL_CONTROL" and msg.target in (0, 1):
             self.heartbeats.seen(wall_s)        # ArduSub: it counts as the GCS's heartbeat
             self.pilot = PilotInput.from_manual_control(msg.x, msg.y, msg.z, msg.r, sim_s)
@@ -111,7 +119,8 @@ class GcsSurface:
         out: list = []
         for ev in events:
             if isinstance(ev, Text):
-                out += self.telemetry.statustext(ev.text, ev.severity)
+                if self.texts.allow(ev.text, ev.severity, self._text_time):
+                    out += self.telemetry.statustext(ev.text, ev.severity)
             elif isinstance(ev, ItemReached):
                 out += self.mission.reached(ev.seq)
             elif isinstance(ev, CurrentItem):
@@ -122,12 +131,13 @@ class GcsSurface:
                esc_timeout_s: float) -> list:
         """This tick's events, the saturation notice, and the telemetry due. ``escs``: the
         output's ThrusterReports (None: no ESC feedback, HIL)."""
+        self._text_time = t
         out = self.encode_events(events)
-        if saturated != self.saturated_last:
-            self.saturated_last = saturated
-            out += self.telemetry.statustext(
-                "Thrust saturated: demand beyond thruster limits" if saturated
-                else "Thrust back within limits")
+        self.saturation.add(t, saturated)
+        notice = self.saturation_notice.update(saturated, t)
+        if notice is not None:
+            out += self.encode_events([Text("Thrust saturated: demand beyond thruster limits"
+                                            if notice else "Thrust back within limits")])
         core = self.core
         lat, lon = core.home_lat_lon
         snap = Snapshot(time_s=t, estimate=core.estimate, vehicle=core.vehicle,
@@ -137,7 +147,8 @@ class GcsSurface:
                         motors_healthy=not saturated, escs=escs,
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
-                        sensors=sensor_status(core), **_power_fields(core, escs))
+                        sensors=sensor_status(core), saturation=self.saturation.fraction,
+                        **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 
     def idle_status(self, t: float) -> list:
