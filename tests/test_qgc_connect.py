@@ -13,9 +13,9 @@ From QGroundControl (mavlink/qgroundcontrol, master):
   AVAILABLE_MODES; a failure falls back to the firmware plugin's table), CompInfo
   (REQUEST_MESSAGE COMPONENT_METADATA, then COMPONENT_INFORMATION; an ACK that is not
   ACCEPTED ends it), parameters, mission, geofence, rally.
-- Commands (Vehicle::sendMavCommand / requestMessage): 3 tries, 1200 ms each for the
-  COMMAND_ACK; after ACCEPTED the requested message must come within 1000 ms
-  (RequestMessageCoordinator).
+- Commands (Vehicle::sendMavCommand / requestMessage): _mavCommandMaxRetryCount 3 tries,
+  _mavCommandAckTimeoutMSecs 3000 ms each for the COMMAND_ACK; after ACCEPTED the requested
+  message must come within 1000 ms (RequestMessageCoordinator).
 - Parameters (ParameterManager): ArduPilot first tries MAVLink FTP (`_tryftp =
   apmFirmware()`): OpenFileRO "@PARAM/param.pck", FTPManager's 1000 ms ack/nak timeout and
   3 retries. A NAK "File Not Found" (kErrFileNotExist, 10) on the first try falls back to
@@ -45,7 +45,7 @@ import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
 from pymavlink import mavutil
 
 M = mavutil.mavlink
-CMD_ACK_S, CMD_TRIES, MSG_WAIT_S = 1.2, 3, 1.0
+CMD_ACK_S, CMD_TRIES, MSG_WAIT_S = 3.0, 3, 1.0
 FTP_ACK_S, FTP_TRIES, FTP_FILE_NOT_FOUND = 1.0, 4, 10
 PARAM_INITIAL_S, PARAM_LIST_RETRIES, PARAM_WAIT_S, PARAM_BATCH, PARAM_READ_TRIES = \
     5.0, 4, 3.0, 11, 5
