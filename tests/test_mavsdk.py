@@ -113,7 +113,7 @@ async def _first(gen, what: str, cond=lambda v: True, timeout: float = STEP_S):
     try:
         return await _call(run(), what, timeout)
     finally:
-        await gen.aclose()
+        await asyncio.wait_for(gen.aclose(), 5)
 
 
 def _plan_items() -> list[PlanItem]:
