@@ -190,6 +190,8 @@ class FaultRun:
         return float(m.group(1)) if m else None
 
     def tlog(self) -> list:
+        if not (self.log_dir / "gcs.tlog").exists():      # a run that never got going
+            return []
         conn = mavutil.mavlink_connection(str(self.log_dir / "gcs.tlog"))
         msgs = []
         try:
@@ -204,9 +206,13 @@ class FaultRun:
             return f["data"].copy(), [str(c) for c in f["columns"]]
 
 
-def run_fault(name: str, log_dir: Path, timeout_s: float = 150.0) -> FaultRun:
+def run_fault(name: str, log_dir: Path, timeout_s: float | None = None) -> FaultRun:
     """``rov-sitl --scenario faults/<name> --json --log log_dir`` to completion, its stderr
-    lines timed as they arrive. The process group is killed on the way out."""
+    lines timed as they arrive. The process group is killed on the way out; a run past
+    ``timeout_s`` (default: 60 s plus twice the scenario's simulated time, a loaded machine's
+    pace) is a FaultRun with code -1 and what it printed."""
+    if timeout_s is None:
+        timeout_s = 60.0 + 2.0 * load_scenario(f"faults/{name}").duration_s
     cmd = [sys.executable, "-m", "sitl.launcher", "--scenario", f"faults/{name}", "--json",
            "--log", str(log_dir), "--state", str(_state(name, log_dir)),
            "--thrusters", FAILSAFES[name].thrusters]
@@ -217,6 +223,10 @@ def run_fault(name: str, log_dir: Path, timeout_s: float = 150.0) -> FaultRun:
         out, run.stderr = proc.communicate(timeout=timeout_s)
         run.code = proc.returncode
         run.result = json.loads(out) if run.code == 0 else {}
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        _, run.stderr = proc.communicate()
+        run.stderr += f"\n[failsafes] killed after {timeout_s:g} s"
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
