@@ -270,7 +270,484 @@ settings:
     max: 0.0
     units: m
     description: Depth limit as an altitude (ArduSub's sign, -depth); always enforced here, no FENCE_ENABLE
-
+  JS_GAIN_DEFAULT:
+    type: REAL32
+    default: 0.5       # ArduSub's default (ArduSub/Parameters.cpp)
+    min: 0.1
+    max: 1.0
+    description: "Pilot gain at boot, within [JS_GAIN_MIN, JS_GAIN_MAX]: full stick is this share of full thrust (ArduSub); the current gain is NAMED_VALUE_FLOAT PilotGain"
+  JS_GAIN_MAX:
+    type: REAL32
+    default: 1.0       # ArduSub's default
+    min: 0.2
+    max: 1.0
+    description: Maximum pilot gain (gain_inc stops here)
+  JS_GAIN_MIN:
+    type: REAL32
+    default: 0.25      # ArduSub's default
+    min: 0.1
+    max: 0.8
+    description: Minimum pilot gain (gain_dec stops here)
+  JS_GAIN_STEPS:
+    type: INT32
+    default: 4         # ArduSub's default
+    min: 1
+    max: 10
+    description: "Steps between JS_GAIN_MIN and JS_GAIN_MAX for the gain_inc / gain_dec buttons; 1: always JS_GAIN_DEFAULT"
+  JS_THR_GAIN:
+    type: REAL32
+    default: 1.0       # ArduSub's default
+    min: 0.5
+    max: 4.0
+    description: Scalar on the pilot gain for the throttle (heave) stick (ArduSub)
+  BTN0_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: &btn_functions [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 21, 22, 23, 24, 25, 26, 27, 31, 32, 33, 34, 35, 36, 41, 42, 43, 44, 45, 46, 47, 48, 49, 51, 52, 53, 54, 55, 56, 57, 58, 59, 61, 62, 63, 64, 65, 66, 67, 68, 69, 70, 71, 72, 73, 74, 75, 76, 77, 78, 79, 80, 81, 82, 83, 84, 85, 86, 87, 91, 92, 93, 94, 95, 96, 101, 102, 103, 104, 105, 106, 107, 108, 109, 110, 111]
+    description: "Function of joystick button 0 (AP_JSButton numbers; ArduSub's default table)"
+  BTN0_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 0 (AP_JSButton numbers; ArduSub's default table)"
+  BTN1_FUNCTION:
+    type: INT32
+    default: 5
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 1 (AP_JSButton numbers; ArduSub's default table)"
+  BTN1_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 1 (AP_JSButton numbers; ArduSub's default table)"
+  BTN2_FUNCTION:
+    type: INT32
+    default: 7
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 2 (AP_JSButton numbers; ArduSub's default table)"
+  BTN2_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 2 (AP_JSButton numbers; ArduSub's default table)"
+  BTN3_FUNCTION:
+    type: INT32
+    default: 6
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 3 (AP_JSButton numbers; ArduSub's default table)"
+  BTN3_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 3 (AP_JSButton numbers; ArduSub's default table)"
+  BTN4_FUNCTION:
+    type: INT32
+    default: 4
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 4 (AP_JSButton numbers; ArduSub's default table)"
+  BTN4_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 4 (AP_JSButton numbers; ArduSub's default table)"
+  BTN5_FUNCTION:
+    type: INT32
+    default: 1
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 5 (AP_JSButton numbers; ArduSub's default table)"
+  BTN5_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 5 (AP_JSButton numbers; ArduSub's default table)"
+  BTN6_FUNCTION:
+    type: INT32
+    default: 3
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 6 (AP_JSButton numbers; ArduSub's default table)"
+  BTN6_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 6 (AP_JSButton numbers; ArduSub's default table)"
+  BTN7_FUNCTION:
+    type: INT32
+    default: 21
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 7 (AP_JSButton numbers; ArduSub's default table)"
+  BTN7_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 7 (AP_JSButton numbers; ArduSub's default table)"
+  BTN8_FUNCTION:
+    type: INT32
+    default: 48
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 8 (AP_JSButton numbers; ArduSub's default table)"
+  BTN8_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 8 (AP_JSButton numbers; ArduSub's default table)"
+  BTN9_FUNCTION:
+    type: INT32
+    default: 23
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 9 (AP_JSButton numbers; ArduSub's default table)"
+  BTN9_SFUNCTION:
+    type: INT32
+    default: 27
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 9 (AP_JSButton numbers; ArduSub's default table)"
+  BTN10_FUNCTION:
+    type: INT32
+    default: 22
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 10 (AP_JSButton numbers; ArduSub's default table)"
+  BTN10_SFUNCTION:
+    type: INT32
+    default: 26
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 10 (AP_JSButton numbers; ArduSub's default table)"
+  BTN11_FUNCTION:
+    type: INT32
+    default: 42
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 11 (AP_JSButton numbers; ArduSub's default table)"
+  BTN11_SFUNCTION:
+    type: INT32
+    default: 47
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 11 (AP_JSButton numbers; ArduSub's default table)"
+  BTN12_FUNCTION:
+    type: INT32
+    default: 43
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 12 (AP_JSButton numbers; ArduSub's default table)"
+  BTN12_SFUNCTION:
+    type: INT32
+    default: 46
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 12 (AP_JSButton numbers; ArduSub's default table)"
+  BTN13_FUNCTION:
+    type: INT32
+    default: 33
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 13 (AP_JSButton numbers; ArduSub's default table)"
+  BTN13_SFUNCTION:
+    type: INT32
+    default: 45
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 13 (AP_JSButton numbers; ArduSub's default table)"
+  BTN14_FUNCTION:
+    type: INT32
+    default: 32
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 14 (AP_JSButton numbers; ArduSub's default table)"
+  BTN14_SFUNCTION:
+    type: INT32
+    default: 44
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 14 (AP_JSButton numbers; ArduSub's default table)"
+  BTN15_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 15 (AP_JSButton numbers; ArduSub's default table)"
+  BTN15_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 15 (AP_JSButton numbers; ArduSub's default table)"
+  BTN16_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 16 (AP_JSButton numbers; ArduSub's default table)"
+  BTN16_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 16 (AP_JSButton numbers; ArduSub's default table)"
+  BTN17_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 17 (AP_JSButton numbers; ArduSub's default table)"
+  BTN17_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 17 (AP_JSButton numbers; ArduSub's default table)"
+  BTN18_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 18 (AP_JSButton numbers; ArduSub's default table)"
+  BTN18_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 18 (AP_JSButton numbers; ArduSub's default table)"
+  BTN19_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 19 (AP_JSButton numbers; ArduSub's default table)"
+  BTN19_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 19 (AP_JSButton numbers; ArduSub's default table)"
+  BTN20_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 20 (AP_JSButton numbers; ArduSub's default table)"
+  BTN20_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 20 (AP_JSButton numbers; ArduSub's default table)"
+  BTN21_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 21 (AP_JSButton numbers; ArduSub's default table)"
+  BTN21_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 21 (AP_JSButton numbers; ArduSub's default table)"
+  BTN22_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 22 (AP_JSButton numbers; ArduSub's default table)"
+  BTN22_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 22 (AP_JSButton numbers; ArduSub's default table)"
+  BTN23_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 23 (AP_JSButton numbers; ArduSub's default table)"
+  BTN23_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 23 (AP_JSButton numbers; ArduSub's default table)"
+  BTN24_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 24 (AP_JSButton numbers; ArduSub's default table)"
+  BTN24_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 24 (AP_JSButton numbers; ArduSub's default table)"
+  BTN25_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 25 (AP_JSButton numbers; ArduSub's default table)"
+  BTN25_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 25 (AP_JSButton numbers; ArduSub's default table)"
+  BTN26_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 26 (AP_JSButton numbers; ArduSub's default table)"
+  BTN26_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 26 (AP_JSButton numbers; ArduSub's default table)"
+  BTN27_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 27 (AP_JSButton numbers; ArduSub's default table)"
+  BTN27_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 27 (AP_JSButton numbers; ArduSub's default table)"
+  BTN28_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 28 (AP_JSButton numbers; ArduSub's default table)"
+  BTN28_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 28 (AP_JSButton numbers; ArduSub's default table)"
+  BTN29_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 29 (AP_JSButton numbers; ArduSub's default table)"
+  BTN29_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 29 (AP_JSButton numbers; ArduSub's default table)"
+  BTN30_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 30 (AP_JSButton numbers; ArduSub's default table)"
+  BTN30_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 30 (AP_JSButton numbers; ArduSub's default table)"
+  BTN31_FUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function of joystick button 31 (AP_JSButton numbers; ArduSub's default table)"
+  BTN31_SFUNCTION:
+    type: INT32
+    default: 0
+    min: 0
+    max: 111
+    values: *btn_functions
+    description: "Function with shift held of joystick button 31 (AP_JSButton numbers; ArduSub's default table)"
 # Gains: [min, max] of each gain (every axis of a vector gain), its units and description. A
 # gain that config/gains/ requires > 0 needs min > 0 here. Both shipped sets (paper, sitl) lie
 # inside these ranges.
