@@ -192,7 +192,7 @@ class Runtime:
         if step.setpoint.reset_faults:         # disarmed: faulted ESCs may be tried again
             self.output.reset_faults()
         alloc = self.pipeline.control_step(t, step.setpoint)
-        commands = step.setpoint.directed(alloc.commands)
+        commands = step.setpoint.output_commands(alloc.commands)
         cost_us = (time.perf_counter() - start) * 1e6
         self.last_tick_s, self.last_commands = t, commands
         self.output.send(t, commands, self.vehicle.armed)

@@ -152,7 +152,7 @@ def test_failsafe_heartbeat_and_manual_control_only_from_my_gcs():
     rig.t += 1.0
     rig.send(rig.gcs, rig.gcs.mav.manual_control_encode(1, 1000, 0, 500, 0, 0))
     assert rig.surface.ground_input(rig.t + 0.5).gcs_age_s == pytest.approx(0.5)
-    assert rig.surface.pilot.x == 1.0
+    assert rig.surface.pilot.x == 0.5       # full stick x JS_GAIN_DEFAULT (ArduSub)
     rig.t += 1.0      # ArduPilot: the sysid decides, not the MAV_TYPE
     rig.send(rig.gcs, rig.gcs.mav.heartbeat_encode(C.MAV_TYPE_SUBMARINE, 0, 0, 0, 0))
     assert rig.surface.ground_input(rig.t).gcs_age_s == 0.0

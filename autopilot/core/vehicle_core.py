@@ -18,10 +18,13 @@ from pathlib import Path
 from autopilot.control import load_gains, make_controller
 from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
                                           gains_from_parameters)
+from autopilot.core.joystick import Arm, Disarm, GainChanged, Joystick, JoystickSettings, Notice
 from autopilot.core.mission_file import MISSION_FILE_NAME, MissionFile
 from autopilot.core.mission_items import MissionStore
+from autopilot.core.motor_test import MotorTest
 from autopilot.core.parameters import ParameterStore, build_parameters
-from autopilot.core.vehicle import SEVERITY_INFO, SEVERITY_WARNING, Vehicle, VehicleSettings
+from autopilot.core.vehicle import (SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
+                                    VehicleSettings)
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
@@ -36,11 +39,13 @@ FRAME_CONFIGS = {"vectored6": 1, "direct4": 7}
 # ---------------------------------------------------------------- what goes in and out
 @dataclass(frozen=True)
 class GroundInput:
-    """What the ground stations hold at this tick: the pilot's sticks and the age (wall s) of
-    the last GCS heartbeat (None: none heard, so no GCS failsafe)."""
+    """What the ground stations hold at this tick: the pilot's sticks, the age (wall s) of
+    the last GCS heartbeat (None: none heard, so no GCS failsafe) and the ground-station
+    (wall) clock, for the motor test's keep-alive (None: no ground station)."""
 
     pilot: PilotInput = PilotInput()
     gcs_age_s: float | None = None
+    wall_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,15 @@ class CurrentItem:
 
 
 @dataclass(frozen=True)
+class NamedValue:
+    """A NAMED_VALUE_FLOAT (ArduSub's "PilotGain")."""
+
+    name: str
+    value: float
+    time_s: float
+
+
+@dataclass(frozen=True)
 class Setpoint:
     """What the pipeline flies this tick."""
 
@@ -72,9 +86,15 @@ class Setpoint:
     thrust_allowed: bool
     motor_direction: tuple[float, ...]          # MOT_n_DIRECTION, applied at the output
     reset_faults: bool = False                  # disarmed: the output takes faulted ESCs back
+    motor_test: tuple[float, ...] | None = None   # DO_MOTOR_TEST: these commands, as they are
 
     def directed(self, commands) -> tuple[float, ...]:
         return tuple(d * c for d, c in zip(self.motor_direction, commands))
+
+    def output_commands(self, commands) -> tuple[float, ...]:
+        """What the output sends: the allocator's commands with MOT_n_DIRECTION, or during a
+        motor test the test's commands (autopilot/core/motor_test.py)."""
+        return self.motor_test if self.motor_test is not None else self.directed(commands)
 
 
 @dataclass
@@ -104,6 +124,9 @@ class VehicleCore:
         names = [t.name for t in pipeline.frame.thrusters]
         self.health = ThrusterHealth(len(names), status_timeout_s, names)
         self.motor_direction = self._motor_directions()
+        self.joystick = Joystick(JoystickSettings.from_params(self.params.get))
+        self._gain_reported = False
+        self.motor_test = MotorTest(len(names))
         self.speed_override: float | None = None
         self.start_pending = settings.start_armed
         self._mission_prev_t = 0.0
@@ -135,9 +158,21 @@ class VehicleCore:
             self._auto_start(t)
             self._sync_mode(t, est, events)
         reset = self._thruster_health(t, reports, events)
+        self._motor_test_tick(ground.wall_s, events)
         guidance = self.guidance.guidance(t, est.state.eta, ground.pilot)
-        setpoint = Setpoint(guidance, self.vehicle.thrust_allowed, self.motor_direction, reset)
+        test = self.motor_test.commands
+        setpoint = Setpoint(guidance, self.vehicle.thrust_allowed and test is None,
+                            self.motor_direction, reset, test)
         return CoreStep(setpoint, events)
+
+    def _motor_test_tick(self, wall_s: float | None, events: list) -> None:
+        """The motor test's keep-alive (a timeout disarms, as ArduSub); disarmed, the input
+        hold is cleared (ArduSub init_disarm_motors)."""
+        for tx in self.motor_test.tick(wall_s, self.vehicle.armed):
+            events.append(Text(tx.text, tx.severity))
+            self.vehicle.disarm(wall_s)
+        if not self.vehicle.armed:
+            self.joystick.clear_hold()
 
     def _heading_error(self, est: Estimate) -> float | None:
         """The last tick's reference heading less the estimate's (rad; the crash check)."""
@@ -295,6 +330,40 @@ class VehicleCore:
         psi = yaw if (type_mask & 0x400) == 0 and math.isfinite(yaw) else float("nan")
         self.guidance.fly_to(t, est.state.eta, (x, y, max(0.0, z), psi))
 
+    def manual_control(self, t: float, x, y, z, r, buttons: int) -> PilotInput:
+        """One MANUAL_CONTROL (``buttons``: bits 0-15 of buttons, 16-31 of buttons2): the
+        button functions carried out through the same checks as COMMAND_LONG arming and
+        SET_MODE (refusals told in the same words), the sticks scaled by the pilot gain."""
+        v = self.vehicle
+        sticks, actions = self.joystick.manual_control(x, y, z, r, buttons, v.armed)
+        if not self._gain_reported:                 # the GCS learns the gain at once
+            self._gain_reported = True
+            self._pending.append(NamedValue("PilotGain", self.joystick.gain, t))
+        for act in actions:
+            if isinstance(act, Arm):
+                outcome, severity = v.arm(t), SEVERITY_CRITICAL
+            elif isinstance(act, Disarm):
+                outcome, severity = v.disarm(t), SEVERITY_WARNING
+            elif isinstance(act, GainChanged):
+                self._pending.append(NamedValue("PilotGain", act.gain, t))
+                continue
+            elif isinstance(act, Notice):
+                self._pending.append(Text(act.text, SEVERITY_INFO))
+                continue
+            else:
+                outcome, severity = v.set_mode(act.mode, t), SEVERITY_WARNING
+            if not outcome.ok:
+                self._pending.append(Text(outcome.reason, severity))
+        return PilotInput(sticks.x, sticks.y, 0.0 - sticks.z, sticks.r, t)
+
+    def do_motor_test(self, wall_s: float, motor, throttle_type, throttle, order) -> bool:
+        """MAV_CMD_DO_MOTOR_TEST (autopilot/core/motor_test.py): accepted or not, the texts
+        queued as events."""
+        ok, texts = self.motor_test.request(wall_s, self.vehicle.armed, motor, throttle_type,
+                                            throttle, order)
+        self._pending += [Text(tx.text, tx.severity) for tx in texts]
+        return ok
+
     def take_events(self) -> list:
         """Events from ground-station calls since the last tick (sent without waiting for it)."""
         out, self._pending = self._pending, []
@@ -351,6 +420,8 @@ class VehicleCore:
             self.guidance.s = self._guidance_settings()
         if name.startswith("MOT_"):
             self.motor_direction = self._motor_directions()
+        if name.startswith(("BTN", "JS_")):
+            self.joystick.settings = JoystickSettings.from_params(self.params.get)
 
 
 def _parameters(settings, gains, state_dir: Path | None,

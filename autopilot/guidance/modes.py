@@ -23,7 +23,8 @@ ZERO4 = (0.0, 0.0, 0.0, 0.0)
 @dataclass(frozen=True)
 class PilotInput:
     """MANUAL_CONTROL scaled to [-1, 1]: x forward, y right, z down (ArduSub sends z 0..1000
-    with 500 neutral and up positive), r yaw right."""
+    with 500 neutral and up positive), r yaw right. The vehicle's sticks come scaled by the
+    pilot gain too (autopilot/core/joystick.py); ``from_manual_control`` is the unit scaling."""
 
     x: float = 0.0
     y: float = 0.0

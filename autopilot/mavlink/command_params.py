@@ -35,6 +35,8 @@ The table, command by command (common.xml's parameter names):
   (-1 / -2 likewise; ignored here), 4 E.
 - DO_SET_MISSION_CURRENT (224): 1 sequence V (-1: keep), 2 reset mission V (0 or 1), 3-7 E.
 - NAV_RETURN_TO_LAUNCH (20): 1-7 E.
+- DO_MOTOR_TEST (209): 1 instance V, 2 throttle type V, 3 throttle V, 4 timeout N, 5 motor
+  count N (ArduSub ignores both), 6 test order V, 7 E.
 - NAV_LAND (21): 1 abort altitude N, 2 land mode N (PRECISION_LAND_MODE; ignored), 3 E, 4 yaw N
   (NaN: the current heading), 5 latitude N, 6 longitude N, 7 altitude N (ArduSub surfaces where
   it is: the location is ignored).
@@ -59,6 +61,7 @@ SPECS: dict[int, str] = {            # the kinds of params 1..7
     mavlink.MAV_CMD_DO_CHANGE_SPEED: "VVNEEEE",
     mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: "VVEEEEE",
     mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: "EEEEEEE",
+    mavlink.MAV_CMD_DO_MOTOR_TEST: "VVVNNVE",
     mavlink.MAV_CMD_NAV_LAND: "NNENNNN",
 }
 

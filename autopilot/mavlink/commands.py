@@ -38,6 +38,9 @@ Choices, with their sources:
   -1 no change, -2 back to the default (``change_speed(None)``).
 - DO_SET_MISSION_CURRENT: seq >= 0 through the hook (FAILED when out of range), -1 keeps the
   item; MISSION_CURRENT is emitted in either case (common.xml).
+- DO_MOTOR_TEST: ArduSub's (autopilot/core/motor_test.py): ACCEPTED or FAILED, with ArduSub's
+  texts. A stream command (QGroundControl repeats it as a keep-alive), so a repeat is executed
+  again, never answered from the retransmission cache.
 """
 from __future__ import annotations
 
@@ -80,6 +83,7 @@ class CommandHooks:
     set_mission_current: Callable[[int], object] | None = None
     set_home: Callable[[float | None, float | None, bool], object] | None = None
     change_speed: Callable[[float | None], object] | None = None   # m/s, None: default
+    motor_test: Callable[..., object] | None = None   # (now, motor, type, throttle, order)
 
 
 @dataclass(frozen=True)
@@ -128,6 +132,7 @@ class CommandProtocol:
             mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
             mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._surface,
             mavlink.MAV_CMD_NAV_LAND: self._surface,
+            mavlink.MAV_CMD_DO_MOTOR_TEST: self._motor_test,
         }
 
     # ------------------------------------------------------------------ protocol interface
@@ -153,6 +158,7 @@ class CommandProtocol:
             return []
         key = (cmd.src, cmd.command, cmd.frame, tuple(_key(v) for v in cmd.p[1:]))
         if (cmd.confirmation > 0 and self._last is not None and self._last[0] == key
+                and cmd.command != mavlink.MAV_CMD_DO_MOTOR_TEST
                 and 0.0 <= now_s - self._last[1] <= DUPLICATE_WINDOW_S):
             return list(self._last[2])          # a retransmission: answer again, do not redo
         handler = self._handlers.get(cmd.command)
@@ -241,6 +247,12 @@ class CommandProtocol:
         if res.result != ACCEPTED:
             return res
         return self._from_outcome(self.vehicle.set_mode(Mode.AUTO, now_s))
+
+    def _motor_test(self, cmd: _Cmd, now_s: float) -> _Result:
+        if self.hooks.motor_test is None:
+            return _Result(UNSUPPORTED)
+        return self._hook_result(self.hooks.motor_test(now_s, cmd.p[1], cmd.p[2], cmd.p[3],
+                                                       cmd.p[6]))
 
     def _surface(self, cmd: _Cmd, now_s: float) -> _Result:
         return self._from_outcome(self.vehicle.set_mode(Mode.SURFACE, now_s))

@@ -12,7 +12,8 @@ import math
 
 from autopilot.core.battery import remaining_pct
 from autopilot.core.vehicle import SEVERITY_INFO
-from autopilot.core.vehicle_core import CurrentItem, GroundInput, ItemReached, Text, VehicleCore
+from autopilot.core.vehicle_core import (CurrentItem, GroundInput, ItemReached, NamedValue, Text,
+                                         VehicleCore)
 from autopilot.guidance.modes import PilotInput
 from autopilot.mavlink.commands import CommandHooks, CommandProtocol
 from autopilot.mavlink.gcs_filter import GcsFilter
@@ -39,7 +40,7 @@ class GcsSurface:
         self.telemetry = Telemetry(mav)
         hooks = CommandHooks(has_mission=core.has_mission, mission_start=core.mission_start,
                              set_mission_current=self._set_current, set_home=core.set_home,
-                             change_speed=core.change_speed)
+                             change_speed=core.change_speed, motor_test=core.do_motor_test)
         self.commands = CommandProtocol(mav, core.vehicle, hooks, telemetry=self.telemetry)
         self.params = ParamProtocol(mav, core.params)
         self.gate = GcsFilter(core.params)     # SYSID_MYGCS / SYSID_ENFORCE
@@ -51,7 +52,7 @@ class GcsSurface:
 
     # ------------------------------------------------------------------ messages in
     def ground_input(self, wall_s: float) -> GroundInput:
-        return GroundInput(self.pilot, self.heartbeats.age(wall_s))
+        return GroundInput(self.pilot, self.heartbeats.age(wall_s), wall_s)
 
     def handle(self, msg, wall_s: float, sim_s: float) -> list:
         """The answers to one ground-station message, after the SYSID_MYGCS / SYSID_ENFORCE
@@ -73,7 +74,8 @@ class GcsSurface:
             out = self.telemetry.handle(msg, wall_s)
         elif kind == "MANUAL_CONTROL" and msg.target in (0, 1):
             self.heartbeats.seen(wall_s)        # ArduSub: it counts as the GCS's heartbeat
-            self.pilot = PilotInput.from_manual_control(msg.x, msg.y, msg.z, msg.r, sim_s)
+            buttons = (msg.buttons & 0xFFFF) | ((getattr(msg, "buttons2", 0) or 0) & 0xFFFF) << 16
+            self.pilot = self.core.manual_control(sim_s, msg.x, msg.y, msg.z, msg.r, buttons)
         elif kind.startswith("SET_POSITION_TARGET_"):
             self._position_target(kind, msg, sim_s)
         elif kind == "SETUP_SIGNING" and self.signing is not None \
@@ -116,6 +118,9 @@ class GcsSurface:
                 out += self.mission.reached(ev.seq)
             elif isinstance(ev, CurrentItem):
                 out.append(self.mission.current_message(ev.seq))
+            elif isinstance(ev, NamedValue):
+                out.append(self.mav.named_value_float_encode(
+                    int(ev.time_s * 1000) & 0xFFFFFFFF, ev.name.encode(), ev.value))
         return out
 
     def report(self, t: float, events: list, commands, saturated: bool, escs,
