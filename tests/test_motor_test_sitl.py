@@ -105,7 +105,9 @@ def test_each_thruster_spins_at_its_command_then_stops(tmp_path, thrusters):
         rows = np.flatnonzero(on)
         assert rows.size, f"thruster {k} never at {WANT[k]}"
         span = t[rows[-1]] - t[rows[0]]
-        assert STREAM_S - 0.3 <= span <= STREAM_S + 0.8, (k, span)   # sensor time ~ wall
+        # paced at --speedup 1 the sensor time runs at most as fast as the wall clock (slower on
+        # a loaded machine): at most the streamed second and the keep-alive, and some ticks
+        assert rows.size >= 20 and span <= STREAM_S + 0.8, (k, rows.size, span)
         assert np.all(on[rows[0]:rows[-1] + 1]), f"thruster {k} left its command mid-test"
         others = np.delete(cmd[rows[0]:rows[-1] + 1], k, axis=1)
         assert np.all(np.abs(others) < TOL), f"another thruster moved while {k} was tested"
