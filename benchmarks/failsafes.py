@@ -256,7 +256,9 @@ def row(run: FaultRun) -> dict:
     f = FAILSAFES[run.name]
     msgs = run.tlog()
     texts = [m for m in msgs if m.get_type() == "STATUSTEXT"]
-    hit = next((m for m in texts if m.text.startswith(f.text)), None)
+    since = -1.0 if f.fault_at_s is None else f.fault_at_s - 0.5     # not a text from before
+    hit = next((m for m in texts if m.text.startswith(f.text)
+                and sim_time_s(msgs, m) >= since), None)
     if f.fault_at_s is None:
         after = run.detected_after_s(f.text)
     else:

@@ -8,6 +8,7 @@ rates, pilot input and the mission on the vehicle's clock (the sensor time).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from autopilot.core.battery import remaining_pct
@@ -164,8 +165,14 @@ class GcsSurface:
                             self.telemetry.build(SYS_STATUS, snap)) if m is not None]
 
     def _idle_snapshot(self, t: float) -> Snapshot:
-        return Snapshot(time_s=t, estimate=self.core.estimate, vehicle=self.core.vehicle,
-                        sensors=sensor_status(self.core))
+        """The last tick's snapshot (thrusters, battery as they were last known) with the
+        sensors as they are now; a bare one before any tick."""
+        last = self.telemetry.last_snapshot
+        if last is None:
+            return Snapshot(time_s=t, estimate=self.core.estimate, vehicle=self.core.vehicle,
+                            sensors=sensor_status(self.core))
+        return dataclasses.replace(last, time_s=t, vehicle=self.core.vehicle,
+                                   sensors=sensor_status(self.core))
 
     def statustext(self, text: str, severity: int = SEVERITY_INFO) -> list:
         return self.telemetry.statustext(text, severity)
