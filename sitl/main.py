@@ -21,100 +21,27 @@ if __name__ == "__main__":        # started by rov-sitl: tie this process to it 
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from autopilot.messages import EnclosureSample
-from autopilot.model import load_frame, load_vehicle
-from sitl.environment import OceanCurrent
 from sitl.link import LockstepServer
 from sitl.metrics import RecentSamples
-from sitl.plant import Plant
-from sitl.scenario import (HOUSING_C, HOUSING_PA, Scenario, load_scenario, merged,
-                           steps_per_tick)
-from sitl.sensor_faults import SensorFaults
-from sitl.sensors import SensorSuite, Truth
-from sitl.thrusters import ThrusterArray
+from sitl.scenario import load_scenario
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
-from sitl.world_faults import WORLD_FAULT_KINDS, describe, environment_with_faults
+from sitl.world import World, WorldTicks, log
 from autopilot.protocol.lifeline import Lifeline, ignore_interrupts, run_child, write_line
 from autopilot.protocol.row_log import RowWriter, stream_path
-from autopilot.protocol.sitl_link import SensorEncoder, echo_sequence, encode_bundle
+from autopilot.protocol.sitl_link import echo_sequence
 from config import arguments
-from config.loader import ConfigError, Section, open_config
+from config.loader import ConfigError
 
-POWER_RATE_HZ = 10.0          # BATTERY_STATUS: the power module (sitl/power.py)
-TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
 GIVE_UP_EXIT = 3
 RESEND_S = 0.5               # re-send a tick's bundle after this long without its reply
 SPIN_S = 0.005                # --speedup max: poll for the reply this long before sleeping
 OWN_FILES = ("sitl.rows", "sitl.npz", "sitl.npz.part")   # what this process writes in --log
-
-
-def log(msg: str) -> None:
-    write_line(sys.stderr, f"[sitl] {msg}")
-
-
-class World:
-    """Plant, environment, thrusters and sensors stepped at the physics rate (no I/O)."""
-
-    def __init__(self, scenario: Scenario, control_rate_hz: float):
-        vehicle = load_vehicle(scenario.vehicle)
-        self.scenario = scenario
-        self.dt = scenario.dt_s
-        self.plant = Plant(vehicle.scaled(scenario.mismatch) if scenario.mismatch else vehicle,
-                           scenario.dt_s, scenario.eta0, scenario.nu_r0, scenario.tau_limit,
-                           surface=scenario.surface)
-        self.current, self.tau_d = environment_with_faults(
-            OceanCurrent(scenario.current, scenario.seed), scenario.disturbance, scenario.faults)
-        self.thrusters = ThrusterArray(load_frame(scenario.frame))
-        base = open_config("sensors", scenario.sensors)
-        sensor_cfg = Section(merged(base.data, scenario.sensor_overrides), base.path)
-        self.sensors = SensorSuite.from_config(sensor_cfg, scenario.seed + 1,
-                                               imu_rate_hz=control_rate_hz)
-        env = self.sensors.cfg.environment
-        self.sensor_faults = SensorFaults(scenario.faults,
-                                          env.water_density_kgm3 * env.gravity_mps2)
-        self.steps_per_tick = steps_per_tick(control_rate_hz, scenario.dt_s)
-        self.step_count = 0
-        self.time_s = 0.0
-        self.current.advance(0.0)
-        self.tau = (0.0, 0.0, 0.0, 0.0)
-
-    def _accel_ned(self) -> tuple[float, float, float]:
-        """d/dt (J(psi) nu_r + v_c) with the plant's mean nu_r' over the last step (the current's
-        own rate, a few mm/s^2 of Gauss-Markov, is left out)."""
-        x, (du, dv, dw, _) = self.plant.x, self.plant.nu_r_dot
-        c, s, r = math.cos(x[3]), math.sin(x[3]), x[7]
-        return (r * (-s * x[4] - c * x[5]) + c * du - s * dv,
-                r * (c * x[4] - s * x[5]) + s * du + c * dv, dw)
-
-    def truth(self) -> Truth:
-        vc = self.current.velocity_ned
-        x = self.plant.x
-        return Truth(self.time_s, x[0:4], self.plant.nu(vc), x[4:8], self._accel_ned(), vc)
-
-    def sample(self) -> list:
-        samples = self.sensors.sample(self.truth())
-        return self.sensor_faults.apply(samples) if self.sensor_faults else samples
-
-    def advance(self, commands) -> list:
-        """Integrate one tick under ``commands``; the sensor samples that came due, in order."""
-        samples = []
-        dt = self.dt
-        for _ in range(self.steps_per_tick):
-            self.tau = self.thrusters.step(commands, dt)
-            self.plant.step(self.tau, self.tau_d(self.time_s), self.current.velocity_ned)
-            self.step_count += 1
-            self.time_s = self.step_count * dt
-            self.current.advance(self.time_s)
-            if self.time_s >= self.sensors.next_due_s:   # build the truth only when sampled
-                samples.extend(self.sample())
-        return samples
 
 
 class TickLog:
@@ -153,18 +80,14 @@ class Lockstep:
         self.world = world
         self.server = server
         self.port = port if port is not None else HilPort()
-        self.faults = list(world.scenario.thruster_faults)
-        self.scenario_faults = list(world.scenario.faults)
-        self.wet_until = -math.inf                 # the leak detector reads wet before this
-        self.enclosure = EnclosureSample(HOUSING_PA, HOUSING_C)   # the electronics housing
+        self.log = tick_log or TickLog(len(world.thrusters.thrust_n))   # default: keeps none
+        self.ticker = WorldTicks(world, server.mav, self.port, self.log, self._sensor_silence)
+        self.enc = self.ticker.enc
         self.round_trip_s = RecentSamples()      # bundle sent -> the tick's command in hand
         self.wrong_echoes = 0
-        self.enc = SensorEncoder(server.mav, world.scenario.home_lat_deg,
-                                 world.scenario.home_lon_deg)
         self.speedup = speedup
         self.give_up_s = give_up_s
         self.duration_s = duration_s
-        self.log = tick_log or TickLog(len(world.thrusters.thrust_n))   # default: keeps none
         self.watch = _nothing            # called every tick and while waiting: may raise
         self.ticks = 0
         self.stalls = 0
@@ -262,50 +185,11 @@ class Lockstep:
         return out
 
     def _apply_faults(self, t: float) -> None:
-        while self.faults and self.faults[0].at_s <= t + 1e-9:
-            self._thruster_fault(t, self.faults.pop(0))
-        while self.scenario_faults and self.scenario_faults[0].at_s <= t + 1e-9:
-            f = self.scenario_faults.pop(0)
-            if f.kind == "sensor_link_silent":
-                self._sensor_silence(t, f.for_s)
-            elif f.kind in ("over_temperature", "over_pressure"):
-                self._enclosure_fault(t, f)
-            elif f.kind == "leak":
-                self.wet_until = t + f.for_s if f.for_s > 0 else math.inf
-                log(f"t = {t:.3f} s: leak ({f.for_s:g} s)")
-            elif f.kind == "battery_sag":
-                if getattr(self.port, "power", None) is not None:
-                    self.port.power.sag_v += f.volts
-                    log(f"t = {t:.3f} s: battery sags by {f.volts:g} V")
-            elif f.kind in WORLD_FAULT_KINDS:         # the World applies them by sample time
-                log(f"t = {t:.3f} s: {describe(f)}")
-            # gcs_silent, pilot_silent: the launcher's ground station (sitl/launcher.py)
+        self.ticker.apply_faults(t)
 
-    def _thruster_fault(self, t: float, f) -> None:
-        name = self.world.thrusters.frame.thrusters[f.thruster].name
-        if f.kind == "stuck":                      # in the plant: the same on every path
-            self.world.thrusters.stick(f.thruster, f.command)
-            log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) stuck at {f.command:g}")
-        else:
-            self.port.fail(f.thruster, f.kind)
-            log(f"t = {t:.3f} s: thruster index {f.thruster} ({name}) ESC {f.kind}")
-
-    def _enclosure_fault(self, t: float, f) -> None:
-        e = self.enclosure
-        if f.kind == "over_temperature":
-            self.enclosure = EnclosureSample(e.pressure_pa, f.celsius)
-        else:
-            self.enclosure = EnclosureSample(f.pascal, e.temperature_c)
-        log(f"t = {t:.3f} s: housing at {self.enclosure.temperature_c:g} C, "
-            f"{self.enclosure.pressure_pa:g} Pa")
-
-    def _board_status(self, t: float) -> bytes:
-        """The sensor board's power module, leak detector and housing barometer
-        (docs/sitl_protocol.md)."""
-        out = self.enc.leak(t < self.wet_until, t) + self.enc.enclosure(self.enclosure, t)
-        if getattr(self.port, "power", None) is not None:
-            out = self.enc.power(self.port.power.sample()) + out
-        return out
+    @property
+    def scenario_faults(self) -> list:
+        return self.ticker.scenario_faults
 
     def _sensor_silence(self, t: float, for_s: float) -> None:
         """A hung sensor board: no bundle for ``for_s`` wall seconds (the bus still served)."""
@@ -320,23 +204,11 @@ class Lockstep:
     def run(self) -> int:
         world = self.world
         n = len(world.thrusters.thrust_n)
-        samples = world.sample()
         wall0 = time.monotonic()
         sim0 = world.time_s
-        next_truth = next_power = 0.0
         while world.time_s < self.duration_s - 1e-9:
             t = world.time_s
-            depth = world.plant.x[2]
-            bundle, imu = encode_bundle(self.enc, samples, depth)
-            if t >= next_truth - 1e-9:
-                x = world.plant.x
-                bundle = self.enc.truth(t, x[0:4], world.plant.nu(world.current.velocity_ned)) + bundle
-                next_truth += 1.0 / TRUTH_RATE_HZ
-            if t >= next_power - 1e-9:
-                bundle = self._board_status(t) + bundle
-                next_power += 1.0 / POWER_RATE_HZ
-            t_us = int(round(imu.time_s * 1e6))
-            self._apply_faults(t)
+            bundle, t_us = self.ticker.bundle()      # the faults due at t applied
             stalled = time.monotonic()
             sent = time.perf_counter()
             reply = self._exchange(bundle, t_us)
@@ -348,9 +220,7 @@ class Lockstep:
                 self.first_reply = time.monotonic()
             if time.monotonic() - stalled > 1.0:      # do not race to catch up after a stall
                 wall0, sim0 = time.monotonic(), t
-            self.log.add(world, commands)
-            samples = world.advance(commands)
-            self.port.after_tick(world.time_s, world.time_s - t)
+            self.ticker.advance(commands)
             self.ticks += 1
             if self.speedup is not None:
                 ahead = (world.time_s - sim0) / self.speedup - (time.monotonic() - wall0)
