@@ -148,6 +148,7 @@ class Runtime:
         self.pending: list = []
         self.log = log or RunLog()             # default: keeps no row
         self.watch = _nothing                  # called once a loop (the launcher's lifeline)
+        self.clock = time.monotonic            # a tick's wall time (campaign/runner.py: none)
         self.iterations = 0
         self.last_tick_s: float | None = None
         self.last_commands: tuple = ()
@@ -180,7 +181,7 @@ class Runtime:
         """Estimate, read the ESCs, one step of the vehicle core, control and allocate, command
         the thrusters, log, report."""
         t = imu.time_s
-        wall = time.monotonic()
+        wall = self.clock()
         self._sensors_back(wall)
         start = time.perf_counter()
         est = self.pipeline.estimate_step(imu, self.pending)

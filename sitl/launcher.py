@@ -67,6 +67,16 @@ def run_figures(log_dir: Path, truth: dict[str, np.ndarray], keep: bool = True) 
     """Join the SITL's truth (columns of its sitl.npz) with the autopilot's reference and
     estimate, tick by tick; ``keep``: also write run.npz."""
     ap = _load(log_dir / "autopilot.npz", AP_COLUMNS + (RUN_AP_COLUMNS if keep else ()))
+    return joined_figures(truth, ap, log_dir / "run.npz" if keep else None)
+
+
+def joined_figures(truth: dict[str, np.ndarray], ap: dict[str, np.ndarray],
+                   run_npz: Path | None = None) -> dict:
+    """The run's errors from the SITL's truth (``TRUTH_COLUMNS``) and the autopilot's log
+    (``AP_COLUMNS``), joined on the tick time; with ``run_npz`` (and the ``RUN_*`` columns)
+    the joined table is saved there. The in-process runner (campaign/runner.py) calls this
+    with the same columns kept in memory."""
+    keep = run_npz is not None
     t_truth = np.round(truth["t"] * 1e6).astype(np.int64)
     t_ap = np.round(ap["t"] * 1e6).astype(np.int64)
     common, i_truth, i_ap = np.intersect1d(t_truth, t_ap, return_indices=True)
@@ -86,7 +96,7 @@ def run_figures(log_dir: Path, truth: dict[str, np.ndarray], keep: bool = True) 
     late = t >= 5.0
     if keep:
         np.savez_compressed(
-            log_dir / "run.npz", t=t, truth=p, reference=p_d, estimate=p_est,
+            run_npz, t=t, truth=p, reference=p_d, estimate=p_est,
             current=np.column_stack([truth["vc_n"][i_truth], truth["vc_e"][i_truth]]),
             current_estimate=np.column_stack([ap["vch_n"][i_ap], ap["vch_e"][i_ap]]),
             tau=np.column_stack([ap[k][i_ap] for k in ("X", "Y", "Z", "N")]))
@@ -287,12 +297,15 @@ def _figures(log_dir: Path, scenario, done: dict, wall: float, keep: bool) -> di
         figures = run_figures(log_dir, truth, keep)
     except (OSError, KeyError, ValueError) as exc:
         raise RuntimeError(f"no usable logs in {log_dir}: {exc}") from exc
-    sim_time = float(truth["t"][-1] + 1.0 / scenario.control_rate_hz) if len(truth["t"]) else 0.0
-    out = {"sim_time_s": sim_time, "wall_s": wall, "sitl": done,
-           "real_time_factor": sim_time / wall if wall > 0 else None,
-           "steps": int(len(truth["t"]))}
-    out.update(figures)
-    return out
+    return {**run_times(truth, scenario.control_rate_hz, wall), "sitl": done, **figures}
+
+
+def run_times(truth: dict[str, np.ndarray], control_rate_hz: float, wall: float) -> dict:
+    """Simulated time, wall time, their ratio and the tick count, from the SITL's truth."""
+    sim_time = float(truth["t"][-1] + 1.0 / control_rate_hz) if len(truth["t"]) else 0.0
+    return {"sim_time_s": sim_time, "wall_s": wall,
+            "real_time_factor": sim_time / wall if wall > 0 else None,
+            "steps": int(len(truth["t"]))}
 
 
 def _check_exits(sim_exit: int | None, ap_exit: int | None) -> None:

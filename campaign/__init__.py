@@ -1,0 +1,1 @@
+"""Runs of the simulated world and the autopilot in one process (issue 13: campaigns)."""
