@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PRODUCT = ("autopilot", "sitl", "gcs_scripts", "benchmarks", "config")
+PRODUCT = ("autopilot", "sitl", "gcs_scripts", "benchmarks", "config", "campaign")
 
 SHARED_MODEL = ("autopilot.messages", "autopilot.model", "autopilot.geodesy",
                 "autopilot.hydrostatics")
@@ -62,6 +62,10 @@ def _offending(where, forbidden, allowed=()) -> list[str]:
 def test_sitl_takes_only_the_protocol_layer_and_the_shared_model_from_the_autopilot():
     allowed = ("autopilot.protocol",) + SHARED_MODEL
     assert _offending(["sitl"], ["autopilot"], allowed) == []
+
+
+def test_nothing_of_the_product_below_it_imports_the_in_process_runner():
+    assert _offending(["autopilot", "sitl", "gcs_scripts", "config"], ["campaign"]) == []
 
 
 def test_ground_scripts_take_only_what_a_ground_station_shares_with_the_vehicle():
