@@ -57,7 +57,6 @@ class MemoryLink:
     def __init__(self):
         self.mav = new_parser(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
         self.outbox: list[bytes] = []
-        self.bad_bytes = 0
 
     def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
         msg = self.mav.hil_actuator_controls_encode(time_usec, controls, mode, flags)
