@@ -143,12 +143,12 @@ FAILSAFES = {
     # faults no ArduSub failsafe covers: what the vehicle does (tests/test_failsafe_scenarios.py)
     "thruster_stuck": Failsafe(
         "none (ArduSub has none; HIL gives no ESC feedback)",
-        "thruster_faults: front_right stuck at +0.5 (17 N) from 3 s", "Thrust saturated",
+        "thruster_faults: front_right stuck at +0.5 (17 N) from 3 s", "(no text: SATURATN)",
         "none: the others saturate, depth and heading held, pushed off the track, armed in AUTO",
         "-", 3.0),
     "current_beyond_thrust": Failsafe(
         "none", "faults: current_step 3 m/s across the helix at 3 s for 4 s (holds ~1.5)",
-        "Thrust saturated", "none: pushed off the track, heading and depth held, armed in AUTO",
+        "(no text: SATURATN)", "none: pushed off the track, heading and depth held, armed in AUTO",
         "the current back on its schedule: the track regained", 3.0),
     "esc_silent": Failsafe(
         "none (the ESC status timeout 0.5 s, thruster_health.py)",

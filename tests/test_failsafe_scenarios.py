@@ -176,6 +176,13 @@ def test_navigation_failsafe(tmp_path, name):
         assert back > hit
 
 
+def saturation_after(msgs, t0: float) -> list:
+    """SATURATN (the share of the last second's ticks saturated) after sim time ``t0``."""
+    from benchmarks.failsafes import sim_time_s
+    return [m.value for m in msgs if m.get_type() == "NAMED_VALUE_FLOAT"
+            and m.name == "SATURATN" and sim_time_s(msgs, m) > t0] or [0.0]
+
+
 def test_a_stuck_thruster_saturates_the_others_but_depth_and_heading_hold(tmp_path):
     """thruster_stuck: front_right at +0.5 from 3 s, whatever it is sent. No failsafe fires;
     the vehicle stays armed in AUTO, holds its depth and its heading within 45 deg."""
@@ -190,8 +197,8 @@ def test_a_stuck_thruster_saturates_the_others_but_depth_and_heading_hold(tmp_pa
     beats = [m for m in msgs if m.get_type() == "HEARTBEAT"][:-1]
     assert all(m.base_mode & ARMED_BIT and m.custom_mode == AUTO for m in beats[3:])
     texts = [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
-    assert any(tx.startswith("Thrust saturated") for tx in texts)
     assert not any(tx.startswith("Crash") for tx in texts)
+    assert max(saturation_after(msgs, 4.0)) > 0.5               # NAMED_VALUE_FLOAT SATURATN
     with np.load(run.log_dir / "run.npz") as f:
         tt, truth, ref = f["t"], f["truth"], f["reference"]
     assert np.abs(truth[tt > 3.0, 2] - ref[tt > 3.0, 2]).max() < 0.1
@@ -209,8 +216,8 @@ def test_a_current_beyond_the_thrust_limit_pushes_but_does_not_upset(tmp_path):
     assert run.code == 0 and run.result["sitl_exit"] == 0, run.stderr[-3000:]
     msgs = run.tlog()
     texts = [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
-    assert any(tx.startswith("Thrust saturated") for tx in texts)
     assert not any(tx.startswith("Crash") for tx in texts)
+    assert max(saturation_after(msgs, 4.0)) > 0.5               # NAMED_VALUE_FLOAT SATURATN
     beats = [m for m in msgs if m.get_type() == "HEARTBEAT"][:-1]
     assert all(m.base_mode & ARMED_BIT and m.custom_mode == AUTO for m in beats[3:])
     with np.load(run.log_dir / "run.npz") as f:

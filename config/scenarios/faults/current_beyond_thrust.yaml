@@ -27,8 +27,8 @@ sensor_overrides:
   usbl: {enabled: true, rate_hz: 5.0, sigma_m: 0.05}
 home: {lat_deg: 36.07, lon_deg: 120.38}     # Qingdao, where Lingrui-class ROVs inspect cables
 # issue 11, a current step beyond the thrust limit: 3 m/s along +y (the vehicle holds about
-# 1.5 m/s) from t = 3 s for 4 s. No ArduSub failsafe covers it; expected: "Thrust saturated"
-# while it lasts, the vehicle pushed off the helix but its heading and depth held (no crash),
+# 1.5 m/s) from t = 3 s for 4 s. No ArduSub failsafe covers it; expected: the saturation
+# (NAMED_VALUE_FLOAT SATURATN) above half the ticks while it lasts, the vehicle pushed off the helix but its heading and depth held (no crash),
 # armed in AUTO; after the current returns to its schedule the tracking error comes back down.
 faults:
   - {kind: current_step, speed_mps: 3.0, direction_deg: 90.0, at_s: 3.0, for_s: 4.0}

@@ -29,6 +29,7 @@ sensor_overrides:
 # there is no ESC feedback to notice it): the allocator keeps counting on that thruster, the
 # others saturate, and the vehicle is pushed off the helix. Expected
 # (tests/test_failsafe_scenarios.py): armed in AUTO to the end, depth held within 0.1 m, the
-# heading within 45 deg of its reference (no crash), "Thrust saturated" reported.
+# heading within 45 deg of its reference (no crash), the saturation (NAMED_VALUE_FLOAT SATURATN)
+# above half the ticks.
 thruster_faults:
   - {thruster: 0, at_s: 3.0, kind: stuck, command: 0.5}
