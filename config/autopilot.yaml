@@ -128,6 +128,13 @@ settings:
     max: 3.0
     units: s
     description: Time without MANUAL_CONTROL before the pilot input failsafe triggers (and the sticks count as centred)
+  RC_OVERRIDE_TIME:
+    type: REAL32
+    default: 3.0       # ArduPilot's default (libraries/RC_Channel/RC_Channels_VarInfo.h)
+    min: -1.0
+    max: 120.0
+    units: s
+    description: "Time after which an RC override channel (RC_CHANNELS_OVERRIDE, and the sticks of MANUAL_CONTROL) reverts to neutral; 0 disables overrides, -1 never times out"
   FS_TEMP_ENABLE:
     type: INT32
     default: 0         # ArduSub's default (disabled)

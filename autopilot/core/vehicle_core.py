@@ -25,6 +25,7 @@ from autopilot.core.mission_items import (
     MISSION_STATE_COMPLETE, MISSION_STATE_PAUSED, MissionStore)
 from autopilot.core.motor_test import MotorTest
 from autopilot.core.parameters import ParameterStore, build_parameters
+from autopilot.core.rc_override import RcOverride
 from autopilot.core.vehicle import (SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
                                     VehicleSettings)
 from autopilot.geodesy import HomeFrame
@@ -128,6 +129,7 @@ class VehicleCore:
         self.motor_direction = self._motor_directions()
         self.joystick = Joystick(JoystickSettings.from_params(self.params.get))
         self._gain_reported = False
+        self.rc = RcOverride(self._rc_timeout())     # MANUAL_CONTROL + RC_CHANNELS_OVERRIDE
         self.motor_test = MotorTest(len(names))
         self.speed_override: float | None = None
         self.start_pending = settings.start_armed
@@ -149,7 +151,8 @@ class VehicleCore:
         events, self._pending = self._pending, []
         self.sensor_states = sensors or {}
         ended, surface = self._mission_progress(t, events)
-        pilot_t = ground.pilot.time_s
+        pilot = self.rc.pilot(t) if self.rc.used else ground.pilot
+        pilot_t = pilot.time_s
         for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
                                       self.leak, self.enclosure,
                                       t - pilot_t if math.isfinite(pilot_t) else None,
@@ -162,7 +165,7 @@ class VehicleCore:
         self._mission_status()
         reset = self._thruster_health(t, reports, events)
         self._motor_test_tick(ground.wall_s, events)
-        guidance = self.guidance.guidance(t, est.state.eta, ground.pilot)
+        guidance = self.guidance.guidance(t, est.state.eta, pilot)
         test = self.motor_test.commands
         setpoint = Setpoint(guidance, self.vehicle.thrust_allowed and test is None,
                             self.motor_direction, reset, test)
@@ -381,7 +384,16 @@ class VehicleCore:
                 outcome, severity = v.set_mode(act.mode, t), SEVERITY_WARNING
             if not outcome.ok:
                 self._pending.append(Text(outcome.reason, severity))
+        self.rc.manual_control(t, sticks.x, sticks.y, sticks.z, sticks.r)
         return PilotInput(sticks.x, sticks.y, 0.0 - sticks.z, sticks.r, t)
+
+    def rc_override(self, t: float, channels) -> None:
+        """One RC_CHANNELS_OVERRIDE from SYSID_MYGCS (autopilot/core/rc_override.py)."""
+        self.rc.rc_channels_override(t, channels)
+
+    def _rc_timeout(self) -> float:
+        return float(self.params.get("RC_OVERRIDE_TIME")) if "RC_OVERRIDE_TIME" in self.params \
+            else 3.0
 
     def do_motor_test(self, wall_s: float, motor, throttle_type, throttle, order) -> bool:
         """MAV_CMD_DO_MOTOR_TEST (autopilot/core/motor_test.py): accepted or not, the texts
@@ -447,6 +459,8 @@ class VehicleCore:
             self.guidance.s = self._guidance_settings()
         if name.startswith("MOT_"):
             self.motor_direction = self._motor_directions()
+        if name == "RC_OVERRIDE_TIME":
+            self.rc.timeout_s = self._rc_timeout()
         if name.startswith(("BTN", "JS_")):
             self.joystick.settings = JoystickSettings.from_params(self.params.get)
 

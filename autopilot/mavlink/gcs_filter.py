@@ -10,7 +10,8 @@ Always, whatever SYSID_ENFORCE says (as ArduSub):
   sender's system id decides, not its MAV_TYPE). Any other heartbeat is heard and ignored.
 - MANUAL_CONTROL is taken only from SYSID_MYGCS, and it counts as that GCS's heartbeat for the
   failsafe (ArduSub: "a manual control message is considered to be a 'heartbeat'"). From
-  anyone else it is dropped.
+  anyone else it is dropped. RC_CHANNELS_OVERRIDE likewise (GCS_MAVLink_Sub.cpp "Only accept
+  control from our gcs"; ``handle_rc_channels_override`` calls ``sysid_mygcs_seen``).
 
 With SYSID_ENFORCE = 1. ArduPilot's ``accept_packet`` drops *every* message from another system
 id (except RADIO / RADIO_STATUS, which this vehicle does not handle, and its own system id's
@@ -53,7 +54,7 @@ READS = frozenset(("HEARTBEAT", "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "MIS
                    "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"))
 READ_COMMANDS = frozenset((mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL,
                            mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES))
-MY_GCS_ONLY = frozenset(("MANUAL_CONTROL",))          # whatever SYSID_ENFORCE says (ArduSub)
+MY_GCS_ONLY = frozenset(("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"))          # whatever SYSID_ENFORCE says (ArduSub)
 MISSION_WRITES = frozenset(("MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT",
                             "MISSION_CLEAR_ALL"))
 

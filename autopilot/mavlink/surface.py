@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from autopilot.core.battery import remaining_pct
+from autopilot.core.rc_override import UINT16_MAX
 from autopilot.core.vehicle import SEVERITY_INFO
 from autopilot.core.vehicle_core import (CurrentItem, GroundInput, ItemReached, NamedValue, Text,
                                          VehicleCore)
@@ -84,6 +85,11 @@ class GcsSurface:
             self.heartbeats.seen(wall_s)        # ArduSub: it counts as the GCS's heartbeat
             buttons = (msg.buttons & 0xFFFF) | ((getattr(msg, "buttons2", 0) or 0) & 0xFFFF) << 16
             self.pilot = self.core.manual_control(sim_s, msg.x, msg.y, msg.z, msg.r, buttons)
+        elif kind == "RC_CHANNELS_OVERRIDE" \
+                and addressed_to(msg, self.mav.srcSystem, self.mav.srcComponent):
+            self.heartbeats.seen(wall_s)        # ArduPilot: sysid_mygcs_seen
+            self.core.rc_override(sim_s, [getattr(msg, f"chan{i}_raw", UINT16_MAX)
+                                          for i in range(1, 19)])
         elif kind.startswith("SET_POSITION_TARGET_"):
             self._position_target(kind, msg, sim_s)
         elif kind == "SETUP_SIGNING" and self.signing is not None \
