@@ -240,6 +240,8 @@ def test_nav_land_with_inf_from_a_random_sysid_leaves_auto():
 
 def test_unknown_commands_stay_unsupported():
     rig = Rig()
-    out = rig.command(Station(77), C.MAV_CMD_DO_REPOSITION, INF, INF)
-    assert acks(out) == [(C.MAV_CMD_DO_REPOSITION, C.MAV_RESULT_UNSUPPORTED)]
+    out = rig.command(Station(77), C.MAV_CMD_DO_PARACHUTE, INF, INF)
+    assert acks(out) == [(C.MAV_CMD_DO_PARACHUTE, C.MAV_RESULT_UNSUPPORTED)]
+    out = rig.command(Station(77), C.MAV_CMD_DO_REPOSITION, INF, INF)   # handled now: DENIED
+    assert acks(out) == [(C.MAV_CMD_DO_REPOSITION, C.MAV_RESULT_DENIED)]
 

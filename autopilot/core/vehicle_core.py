@@ -18,7 +18,9 @@ from pathlib import Path
 from autopilot.control import load_gains, make_controller
 from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
                                           gains_from_parameters)
-from autopilot.core.joystick import Arm, Disarm, GainChanged, Joystick, JoystickSettings, Notice
+from autopilot.core.events import CurrentItem, ItemReached, NamedValue, Text  # noqa: F401
+from autopilot.core.ground_commands import GroundCommands
+from autopilot.core.joystick import Joystick, JoystickSettings
 from autopilot.core.mission_file import MISSION_FILE_NAME, MissionFile
 from autopilot.core.mission_items import (
     MISSION_MODE_MISSION, MISSION_MODE_SUSPENDED, MISSION_MODE_UNKNOWN, MISSION_STATE_ACTIVE,
@@ -26,7 +28,7 @@ from autopilot.core.mission_items import (
 from autopilot.core.motor_test import MotorTest
 from autopilot.core.parameters import ParameterStore, build_parameters
 from autopilot.core.rc_override import RcOverride
-from autopilot.core.vehicle import (SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
+from autopilot.core.vehicle import (SEVERITY_WARNING, Vehicle,
                                     VehicleSettings)
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
@@ -49,36 +51,6 @@ class GroundInput:
     pilot: PilotInput = PilotInput()
     gcs_age_s: float | None = None
     wall_s: float | None = None
-
-
-@dataclass(frozen=True)
-class Text:
-    """An operator message (a STATUSTEXT): MAV_SEVERITY numbers."""
-
-    text: str
-    severity: int = SEVERITY_INFO
-    logged: bool = False          # also for the autopilot's own log (stderr): thruster health
-
-
-@dataclass(frozen=True)
-class ItemReached:
-    seq: int
-
-
-@dataclass(frozen=True)
-class CurrentItem:
-    """The mission item now flown (the store's current is set already)."""
-
-    seq: int
-
-
-@dataclass(frozen=True)
-class NamedValue:
-    """A NAMED_VALUE_FLOAT (ArduSub's "PilotGain")."""
-
-    name: str
-    value: float
-    time_s: float
 
 
 @dataclass(frozen=True)
@@ -107,7 +79,7 @@ class CoreStep:
 
 
 # ---------------------------------------------------------------- the core
-class VehicleCore:
+class VehicleCore(GroundCommands):
     def __init__(self, pipeline, settings, state_dir: Path | None = None,
                  status_timeout_s: float = 0.5):
         self.pipeline = pipeline
@@ -132,6 +104,7 @@ class VehicleCore:
         self.rc = RcOverride(self._rc_timeout())     # MANUAL_CONTROL + RC_CHANNELS_OVERRIDE
         self.motor_test = MotorTest(len(names))
         self.speed_override: float | None = None
+        self._replan = False                   # DO_CHANGE_SPEED mid-mission: fly on at it
         self.start_pending = settings.start_armed
         self._mission_prev_t = 0.0
         self._restart_mission = False
@@ -149,6 +122,7 @@ class VehicleCore:
         then the reference for this tick. ``sensors``: the sensor-health states
         (autopilot/estimation/sensor_health.py)."""
         events, self._pending = self._pending, []
+        self.tick_t = t
         self.sensor_states = sensors or {}
         ended, surface = self._mission_progress(t, events)
         pilot = self.rc.pilot(t) if self.rc.used else ground.pilot
@@ -165,6 +139,7 @@ class VehicleCore:
         self._mission_status()
         reset = self._thruster_health(t, reports, events)
         self._motor_test_tick(ground.wall_s, events)
+        self._replan_if_due(t, est)
         guidance = self.guidance.guidance(t, est.state.eta, pilot)
         test = self.motor_test.commands
         setpoint = Setpoint(guidance, self.vehicle.thrust_allowed and test is None,
@@ -344,56 +319,6 @@ class VehicleCore:
                 return (False, f"home not saved: {exc.strerror or exc}")
         self.home_lat_lon = (lat, lon)     # reported as HOME_POSITION; the NED origin stays
         return True
-
-    def change_speed(self, speed) -> bool:
-        self.speed_override = speed
-        return True
-
-    def guided_target(self, t: float, x, y, z, yaw, type_mask: int) -> None:
-        """SET_POSITION_TARGET_*: fly to (x, y, z) NED (yaw unless masked) in GUIDED."""
-        est = self.pipeline.estimate
-        if self.vehicle.mode != Mode.GUIDED or est is None:
-            return
-        if not all(math.isfinite(v) for v in (x, y, z)) or type_mask & 0x7 == 0x7:
-            self._pending.append(Text("Guided: position target ignored"))
-            return
-        psi = yaw if (type_mask & 0x400) == 0 and math.isfinite(yaw) else float("nan")
-        self.guidance.fly_to(t, est.state.eta, (x, y, max(0.0, z), psi))
-
-    def manual_control(self, t: float, x, y, z, r, buttons: int) -> PilotInput:
-        """One MANUAL_CONTROL (``buttons``: bits 0-15 of buttons, 16-31 of buttons2): the
-        button functions carried out through the same checks as COMMAND_LONG arming and
-        SET_MODE (refusals told in the same words), the sticks scaled by the pilot gain."""
-        v = self.vehicle
-        sticks, actions = self.joystick.manual_control(x, y, z, r, buttons, v.armed)
-        if not self._gain_reported:                 # the GCS learns the gain at once
-            self._gain_reported = True
-            self._pending.append(NamedValue("PilotGain", self.joystick.gain, t))
-        for act in actions:
-            if isinstance(act, Arm):
-                outcome, severity = v.arm(t), SEVERITY_CRITICAL
-            elif isinstance(act, Disarm):
-                outcome, severity = v.disarm(t), SEVERITY_WARNING
-            elif isinstance(act, GainChanged):
-                self._pending.append(NamedValue("PilotGain", act.gain, t))
-                continue
-            elif isinstance(act, Notice):
-                self._pending.append(Text(act.text, SEVERITY_INFO))
-                continue
-            else:
-                outcome, severity = v.set_mode(act.mode, t), SEVERITY_WARNING
-            if not outcome.ok:
-                self._pending.append(Text(outcome.reason, severity))
-        self.rc.manual_control(t, sticks.x, sticks.y, sticks.z, sticks.r)
-        return PilotInput(sticks.x, sticks.y, 0.0 - sticks.z, sticks.r, t)
-
-    def rc_override(self, t: float, channels) -> None:
-        """One RC_CHANNELS_OVERRIDE from SYSID_MYGCS (autopilot/core/rc_override.py)."""
-        self.rc.rc_channels_override(t, channels)
-
-    def _rc_timeout(self) -> float:
-        return float(self.params.get("RC_OVERRIDE_TIME")) if "RC_OVERRIDE_TIME" in self.params \
-            else 3.0
 
     def do_motor_test(self, wall_s: float, motor, throttle_type, throttle, order) -> bool:
         """MAV_CMD_DO_MOTOR_TEST (autopilot/core/motor_test.py): accepted or not, the texts

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from autopilot.guidance.dubins_legs import DubinsLegs
 from autopilot.messages import Reference, Vec4
 from autopilot.messages import Mode
+from autopilot.model import ssa
 
 MANUAL, STABILIZE, ALT_HOLD, AUTO, GUIDED, SURFACE, POSHOLD = (
     Mode.MANUAL, Mode.STABILIZE, Mode.ALT_HOLD, Mode.AUTO, Mode.GUIDED, Mode.SURFACE, Mode.POSHOLD)
@@ -71,6 +72,8 @@ class ModeGuidance:
         self.hold: Vec4 | None = None    # the pose a holding mode keeps
         self.target: DubinsLegs | None = None
         self.target_t0 = 0.0
+        self.target_fresh = False        # set since the last mode entry (DO_REPOSITION's)
+        self.yaw_goal: tuple | None = None   # CONDITION_YAW: (t0, psi0, turn, rate)
         self.mode = None
         self.mode_t0 = 0.0
         self.last_t = None
@@ -80,6 +83,10 @@ class ModeGuidance:
         self.mode = mode
         self.mode_t0 = t
         self.hold = tuple(eta)
+        self.yaw_goal = None
+        if mode == GUIDED and not self.target_fresh:
+            self.target = None           # ArduSub: GUIDED starts holding where it is
+        self.target_fresh = False
         if mode == AUTO:
             self.mission_t0 = t
         self.last_t = t
@@ -91,6 +98,28 @@ class ModeGuidance:
         self.target = DubinsLegs([tuple(eta), (target[0], target[1], target[2], psi)],
                                  s.turn_radius_m, s.speed_mps, s.climb_mps, s.accel_mps2)
         self.target_t0 = t
+        self.target_fresh = True
+        self.yaw_goal = None
+
+    def yaw_to(self, t: float, psi_now: float, goal: float, rate: float, direction: int) -> None:
+        """GUIDED CONDITION_YAW: turn from ``psi_now`` to ``goal`` (rad) at ``rate`` (rad/s),
+        clockwise (direction 1), counter-clockwise (-1) or the shorter way (0)."""
+        two_pi = 2.0 * math.pi
+        if direction > 0:
+            turn = (goal - psi_now) % two_pi
+        elif direction < 0:
+            turn = -((psi_now - goal) % two_pi)
+        else:
+            turn = ssa(goal - psi_now)
+        self.yaw_goal = (t, psi_now, turn, rate)
+
+    def _yawed(self, t: float, ref: Reference) -> Reference:
+        t0, psi0, turn, rate = self.yaw_goal
+        done = min(abs(turn), rate * max(0.0, t - t0))
+        r = math.copysign(rate, turn) if done < abs(turn) else 0.0
+        (x, y, z, _), (vx, vy, vz, _), (ax, ay, az, _) = ref.eta_d, ref.deta_d, ref.ddeta_d
+        return Reference((x, y, z, psi0 + math.copysign(done, turn)), (vx, vy, vz, r),
+                         (ax, ay, az, 0.0))
 
     def _pilot(self, pilot: PilotInput, t: float) -> PilotInput:
         return pilot if t - pilot.time_s <= self.s.pilot_timeout_s else PilotInput()
@@ -132,9 +161,8 @@ class ModeGuidance:
         if mode == SURFACE:
             return Guidance(self._surface(t))
         if mode == GUIDED:
-            if self.target is None:
-                return Guidance(_hold_ref(self.hold))
-            return Guidance(self.target(t - self.target_t0))
+            ref = _hold_ref(self.hold) if self.target is None else self.target(t - self.target_t0)
+            return Guidance(ref if self.yaw_goal is None else self._yawed(t, ref))
         if mode == AUTO:
             if self.mission is not None:
                 return Guidance(self.mission(t - self.mission_t0))

@@ -40,6 +40,12 @@ The table, command by command (common.xml's parameter names):
 - NAV_LAND (21): 1 abort altitude N, 2 land mode N (PRECISION_LAND_MODE; ignored), 3 E, 4 yaw N
   (NaN: the current heading), 5 latitude N, 6 longitude N, 7 altitude N (ArduSub surfaces where
   it is: the location is ignored).
+- NAV_LOITER_UNLIM (17): 1-2 E, 3 radius N, 4 yaw N, 5 latitude N, 6 longitude N, 7 altitude N
+  (ArduSub holds where it is: POSHOLD).
+- CONDITION_YAW (115): 1 angle V, 2 rate V, 3 direction V, 4 relative V, 5-7 E.
+- DO_REPOSITION (192): 1 speed N (-1 default; ignored), 2 flags V, 3 radius N, 4 yaw N (NaN:
+  unchanged; ArduSub ignores it), 5 latitude N, 6 longitude N (the handler requires valid
+  ones), 7 altitude N (NaN: the current depth).
 """
 from __future__ import annotations
 
@@ -63,6 +69,9 @@ SPECS: dict[int, str] = {            # the kinds of params 1..7
     mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: "EEEEEEE",
     mavlink.MAV_CMD_DO_MOTOR_TEST: "VVVNNVE",
     mavlink.MAV_CMD_NAV_LAND: "NNENNNN",
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: "EENNNNN",
+    mavlink.MAV_CMD_CONDITION_YAW: "VVVVEEE",
+    mavlink.MAV_CMD_DO_REPOSITION: "NVNNNNN",
 }
 
 

@@ -32,6 +32,13 @@ Choices, with their sources:
   ACKed with command = 11, as ArduPilot does.
 - MISSION_START: first/last item must be 0 (ArduSub: DENIED otherwise), armed, AUTO enterable.
 - NAV_LAND and NAV_RETURN_TO_LAUNCH: SURFACE (ArduSub maps NAV_LAND to SURFACE and has no RTL).
+- NAV_LOITER_UNLIM: POSHOLD (ArduSub's handle_MAV_CMD_NAV_LOITER_UNLIM; the location ignored).
+- CONDITION_YAW: param1 0-360, param4 0 or 1 (else DENIED, as ArduSub), param3 -1 / 0 / 1,
+  param2 >= 0 deg/s; GUIDED only here (autopilot/core/ground_commands.py).
+- DO_REPOSITION: outside GUIDED DENIED unless param2 has MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+  (ArduSub's handle_command_int_do_reposition); a location that is not a valid latitude /
+  longitude DENIED; COMMAND_INT needs a global frame. COMMAND_LONG carries degrees in params 5,
+  6 (ArduPilot converts it to COMMAND_INT).
 - DO_SET_HOME: param1 1 (or lat = lon = 0) uses the current position (ArduPilot); the altitude
   is ignored, home lies on the surface (DESIGN 2). COMMAND_INT needs a global frame.
 - DO_CHANGE_SPEED: ground or air speed type (ArduSub treats air as ground), speed > 0,
@@ -71,6 +78,7 @@ _KIND_RESULT = {"ok": ACCEPTED, "temporary": TEMPORARILY_REJECTED, "failed": FAI
 GLOBAL_FRAMES = frozenset((mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                            mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT))
 SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED = 0, 1
+REPOSITION_CHANGE_MODE = 1            # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
 
 
 @dataclass
@@ -84,6 +92,8 @@ class CommandHooks:
     set_home: Callable[[float | None, float | None, bool], object] | None = None
     change_speed: Callable[[float | None], object] | None = None   # m/s, None: default
     motor_test: Callable[..., object] | None = None   # (now, motor, type, throttle, order)
+    reposition: Callable[[float, float, float], object] | None = None   # lat, lon, alt (m)
+    condition_yaw: Callable[..., object] | None = None   # (angle deg, rate deg/s, dir, relative)
 
 
 @dataclass(frozen=True)
@@ -133,6 +143,9 @@ class CommandProtocol:
             mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._surface,
             mavlink.MAV_CMD_NAV_LAND: self._surface,
             mavlink.MAV_CMD_DO_MOTOR_TEST: self._motor_test,
+            mavlink.MAV_CMD_NAV_LOITER_UNLIM: self._loiter_unlim,
+            mavlink.MAV_CMD_CONDITION_YAW: self._condition_yaw,
+            mavlink.MAV_CMD_DO_REPOSITION: self._reposition,
         }
 
     # ------------------------------------------------------------------ protocol interface
@@ -256,6 +269,37 @@ class CommandProtocol:
 
     def _surface(self, cmd: _Cmd, now_s: float) -> _Result:
         return self._from_outcome(self.vehicle.set_mode(Mode.SURFACE, now_s))
+
+    def _loiter_unlim(self, cmd: _Cmd, now_s: float) -> _Result:
+        return self._from_outcome(self.vehicle.set_mode(Mode.POSHOLD, now_s))
+
+    def _condition_yaw(self, cmd: _Cmd, now_s: float) -> _Result:
+        if self.hooks.condition_yaw is None:
+            return _Result(UNSUPPORTED)
+        angle, rate, direction, relative = cmd.p[1:5]
+        if not (0.0 <= angle <= 360.0 and relative in (0.0, 1.0) and rate >= 0.0
+                and direction in (-1.0, 0.0, 1.0)):
+            return _Result(DENIED)
+        return self._hook_result(self.hooks.condition_yaw(angle, rate, int(direction),
+                                                          relative == 1.0))
+
+    def _reposition(self, cmd: _Cmd, now_s: float) -> _Result:
+        if self.hooks.reposition is None:
+            return _Result(UNSUPPORTED)
+        flags = cmd.p[2]
+        change_mode = _is_int(flags) and int(flags) & REPOSITION_CHANGE_MODE
+        if self.vehicle.mode != Mode.GUIDED and not change_mode:
+            return _Result(DENIED, "Reposition: not in GUIDED")
+        if cmd.frame is not None:                   # COMMAND_INT: degE7 in x, y
+            if cmd.frame not in GLOBAL_FRAMES:
+                return _Result(UNSUPPORTED_FRAME)
+            lat, lon = cmd.p[5] * 1e-7, cmd.p[6] * 1e-7
+        else:
+            lat, lon = cmd.p[5], cmd.p[6]
+        if not (finite(lat, lon) and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) \
+                or (lat == 0 and lon == 0):
+            return _Result(DENIED)
+        return self._hook_result(self.hooks.reposition(lat, lon, float(cmd.p[7])))
 
     def _request_message(self, cmd: _Cmd, now_s: float) -> _Result:
         msg_id = cmd.p[1]

@@ -43,7 +43,8 @@ class GcsSurface:
         self.telemetry = Telemetry(mav)
         hooks = CommandHooks(has_mission=core.has_mission, mission_start=core.mission_start,
                              set_mission_current=self._set_current, set_home=core.set_home,
-                             change_speed=core.change_speed, motor_test=core.do_motor_test)
+                             change_speed=core.change_speed, motor_test=core.do_motor_test,
+                             reposition=core.reposition, condition_yaw=core.condition_yaw)
         self.commands = CommandProtocol(mav, core.vehicle, hooks, telemetry=self.telemetry)
         self.params = ParamProtocol(mav, core.params)
         self.ftp = FtpService(mav)             # a NAK for every request: no files
