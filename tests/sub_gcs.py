@@ -51,6 +51,8 @@ class SubGcs:
         self.stick = None          # a callable sending this moment's pilot input, or None
         self._beat = self._sent = 0.0
         self._last = {}
+        self.mission: list = []    # (lat degE7, lon degE7, alt m, command, (p1..p4)) per seq
+        self.mission_ack = None
 
     def close(self) -> None:
         _stop(self.proc)
@@ -80,6 +82,13 @@ class SubGcs:
             self.texts.append(m.text)
         elif kind == "COMMAND_ACK":
             self.acks.append(m)
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and self.mission:
+            x, y, z, command, p = self.mission[m.seq]
+            self.conn.mav.mission_item_int_send(
+                1, 1, m.seq, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, *p, x, y, z,
+                C.MAV_MISSION_TYPE_MISSION)
+        elif kind == "MISSION_ACK":
+            self.mission_ack = m.type
         if hasattr(m, "time_boot_ms"):
             self.t = m.time_boot_ms / 1000.0
         if kind == "LOCAL_POSITION_NED" and all(
@@ -104,6 +113,18 @@ class SubGcs:
                    wall_timeout_s)
         return self.samples[first:]
 
+    def reach(self, north: float, east: float, depth: float, vehicle_s: float = 40.0) -> None:
+        """Pump until the position is within 1 m and the depth within 0.3 m of the target
+        (the vehicle drifts in the current while it is disarmed: the trip's length varies)."""
+        def there():
+            s = self.samples[-1]
+            return math.hypot(s.north - north, s.east - east) < 0.5 and abs(s.depth - depth) < 0.15
+        start = self.t
+        while not there():
+            assert self.t - start < vehicle_s, f"{(north, east, depth)} not reached: " \
+                f"{self.samples[-1]}"
+            self.run_for(0.5)
+
     # ------------------------------------------------------------------ vehicle state
     @property
     def armed(self) -> bool:
@@ -125,7 +146,7 @@ class SubGcs:
         if use_int:
             self.conn.mav.command_int_send(
                 1, 1, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if frame is None else frame,
-                command, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6])
+                command, 0, 0, *p[:4], int(round(p[4])), int(round(p[5])), p[6])
         else:
             self.conn.mav.command_long_send(1, 1, command, 0, *p)
         self.until(f"COMMAND_ACK {command}", lambda: self.ack(command, n) is not None)
@@ -150,6 +171,13 @@ class SubGcs:
             self.pump(0.3)
             return self.mode == mode
         self.until(f"mode {mode}", go)
+
+    def upload(self, items: list) -> None:
+        """The mission protocol's upload, answering the vehicle's requests from ``_take``."""
+        self.mission, self.mission_ack = items, None
+        self.conn.mav.mission_count_send(1, 1, len(items), C.MAV_MISSION_TYPE_MISSION)
+        self.until("MISSION_ACK", lambda: self.mission_ack is not None)
+        assert self.mission_ack == C.MAV_MISSION_ACCEPTED
 
     # ------------------------------------------------------------------ the pilot
     def rc(self, thr=1500, yaw=1500, fwd=1500, lat=1500) -> None:
