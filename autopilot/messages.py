@@ -57,6 +57,8 @@ class ImuSample:
 class DepthSample:
     time_s: float
     depth_m: float                    # positive down, from absolute pressure (DESIGN 2)
+    abs_pressure_pa: float | None = None   # the sensor's reading, when the link carries it
+    temperature_c: float | None = None     # the water's, from the depth sensor
 
 
 @dataclass(slots=True)

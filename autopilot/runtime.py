@@ -166,6 +166,9 @@ class Runtime:
                 imu = sample
             elif isinstance(sample, (PowerSample, LeakSample, EnclosureSample)):
                 self.core.board_sample(sample)   # power module, leak: the core's failsafes
+            elif isinstance(sample, DepthSample):
+                self.core.board_sample(sample)   # SCALED_PRESSURE2's reading
+                self.pending.append(sample)
             else:
                 self.pending.append(sample)   # the pressure inside HIL_SENSOR too: before the tick
         if imu is None:

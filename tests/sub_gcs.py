@@ -53,6 +53,7 @@ class SubGcs:
         self._last = {}
         self.mission: list = []    # (lat degE7, lon degE7, alt m, command, (p1..p4)) per seq
         self.mission_ack = None
+        self.pressure2: list = []
 
     def close(self) -> None:
         _stop(self.proc)
@@ -87,6 +88,8 @@ class SubGcs:
             self.conn.mav.mission_item_int_send(
                 1, 1, m.seq, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, *p, x, y, z,
                 C.MAV_MISSION_TYPE_MISSION)
+        elif kind == "SCALED_PRESSURE2":
+            self.pressure2.append(m)
         elif kind == "MISSION_ACK":
             self.mission_ack = m.type
         if hasattr(m, "time_boot_ms"):

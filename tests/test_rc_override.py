@@ -134,3 +134,4 @@ def test_manual_mode_flies_the_override(rig):
 def _est(t):
     from gcs_rig import estimate
     return estimate(t)
+

@@ -33,7 +33,7 @@ from autopilot.core.vehicle import (SEVERITY_WARNING, Vehicle,
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
-from autopilot.messages import EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
+from autopilot.messages import DepthSample, EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
 from autopilot.model import ssa
 from autopilot.thruster_health import ThrusterHealth
 
@@ -113,6 +113,7 @@ class VehicleCore(GroundCommands):
         self.power: PowerSample | None = None  # the power module's last sample (the runtime's)
         self.leak = False                      # the leak detector's last reading
         self.enclosure: EnclosureSample | None = None
+        self.depth_sensor: DepthSample | None = None   # the external pressure sensor's last
         self.sensor_states: dict[str, str] = {}   # sensor health at the last tick
 
     # ------------------------------------------------------------------ each control tick
@@ -249,10 +250,13 @@ class VehicleCore(GroundCommands):
                 if state != "ok")
         return reset
 
-    def board_sample(self, sample: PowerSample | LeakSample | EnclosureSample) -> None:
+    def board_sample(self, sample: PowerSample | LeakSample | EnclosureSample | DepthSample
+                     ) -> None:
         """The sensor board's power module and leak detector, for the next tick's failsafes."""
         if isinstance(sample, LeakSample):
             self.leak = bool(sample.wet)
+        elif isinstance(sample, DepthSample):
+            self.depth_sensor = sample         # SCALED_PRESSURE2
         elif isinstance(sample, EnclosureSample):
             self.enclosure = sample
         else:

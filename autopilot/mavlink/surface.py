@@ -160,6 +160,7 @@ class GcsSurface:
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
                         sensors=sensor_status(core), saturation=self.saturation.fraction,
+                        depth_sensor=core.depth_sensor,
                         **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 

@@ -20,9 +20,15 @@ and EXTENDED_STATUS so MAVSDK's attitude_quaternion and in_air and QGC's landed 
 without a request; SET_MESSAGE_INTERVAL -1 turns either off.
     VFR_HUD 4                                                  EXTRA2
     BATTERY_STATUS 1                                           EXTRA3
-    SCALED_PRESSURE 2                                          RAW_SENSORS
+    SCALED_PRESSURE 2, SCALED_PRESSURE2 2                      RAW_SENSORS
     SERVO_OUTPUT_RAW 4                                         RC_CHANNELS
     ESC_STATUS 10, ESC_INFO 1                                  EXTRA3
+
+SCALED_PRESSURE2 is the external pressure sensor, the depth sensor (ArduSub's second barometer,
+a Bar30: MSG_SCALED_PRESSURE2 in ArduPilot's STREAM_RAW_SENSORS beside SCALED_PRESSURE, at its
+rate): the absolute pressure it reads and the water temperature, both from HIL_SENSOR (or the
+sensor board). No SCALED_PRESSURE3: ArduSub sends it for a third barometer or its temperature
+sensor (GCS_MAVLink_Sub.cpp ``send_scaled_pressure3``, a TSYS01), and this vehicle has neither.
 
 Each message is encoded by autopilot/mavlink/telemetry_messages.py (ESC_STATUS and ESC_INFO,
 BATTERY_STATUS and the other choices are described there).
@@ -44,7 +50,7 @@ from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.telemetry_messages import (  # noqa: F401  (re-exported for the surface)
     ATTITUDE, ATTITUDE_QUATERNION, AUTOPILOT_VERSION, BATTERY_STATUS, GPS_RAW_INT, DEFAULT_CAPABILITIES, ESC_INFO, ESC_STATUS,
     EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
-    MISSION_CURRENT, NAMED_VALUE_FLOAT, NAV_CONTROLLER_OUTPUT, SCALED_PRESSURE,
+    MISSION_CURRENT, NAMED_VALUE_FLOAT, NAV_CONTROLLER_OUTPUT, SCALED_PRESSURE, SCALED_PRESSURE2,
     SERVO_OUTPUT_RAW, SYS_STATUS, VFR_HUD, MessageBuilder, NavOutput, SensorStatus, Snapshot,
     statustext)
 from autopilot.model import finite
@@ -61,6 +67,7 @@ STREAMS: dict[int, tuple[float | None, int | None]] = {
     LOCAL_POSITION_NED: (5.0, mavlink.MAV_DATA_STREAM_POSITION),
     VFR_HUD: (4.0, mavlink.MAV_DATA_STREAM_EXTRA2),
     SCALED_PRESSURE: (2.0, mavlink.MAV_DATA_STREAM_RAW_SENSORS),
+    SCALED_PRESSURE2: (2.0, mavlink.MAV_DATA_STREAM_RAW_SENSORS),
     SERVO_OUTPUT_RAW: (4.0, mavlink.MAV_DATA_STREAM_RC_CHANNELS),
     MISSION_CURRENT: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     NAV_CONTROLLER_OUTPUT: (4.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),

@@ -50,6 +50,7 @@ DEFAULT_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
 SCALED_PRESSURE = mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE
+SCALED_PRESSURE2 = mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2
 ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
@@ -116,6 +117,7 @@ class Snapshot:
     mission_current: Callable[[], object] | None = None   # -> MISSION_CURRENT message or None
     pressure_pa: float | None = None           # absolute; else from the depth estimate
     temperature_c: float | None = None
+    depth_sensor: object | None = None         # the last DepthSample (SCALED_PRESSURE2)
     sensors: SensorStatus = field(default_factory=SensorStatus)
     motors_healthy: bool = True                # False while thrust saturates
     throttle_pct: float | None = None          # VFR_HUD throttle; else peak |command|
@@ -355,6 +357,16 @@ class MessageBuilder:
         temp = _i(snap.temperature_c * 100, -32767, 32767) if snap.temperature_c is not None else 0
         return self.mav.scaled_pressure_encode(self._boot_ms(snap), p / 100.0, 0.0, temp)
 
+    def _scaled_pressure2(self, snap):
+        """The external pressure sensor (ArduSub's second barometer, the depth sensor): its
+        absolute pressure and the water temperature; nothing until it has given a reading."""
+        d = snap.depth_sensor
+        if d is None:
+            return None
+        p = d.abs_pressure_pa if d.abs_pressure_pa is not None else pressure_from_depth(d.depth_m)
+        temp = _i(d.temperature_c * 100, -32767, 32767) if d.temperature_c is not None else 0
+        return self.mav.scaled_pressure2_encode(self._boot_ms(snap), p / 100.0, 0.0, temp)
+
     def _servo_output(self, snap):
         allowed = snap.vehicle.thrust_allowed
         pwm = [0] * 16
@@ -452,7 +464,8 @@ class MessageBuilder:
     BUILDERS = {
         HEARTBEAT: _heartbeat, SYS_STATUS: _sys_status, ATTITUDE: _attitude,
         GLOBAL_POSITION_INT: _global_position, LOCAL_POSITION_NED: _local_position,
-        VFR_HUD: _vfr_hud, SCALED_PRESSURE: _scaled_pressure, SERVO_OUTPUT_RAW: _servo_output,
+        VFR_HUD: _vfr_hud, SCALED_PRESSURE: _scaled_pressure, SCALED_PRESSURE2: _scaled_pressure2,
+        SERVO_OUTPUT_RAW: _servo_output,
         MISSION_CURRENT: _mission_current, NAV_CONTROLLER_OUTPUT: _nav_output,
         HOME_POSITION: _home_position, NAMED_VALUE_FLOAT: _current, BATTERY_STATUS: _battery,
         EXTENDED_SYS_STATE: _extended_sys_state, ESC_STATUS: _esc_status, ESC_INFO: _esc_info,

@@ -38,7 +38,8 @@ ZERO3 = (0.0, 0.0, 0.0)
 IMU_BITS = 0x7 | 0x38                  # accel, gyro
 MAG_BITS = 0x1C0
 ABS_PRESSURE_BIT = 0x200
-BARO_BITS = ABS_PRESSURE_BIT | 0x800 | 0x1000     # abs_pressure, pressure_alt, temperature
+TEMPERATURE_BIT = 0x1000
+BARO_BITS = ABS_PRESSURE_BIT | 0x800 | TEMPERATURE_BIT     # abs_pressure, pressure_alt, temperature
 
 # ODOMETRY frames: a position fix, DVL bottom track, water track (child frame BODY_FRD)
 MAV_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED        # 1
@@ -226,7 +227,10 @@ class SensorDecoder:
         out: list = [ImuSample(t, gyro, accel, mag, fresh)]
         if m.fields_updated & ABS_PRESSURE_BIT:
             if finite(m.abs_pressure) and m.abs_pressure > 0:
-                out.append(DepthSample(t, depth_from_pressure(m.abs_pressure * 100.0)))
+                temp = m.temperature if m.fields_updated & TEMPERATURE_BIT and \
+                    finite(m.temperature) else None
+                out.append(DepthSample(t, depth_from_pressure(m.abs_pressure * 100.0),
+                                       m.abs_pressure * 100.0, temp))
             else:
                 self.rejected += 1
         return out
