@@ -18,19 +18,22 @@ from pathlib import Path
 from autopilot.control import load_gains, make_controller
 from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,
                                           gains_from_parameters)
-from autopilot.core.joystick import Arm, Disarm, GainChanged, Joystick, JoystickSettings, Notice
+from autopilot.core.events import CurrentItem, ItemReached, NamedValue, Text  # noqa: F401
+from autopilot.core.ground_commands import GroundCommands
+from autopilot.core.joystick import Joystick, JoystickSettings
 from autopilot.core.mission_file import MISSION_FILE_NAME, MissionFile
 from autopilot.core.mission_items import (
     MISSION_MODE_MISSION, MISSION_MODE_SUSPENDED, MISSION_MODE_UNKNOWN, MISSION_STATE_ACTIVE,
     MISSION_STATE_COMPLETE, MISSION_STATE_PAUSED, MissionStore)
 from autopilot.core.motor_test import MotorTest
 from autopilot.core.parameters import ParameterStore, build_parameters
-from autopilot.core.vehicle import (SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle,
+from autopilot.core.rc_override import RcOverride
+from autopilot.core.vehicle import (SEVERITY_WARNING, Vehicle,
                                     VehicleSettings)
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
-from autopilot.messages import EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
+from autopilot.messages import DepthSample, EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
 from autopilot.model import ssa
 from autopilot.thruster_health import ThrusterHealth
 
@@ -48,36 +51,6 @@ class GroundInput:
     pilot: PilotInput = PilotInput()
     gcs_age_s: float | None = None
     wall_s: float | None = None
-
-
-@dataclass(frozen=True)
-class Text:
-    """An operator message (a STATUSTEXT): MAV_SEVERITY numbers."""
-
-    text: str
-    severity: int = SEVERITY_INFO
-    logged: bool = False          # also for the autopilot's own log (stderr): thruster health
-
-
-@dataclass(frozen=True)
-class ItemReached:
-    seq: int
-
-
-@dataclass(frozen=True)
-class CurrentItem:
-    """The mission item now flown (the store's current is set already)."""
-
-    seq: int
-
-
-@dataclass(frozen=True)
-class NamedValue:
-    """A NAMED_VALUE_FLOAT (ArduSub's "PilotGain")."""
-
-    name: str
-    value: float
-    time_s: float
 
 
 @dataclass(frozen=True)
@@ -106,7 +79,7 @@ class CoreStep:
 
 
 # ---------------------------------------------------------------- the core
-class VehicleCore:
+class VehicleCore(GroundCommands):
     def __init__(self, pipeline, settings, state_dir: Path | None = None,
                  status_timeout_s: float = 0.5):
         self.pipeline = pipeline
@@ -128,8 +101,10 @@ class VehicleCore:
         self.motor_direction = self._motor_directions()
         self.joystick = Joystick(JoystickSettings.from_params(self.params.get))
         self._gain_reported = False
+        self.rc = RcOverride(self._rc_timeout())     # MANUAL_CONTROL + RC_CHANNELS_OVERRIDE
         self.motor_test = MotorTest(len(names))
         self.speed_override: float | None = None
+        self._replan = False                   # DO_CHANGE_SPEED mid-mission: fly on at it
         self.start_pending = settings.start_armed
         self._mission_prev_t = 0.0
         self._restart_mission = False
@@ -138,6 +113,7 @@ class VehicleCore:
         self.power: PowerSample | None = None  # the power module's last sample (the runtime's)
         self.leak = False                      # the leak detector's last reading
         self.enclosure: EnclosureSample | None = None
+        self.depth_sensor: DepthSample | None = None   # the external pressure sensor's last
         self.sensor_states: dict[str, str] = {}   # sensor health at the last tick
 
     # ------------------------------------------------------------------ each control tick
@@ -147,9 +123,11 @@ class VehicleCore:
         then the reference for this tick. ``sensors``: the sensor-health states
         (autopilot/estimation/sensor_health.py)."""
         events, self._pending = self._pending, []
+        self.tick_t = t
         self.sensor_states = sensors or {}
         ended, surface = self._mission_progress(t, events)
-        pilot_t = ground.pilot.time_s
+        pilot = self.rc.pilot(t) if self.rc.used else ground.pilot
+        pilot_t = pilot.time_s
         for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
                                       self.leak, self.enclosure,
                                       t - pilot_t if math.isfinite(pilot_t) else None,
@@ -162,7 +140,8 @@ class VehicleCore:
         self._mission_status()
         reset = self._thruster_health(t, reports, events)
         self._motor_test_tick(ground.wall_s, events)
-        guidance = self.guidance.guidance(t, est.state.eta, ground.pilot)
+        self._replan_if_due(t, est)
+        guidance = self.guidance.guidance(t, est.state.eta, pilot)
         test = self.motor_test.commands
         setpoint = Setpoint(guidance, self.vehicle.thrust_allowed and test is None,
                             self.motor_direction, reset, test)
@@ -271,10 +250,13 @@ class VehicleCore:
                 if state != "ok")
         return reset
 
-    def board_sample(self, sample: PowerSample | LeakSample | EnclosureSample) -> None:
+    def board_sample(self, sample: PowerSample | LeakSample | EnclosureSample | DepthSample
+                     ) -> None:
         """The sensor board's power module and leak detector, for the next tick's failsafes."""
         if isinstance(sample, LeakSample):
             self.leak = bool(sample.wet)
+        elif isinstance(sample, DepthSample):
+            self.depth_sensor = sample         # SCALED_PRESSURE2
         elif isinstance(sample, EnclosureSample):
             self.enclosure = sample
         else:
@@ -342,47 +324,6 @@ class VehicleCore:
         self.home_lat_lon = (lat, lon)     # reported as HOME_POSITION; the NED origin stays
         return True
 
-    def change_speed(self, speed) -> bool:
-        self.speed_override = speed
-        return True
-
-    def guided_target(self, t: float, x, y, z, yaw, type_mask: int) -> None:
-        """SET_POSITION_TARGET_*: fly to (x, y, z) NED (yaw unless masked) in GUIDED."""
-        est = self.pipeline.estimate
-        if self.vehicle.mode != Mode.GUIDED or est is None:
-            return
-        if not all(math.isfinite(v) for v in (x, y, z)) or type_mask & 0x7 == 0x7:
-            self._pending.append(Text("Guided: position target ignored"))
-            return
-        psi = yaw if (type_mask & 0x400) == 0 and math.isfinite(yaw) else float("nan")
-        self.guidance.fly_to(t, est.state.eta, (x, y, max(0.0, z), psi))
-
-    def manual_control(self, t: float, x, y, z, r, buttons: int) -> PilotInput:
-        """One MANUAL_CONTROL (``buttons``: bits 0-15 of buttons, 16-31 of buttons2): the
-        button functions carried out through the same checks as COMMAND_LONG arming and
-        SET_MODE (refusals told in the same words), the sticks scaled by the pilot gain."""
-        v = self.vehicle
-        sticks, actions = self.joystick.manual_control(x, y, z, r, buttons, v.armed)
-        if not self._gain_reported:                 # the GCS learns the gain at once
-            self._gain_reported = True
-            self._pending.append(NamedValue("PilotGain", self.joystick.gain, t))
-        for act in actions:
-            if isinstance(act, Arm):
-                outcome, severity = v.arm(t), SEVERITY_CRITICAL
-            elif isinstance(act, Disarm):
-                outcome, severity = v.disarm(t), SEVERITY_WARNING
-            elif isinstance(act, GainChanged):
-                self._pending.append(NamedValue("PilotGain", act.gain, t))
-                continue
-            elif isinstance(act, Notice):
-                self._pending.append(Text(act.text, SEVERITY_INFO))
-                continue
-            else:
-                outcome, severity = v.set_mode(act.mode, t), SEVERITY_WARNING
-            if not outcome.ok:
-                self._pending.append(Text(outcome.reason, severity))
-        return PilotInput(sticks.x, sticks.y, 0.0 - sticks.z, sticks.r, t)
-
     def do_motor_test(self, wall_s: float, motor, throttle_type, throttle, order) -> bool:
         """MAV_CMD_DO_MOTOR_TEST (autopilot/core/motor_test.py): accepted or not, the texts
         queued as events."""
@@ -447,6 +388,8 @@ class VehicleCore:
             self.guidance.s = self._guidance_settings()
         if name.startswith("MOT_"):
             self.motor_direction = self._motor_directions()
+        if name == "RC_OVERRIDE_TIME":
+            self.rc.timeout_s = self._rc_timeout()
         if name.startswith(("BTN", "JS_")):
             self.joystick.settings = JoystickSettings.from_params(self.params.get)
 

@@ -12,6 +12,7 @@ import dataclasses
 import math
 
 from autopilot.core.battery import remaining_pct
+from autopilot.core.rc_override import UINT16_MAX
 from autopilot.core.vehicle import SEVERITY_INFO
 from autopilot.core.vehicle_core import (CurrentItem, GroundInput, ItemReached, NamedValue, Text,
                                          VehicleCore)
@@ -43,7 +44,8 @@ class GcsSurface:
         self.telemetry = Telemetry(mav)
         hooks = CommandHooks(has_mission=core.has_mission, mission_start=core.mission_start,
                              set_mission_current=self._set_current, set_home=core.set_home,
-                             change_speed=core.change_speed, motor_test=core.do_motor_test)
+                             change_speed=core.change_speed, motor_test=core.do_motor_test,
+                             reposition=core.reposition, condition_yaw=core.condition_yaw)
         self.commands = CommandProtocol(mav, core.vehicle, hooks, telemetry=self.telemetry)
         self.params = ParamProtocol(mav, core.params)
         self.ftp = FtpService(mav)             # a NAK for every request: no files
@@ -85,6 +87,11 @@ class GcsSurface:
             self.heartbeats.seen(wall_s)        # ArduSub: it counts as the GCS's heartbeat
             buttons = (msg.buttons & 0xFFFF) | ((getattr(msg, "buttons2", 0) or 0) & 0xFFFF) << 16
             self.pilot = self.core.manual_control(sim_s, msg.x, msg.y, msg.z, msg.r, buttons)
+        elif kind == "RC_CHANNELS_OVERRIDE" \
+                and addressed_to(msg, self.mav.srcSystem, self.mav.srcComponent):
+            self.heartbeats.seen(wall_s)        # ArduPilot: sysid_mygcs_seen
+            self.core.rc_override(sim_s, [getattr(msg, f"chan{i}_raw", UINT16_MAX)
+                                          for i in range(1, 19)])
         elif kind.startswith("SET_POSITION_TARGET_"):
             self._position_target(kind, msg, sim_s)
         elif kind == "SETUP_SIGNING" and self.signing is not None \
@@ -154,6 +161,7 @@ class GcsSurface:
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
                         sensors=sensor_status(core), saturation=self.saturation.fraction,
+                        depth_sensor=core.depth_sensor,
                         **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 
