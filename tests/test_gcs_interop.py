@@ -14,17 +14,10 @@ import autopilot.protocol.mavlink_dialect  # noqa: F401,E402  (MAVLink 2)
 from pymavlink import mavutil  # noqa: E402
 
 from autopilot.mavlink.signing import KeyFile  # noqa: E402  (the vehicle's key file, as installed)
+from tests.sitl_helpers import free_udp_port  # noqa: E402
 
 HOME = (36.07, 120.38)                 # config/scenarios/default.yaml
 M_PER_DEG_LAT = 111_000.0
-
-
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def _wait(conn, kind, timeout_s, cond=lambda m: True, beat=None):
@@ -52,7 +45,7 @@ def _stop(proc: subprocess.Popen) -> None:
 def vehicle(tmp_path, request):
     """The launcher's vehicle and a pymavlink GCS; "signed": the vehicle starts with a signing
     key in its --state (as deploy/install.sh leaves one) and the GCS signs with it."""
-    port = _free_udp_port()
+    port = free_udp_port()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
                                       source_component=190)
     state = []
@@ -224,7 +217,7 @@ def _same_items(a, b):
 
 @pytest.fixture()
 def lossy_vehicle(tmp_path):
-    client_port = _free_udp_port()
+    client_port = free_udp_port()
     proxy = LossyProxy(client_port, 0.2)
     proxy.start()
     proc = subprocess.Popen([sys.executable, "-m", "sitl.launcher", "--scenario", "default",

@@ -33,7 +33,6 @@ From QGroundControl (mavlink/qgroundcontrol, master):
 from __future__ import annotations
 
 import os
-import socket
 import struct
 import subprocess
 import sys
@@ -43,6 +42,8 @@ import pytest
 
 import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
 from pymavlink import mavutil
+
+from tests.sitl_helpers import free_udp_port
 
 M = mavutil.mavlink
 CMD_ACK_S, CMD_TRIES, MSG_WAIT_S = 3.0, 3, 1.0
@@ -60,14 +61,6 @@ QGC_SUB_MODES = {0: "Stabilize", 1: "Acro", 2: "Depth Hold", 3: "Auto", 4: "Guid
                  7: "Circle", 9: "Surface", 16: "Position Hold", 19: "Manual",
                  20: "Motor Detect", 21: "Surftrak"}
 OPEN_FILE_RO, FTP_ACK, FTP_NAK = 4, 128, 129
-
-
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class Qgc:
@@ -119,7 +112,7 @@ class Qgc:
 
 @pytest.fixture
 def qgc(tmp_path):
-    port = _free_udp_port()
+    port = free_udp_port()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
                                       source_component=M.MAV_COMP_ID_MISSIONPLANNER)
     proc = subprocess.Popen([sys.executable, "-m", "sitl.launcher", "--scenario", "default",
