@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
 from pymavlink import mavutil
 
-from test_gcs_interop import _free_udp_port, _stop
+from test_gcs_interop import _stop
+from tests.sitl_helpers import free_udp_port
 
 C = mavutil.mavlink
 U = 65535
@@ -36,7 +37,7 @@ class Sample:
 
 class SubGcs:
     def __init__(self, speedup: float = 3, duration_s: float = 200, extra=()):
-        port = _free_udp_port()
+        port = free_udp_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
                                                source_component=190)
         self.proc = subprocess.Popen(

@@ -13,7 +13,8 @@ import pytest
 import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
 from pymavlink import mavutil
 
-from test_gcs_interop import _free_udp_port, _stop
+from test_gcs_interop import _stop
+from tests.sitl_helpers import free_udp_port
 from test_sitl_processes import npz_data
 
 import subprocess
@@ -84,7 +85,7 @@ def _fly_the_test(gcs: Gcs) -> None:
 
 @pytest.mark.parametrize("thrusters", ["hil", "can", "serial"])
 def test_each_thruster_spins_at_its_command_then_stops(tmp_path, thrusters):
-    port = _free_udp_port()
+    port = free_udp_port()
     gcs = Gcs(port)
     proc = subprocess.Popen([sys.executable, "-m", "sitl.launcher", "--scenario", "default",
                              "--speedup", "1", "--duration", "40", "--thrusters", thrusters,
