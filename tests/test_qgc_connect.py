@@ -32,7 +32,6 @@ From QGroundControl (mavlink/qgroundcontrol, master):
 """
 from __future__ import annotations
 
-import os
 import struct
 import subprocess
 import sys
@@ -43,6 +42,7 @@ import pytest
 import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
 from pymavlink import mavutil
 
+from test_gcs_interop import _stop
 from tests.sitl_helpers import free_udp_port
 
 M = mavutil.mavlink
@@ -123,12 +123,7 @@ def qgc(tmp_path):
     try:
         yield Qgc(conn)
     finally:
-        os.killpg(proc.pid, 2)
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, 9)
-            proc.wait()
+        _stop(proc)
         conn.close()
 
 
