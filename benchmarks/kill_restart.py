@@ -6,8 +6,10 @@ One ``rov-sitl-sim`` (the default scenario, real time, waiting for ever) and an 
 ``--state`` folder. Each trial starts the autopilot, connects a pymavlink ground station, and
 either uploads a mission (10-80 items), kill -9ing the autopilot once a random number of its
 items have gone out (0 to all: before, mid upload, before the ACK) or after the ACK, or sets
-parameters one by one, each PARAM_SET waiting for its PARAM_VALUE, with a timer that kill -9s
-the autopilot at a random time in 0.05-1.5 s (mid parameter save). The autopilot is started
+parameters one by one, each PARAM_SET waiting for its PARAM_VALUE, with a timer, started at the
+first PARAM_VALUE (so that every parameter trial has something acknowledged to lose, however
+slow the machine), that kill -9s the autopilot at a random time in 0.05-1.5 s (mid parameter
+save). The autopilot is started
 again on the same ``--state`` and checked: it is disarmed, holds the last mission whose
 MISSION_ACK was ACCEPTED (or the one whose upload was cut after its save, never a mix), and
 every parameter holds the value of its last PARAM_VALUE (or of the PARAM_SET then in flight).
@@ -129,23 +131,28 @@ class Campaign:
         return (f"after item {k} of {len(items)}" if k <= len(items) else
                 f"after the ACK of {len(items)} items")
 
-    def set_params(self) -> None:
+    def set_params(self, kill_after_s: float) -> threading.Timer | None:
+        """PARAM_SETs one by one until one goes unanswered; the kill timer starts at the first
+        answer (the first set may wait 10 s for it: a loaded machine)."""
+        timer = None
         for _ in range(400):                            # more than fit before the kill
             name = self.rng.choice(sorted(PARAMS))
             value = f32(round(self.rng.uniform(*PARAMS[name]), 3))
             self.in_flight = {name: value}
             self.conn.mav.param_set_send(self.conn.target_system, self.conn.target_component,
                                          name.encode(), value, 9)
-            deadline = time.monotonic() + 0.5
+            deadline = time.monotonic() + (0.5 if timer else 10.0)
             while time.monotonic() < deadline:
                 m = mc.receive(self.conn, ("PARAM_VALUE",), 0.1)
                 if m is not None and m.param_id == name:
                     self.acked[name] = f32(m.param_value)
                     self.in_flight = {}
                     self.done += 1
+                    timer = timer or self.kill_later(kill_after_s)
                     break
             else:
-                return                                  # killed: no answer
+                return timer                            # killed: no answer
+        return timer
 
     # ------------------------------------------------------------------ the check
     def check(self) -> list[str]:
@@ -189,10 +196,11 @@ class Campaign:
             when = self.upload()
         else:
             after = self.rng.uniform(0.05, 1.5)
-            timer = self.kill_later(after)
-            self.set_params()
+            timer = self.set_params(after)
+            if timer is None:                           # never answered: kill it now
+                timer = self.kill_later(0.0)
             timer.join()
-            when = f"after {after:.3f} s"
+            when = f"{after:.3f} s after the first PARAM_VALUE"
         cut = self.uploading is not None or bool(self.in_flight)
         self.ap.wait(10)
         self.start_autopilot()
