@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 from autopilot.control import CONTROLLERS
 from autopilot.messages import REFERENCE_NAMES
-from config.loader import ConfigError, open_config
-from config.scenario_keys import check_keys
+from config.loader import ConfigError
+from config.scenario_keys import open_scenario
 
 
 @dataclass
@@ -26,9 +26,9 @@ class Settings:
     start_armed: bool = True     # scripted runs: arm in AUTO at the first position estimate
 
 
-def settings_from_scenario(name: str, controller: str | None = None) -> Settings:
-    cfg = open_config("scenarios", name)
-    check_keys(cfg)
+def settings_from_scenario(name: str, controller: str | None = None,
+                           overrides: dict | None = None) -> Settings:
+    cfg = open_scenario(name, overrides)
     sensors = cfg.string("sensors", "ideal")
     home = cfg.section("home", {})
     chosen = controller or cfg.string("controller", "OSMC")

@@ -99,8 +99,8 @@ class InProcessRun:
     """One run: the world, the autopilot's Runtime and the bytes between them."""
 
     def __init__(self, name: str, duration_s: float | None = None,
-                 controller: str | None = None):
-        self.scenario = load_scenario(name)
+                 controller: str | None = None, overrides: dict | None = None):
+        self.scenario = load_scenario(name, overrides)
         check_scenario(self.scenario)
         self.name = name
         self.duration_s = duration_s or self.scenario.duration_s
@@ -111,7 +111,7 @@ class InProcessRun:
         self.truth_log.writer = MemoryRows(self.truth_log.names(), TRUTH_COLUMNS)
         self.sitl_mav = new_parser(SITL_SYSID, SITL_COMPID)
         self.ticker = WorldTicks(self.world, self.sitl_mav, self.port, self.truth_log)
-        self.settings = settings_from_scenario(name, controller)
+        self.settings = settings_from_scenario(name, controller, overrides)
         n = len(load_frame(self.settings.frame).thrusters)
         out_cfg = load_output_config("hil", n)
         self.link = MemoryLink()
@@ -161,9 +161,11 @@ class InProcessRun:
         return out
 
 
-def run(name: str, duration_s: float | None = None, controller: str | None = None) -> dict:
-    """The figures of ``name`` flown in process (raises ``Refused``, ``ConfigError``)."""
-    return InProcessRun(name, duration_s, controller).run()
+def run(name: str, duration_s: float | None = None, controller: str | None = None,
+        overrides: dict | None = None) -> dict:
+    """The figures of ``name`` (``overrides``: dotted scenario keys, as a campaign varies them)
+    flown in process (raises ``Refused``, ``ConfigError``)."""
+    return InProcessRun(name, duration_s, controller, overrides).run()
 
 
 def main(argv: list[str] | None = None) -> int:

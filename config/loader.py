@@ -52,6 +52,17 @@ def load_yaml(path: str | Path) -> dict:
     return data
 
 
+def merged(base: dict, overrides: dict) -> dict:
+    """``base`` with ``overrides`` applied key by key, nested mappings merged (not replaced)."""
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 def config_path(kind: str, name: str) -> Path:
     """``config_path('vehicles', 'lingrui')`` -> config/vehicles/lingrui.yaml; a path passes through."""
     candidate = Path(name)

@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 
 from autopilot.messages import REFERENCE_NAMES
 from autopilot.model import COEFFICIENTS, Vec4
-from config.loader import ConfigError, Section, open_config
-from config.scenario_keys import check_keys
+from config.loader import ConfigError, Section, merged  # noqa: F401  (sitl.world's)
+from config.scenario_keys import open_scenario
 from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance
 
@@ -178,17 +178,6 @@ def _scenario_faults(cfg: Section) -> tuple[Fault, ...]:
 # ---------------------------------------------------------------- end of the faults block
 
 
-def merged(base: dict, overrides: dict) -> dict:
-    """``base`` with ``overrides`` applied key by key, nested mappings merged (not replaced)."""
-    out = dict(base)
-    for key, value in overrides.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = merged(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def steps_per_tick(control_rate_hz: float, dt_s: float) -> int:
     """Physics steps in one control (lockstep) tick; ValueError unless the control rate divides
     the physics rate 1/dt_s (the IMU sample must fall on a tick)."""
@@ -217,9 +206,10 @@ def check_ranges(cfg: Section, scenario: Scenario) -> None:
         raise cfg.fail("disturbance.amplitude", f"must be <= {MAX_DISTURBANCE:g}")
 
 
-def load_scenario(name: str) -> Scenario:
-    cfg = open_config("scenarios", name)
-    check_keys(cfg)
+def load_scenario(name: str, overrides: dict | None = None) -> Scenario:
+    """``config/scenarios/<name>.yaml``, ``overrides`` (dotted paths, as a campaign varies
+    them) applied, validated."""
+    cfg = open_scenario(name, overrides)
     initial = cfg.section("initial")
     home = cfg.section("home", {})
     tau_limit = cfg.raw("tau_limit", None)
