@@ -75,7 +75,8 @@ def open_client(scheduler: str | None, workers: int | None):
     if scheduler:
         return Client(scheduler, timeout="30s")
     cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                           processes=True, host="127.0.0.1", dashboard_address=None)
+                           processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                           worker_dashboard_address="127.0.0.1:0")
     return Client(cluster)
 
 
@@ -112,8 +113,8 @@ def _execute(todo: list[RunSpec], store: RunStore, scheduler, workers, progress)
     counts = {"computed": 0, "errors": 0, "lost": 0, "workers": 0}
     if not todo:
         return counts
-    from distributed import as_completed
     client = open_client(scheduler, workers)
+    from distributed import as_completed
     try:
         counts["workers"] = len(client.scheduler_info()["workers"])
         futures = [client.submit(execute, run, key=f"osmc-run-{run.key}", pure=False,
