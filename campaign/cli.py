@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -145,6 +147,7 @@ def seeds_first(runs: list[RunSpec]) -> list[RunSpec]:
 
 
 def _close(client) -> None:
+    logging.getLogger("distributed").setLevel(logging.ERROR)   # its shutdown chatter
     cluster = getattr(client, "cluster", None)        # ours (a LocalCluster) or None
     client.close()
     if cluster is not None:
@@ -152,7 +155,16 @@ def _close(client) -> None:
 
 
 # ---------------------------------------------------------------------- the commands
+def _stop_on_sigterm() -> None:
+    """SIGTERM (kill, systemd, a batch job's end) stops as Ctrl-C does: the cluster closed,
+    the rows kept, the message printed."""
+    def stop(_signum, _frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)
+
+
 def cmd_run(args) -> int:
+    _stop_on_sigterm()
     try:
         summary = run_campaign(args.campaign, args.out, args.scheduler, args.workers,
                                quiet=args.json)
