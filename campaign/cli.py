@@ -83,8 +83,9 @@ def open_client(scheduler: str | None, workers: int | None):
 
 
 def run_campaign(name: str, out: Path, scheduler: str | None = None,
-                 workers: int | None = None, quiet: bool = False) -> dict:
-    """Run what ``out`` does not hold yet; the summary (runs computed, skipped, failed)."""
+                 workers: int | None = None, quiet: bool = False, client=None) -> dict:
+    """Run what ``out`` does not hold yet; the summary (runs computed, skipped, failed).
+    ``client``: a Dask client to use (and leave open) instead of one opened here."""
     campaign = load_campaign(name)
     runs = campaign.runs()
     store = RunStore(out)
@@ -96,8 +97,15 @@ def run_campaign(name: str, out: Path, scheduler: str | None = None,
         summary = {"campaign": campaign.name, "out": str(out), "runs": len(runs),
                    "skipped": len(runs) - len(todo)}
         start = time.perf_counter()
-        summary.update(_execute(todo, store, scheduler, workers,
-                                Progress(len(todo), summary["skipped"], quiet)))
+        progress = Progress(len(todo), summary["skipped"], quiet)
+        if todo and client is None:
+            client = open_client(scheduler, workers)
+            try:
+                summary.update(_execute(todo, store, client, progress))
+            finally:
+                _close(client)
+        else:
+            summary.update(_execute(todo, store, client, progress))
         summary["wall_s"] = time.perf_counter() - start
         summary["runs_per_min"] = 60.0 * summary["computed"] / summary["wall_s"] \
             if summary["wall_s"] > 0 else 0.0
@@ -107,7 +115,7 @@ def run_campaign(name: str, out: Path, scheduler: str | None = None,
         store.close()
 
 
-def _execute(todo: list[RunSpec], store: RunStore, scheduler, workers, progress) -> dict:
+def _execute(todo: list[RunSpec], store: RunStore, client, progress) -> dict:
     """Submit every run (its key the Dask key: one computation per run even if submitted
     twice), store the rows as they come; a run lost to the cluster itself (a worker killed
     more often than Dask retries) is left out, to be run by the next invocation."""
@@ -115,7 +123,6 @@ def _execute(todo: list[RunSpec], store: RunStore, scheduler, workers, progress)
     counts = {"computed": 0, "errors": 0, "lost": 0, "workers": 0}
     if not todo:
         return counts
-    client = open_client(scheduler, workers)
     from distributed import as_completed
     try:
         counts["workers"] = len(client.scheduler_info()["workers"])
@@ -136,7 +143,6 @@ def _execute(todo: list[RunSpec], store: RunStore, scheduler, workers, progress)
             progress.update(row.ok)
     finally:
         progress.close()
-        _close(client)
     return counts
 
 

@@ -6,6 +6,7 @@ load with a message such as ``config/vehicles/lingrui.yaml: key 'mass_kg' is mis
 """
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import re
@@ -36,9 +37,25 @@ Yaml12Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
+_PARSED: dict[tuple, dict] = {}      # (path, mtime, size) -> mapping: a campaign worker's
+                                     # runs re-read the same dozen files (0.3 s of parsing a run)
+
+
 def load_yaml(path: str | Path) -> dict:
-    """Read one YAML mapping; a missing file or a non-mapping document is a ConfigError."""
+    """Read one YAML mapping; a missing file or a non-mapping document is a ConfigError. A file
+    unchanged since it was last read is not parsed again (the caller gets its own copy)."""
     path = Path(path)
+    try:
+        st = path.stat()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
+    stamp = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if stamp not in _PARSED:
+        _PARSED[stamp] = _parse_yaml(path)
+    return copy.deepcopy(_PARSED[stamp])
+
+
+def _parse_yaml(path: Path) -> dict:
     try:
         text = path.read_text()
     except OSError as exc:
