@@ -189,6 +189,9 @@ def cmd_run(args) -> int:
               f"({summary['errors']} failed, {summary['lost']} lost to the cluster), "
               f"{summary['skipped']} already done, {summary['runs_per_min']:.1f} runs/min on "
               f"{summary['workers']} workers; rows in {args.out}/runs.sqlite", file=sys.stderr)
+    if not summary["complete"]:
+        print("[rov-campaign] not complete (a worker or the scheduler was lost): the same "
+              "command runs what is left", file=sys.stderr)
     return 0 if summary["complete"] else 1
 
 

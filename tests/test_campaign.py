@@ -95,33 +95,51 @@ def _stop(*procs) -> None:
             proc.wait(10)
 
 
-def test_a_real_dask_cluster_with_a_worker_killed_mid_way_loses_and_repeats_nothing(tmp_path):
+def _cluster(address: str, port: int, workers: int) -> list[subprocess.Popen]:
+    loopback = ("--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0")   # no other
+    return [_dask("dask_scheduler", *loopback, "--port", str(port))] + [
+        _dask("dask_worker", address, "--nthreads", "1", *loopback, "--name", f"w{i}")
+        for i in range(workers)]
+
+
+def test_a_real_dask_cluster_losing_a_worker_then_its_scheduler_loses_and_repeats_nothing(
+        tmp_path):
+    """A scheduler and two workers (``dask scheduler`` / ``dask worker`` on 127.0.0.1): one
+    worker kill -9ed mid-way (its tasks go to the other), then the scheduler (the client exits
+    1, rows kept); a new cluster and the same command finish it: every run there once."""
     port = free_tcp_port()
     address = f"tcp://127.0.0.1:{port}"
-    loopback = ("--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0")   # no other
-    scheduler = _dask("dask_scheduler", *loopback, "--port", str(port))
-    workers = [_dask("dask_worker", address, "--nthreads", "1", *loopback, "--name", f"w{i}")
-               for i in range(2)]
     path = campaign_file(tmp_path, "killed", """duration_s: 3.0
-seeds: 4
+seeds: 6
 grid:
   current.speed_mps: [0.0, 0.3, 0.6, 0.9]
 """)
     out = tmp_path / "out"
+    procs = _cluster(address, port, 2)
     try:
         client = rov_campaign("run", path, "--out", out, "--scheduler", address, "--json")
         wait_rows(out, 3, client)
-        _stop(workers[0])                                 # the worker and its nanny, kill -9
-        stdout, stderr = client.communicate(timeout=300)
-        assert client.returncode == 0, stderr
+        _stop(procs[1])                                   # a worker and its nanny, kill -9
+        wait_rows(out, 8, client)
+        _stop(procs[0])                                   # the scheduler
+        _, stderr = client.communicate(timeout=300)
+        assert client.returncode == 1, stderr
+        assert "the same command runs what is left" in stderr
+        kept = {r.key: r.finished_unix for r in RunStore(out).rows()}
+        assert 8 <= len(kept) < 24
+        _stop(*procs)
+        procs = _cluster(address, port, 1)
+        again = rov_campaign("run", path, "--out", out, "--scheduler", address, "--json")
+        stdout, stderr = again.communicate(timeout=300)
+        assert again.returncode == 0, stderr
         summary = json.loads(stdout)
-        assert summary["computed"] == 16 and summary["lost"] == 0 and summary["complete"]
-        keys = [r.key for r in RunStore(out).rows()]
-        assert len(keys) == len(set(keys)) == 16
-        assert {r.key for r in load_campaign(str(path)).runs()} == set(keys)
-        assert all(r.ok for r in RunStore(out).rows())
+        assert summary["skipped"] == len(kept) and summary["computed"] == 24 - len(kept)
+        rows = RunStore(out).rows()
+        assert len(rows) == len({r.key for r in rows}) == 24 and all(r.ok for r in rows)
+        assert {r.key for r in load_campaign(str(path)).runs()} == {r.key for r in rows}
+        assert all(r.finished_unix == kept[r.key] for r in rows if r.key in kept)
     finally:
-        _stop(*workers, scheduler)
+        _stop(*procs)
 
 
 def test_ctrl_c_keeps_the_rows_and_the_same_command_resumes_without_recomputing(tmp_path):
