@@ -1,8 +1,12 @@
-"""DroneCAN codec on python-can frames: the ``dronecan`` package as encoder/decoder only.
+"""DroneCAN codec on python-can frames: a fast path for the hot messages, ``dronecan`` for the rest.
 
-``dronecan.transport.Transfer`` does the DSDL (de)serialisation, the multi-frame split with the
+RawCommand, esc.Status and NodeStatus are encoded by ``dronecan_fast`` (hand-packed, checked bit
+for bit against ``dronecan``); ``reference_frames`` builds any message with the ``dronecan``
+package, whose ``Transfer`` does the DSDL (de)serialisation, the multi-frame split with the
 transfer CRC, the tail byte (start/end of transfer, toggle bit, 5-bit transfer id) and the CRC
-check on reassembly. The bus stays in python-can's hands: dronecan 1.0.27's own python-can
+check on reassembly. ``Reassembler(fast=True)`` decodes the three hot messages with
+``dronecan_fast`` (payloads as its NamedTuples, same field names) and everything else with
+``dronecan``; ``fast=False`` (the monitor, the reference in tests) decodes all with ``dronecan``. The bus stays in python-can's hands: dronecan 1.0.27's own python-can
 driver (``dronecan.driver``, ``dronecan.make_node``) mis-handles ``flush_tx_buffer`` and takes its
 timeout in milliseconds, so it is not used; nor is its ``TransferManager``, whose
 ``remove_inactive_transfers`` deletes from a dict while iterating it.
@@ -20,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Iterator, NamedTuple, Sequence
+from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
 
 import can
 
@@ -29,6 +33,8 @@ import can
 from autopilot.protocol import mavlink_dialect  # noqa: F401
 import dronecan  # noqa: E402
 from dronecan.transport import Frame, Transfer, TransferError
+
+from autopilot.protocol import dronecan_fast as fast
 
 RAW_COMMAND = "uavcan.equipment.esc.RawCommand"
 ESC_STATUS = "uavcan.equipment.esc.Status"
@@ -53,14 +59,27 @@ def type_name(payload: Any) -> str:
     return dronecan.get_dronecan_data_type(payload).full_name
 
 
-def _to_messages(payload: Any, node_id: int, transfer_id: int, priority: int) -> list[can.Message]:
+def _check_node_id(node_id: int) -> int:
     if not 1 <= int(node_id) <= 127:
         raise ValueError(f"node_id must be 1..127, got {node_id!r}")
-    transfer = Transfer(payload=payload, source_node_id=int(node_id),
+    return int(node_id)
+
+
+def reference_frames(payload: Any, node_id: int, transfer_id: int,
+                     priority: int) -> list[can.Message]:
+    """Any dronecan message as the frames of one transfer, built by the ``dronecan`` package."""
+    transfer = Transfer(payload=payload, source_node_id=_check_node_id(node_id),
                         transfer_id=int(transfer_id) & 0x1F, transfer_priority=int(priority),
                         service_not_message=False)
     return [can.Message(arbitration_id=f.message_id, data=bytes(f.bytes), is_extended_id=True)
             for f in transfer.to_frames()]
+
+
+def _fast_frames(dtid: int, base_crc: int, payload: bytes, node_id: int, transfer_id: int,
+                 priority: int) -> list[can.Message]:
+    ident = fast.can_id(int(priority), dtid, _check_node_id(node_id))
+    return [can.Message(arbitration_id=ident, data=data, is_extended_id=True)
+            for data in fast.split_transfer(payload, int(transfer_id), base_crc)]
 
 
 def command_to_raw(value: float) -> int:
@@ -82,26 +101,59 @@ def encode_raw_command(commands: Sequence[float], node_id: int, transfer_id: int
                              priority)
 
 
-def encode_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
-                      priority: int = PRIORITY_HIGH) -> list[can.Message]:
-    """One RawCommand transfer of values already scaled to -8191..8191 (``command_to_raw``)."""
+def _raw_values(raw: Sequence[int]) -> list[int]:
     if len(raw) > RAW_COMMAND_MAX_ESCS:
         raise ValueError(f"RawCommand carries at most {RAW_COMMAND_MAX_ESCS} ESCs, got {len(raw)}")
     if not len(raw):
-        # an empty array would pack to zero bytes, which Transfer treats as "no payload"
+        # an empty array would pack to zero bytes, which dronecan's Transfer treats as "no payload"
         raise ValueError("RawCommand needs at least one ESC")
-    msg = _uavcan.equipment.esc.RawCommand(cmd=list(raw))
-    return _to_messages(msg, node_id, transfer_id, priority)
+    return [int(v) for v in raw]
+
+
+def encode_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
+                      priority: int = PRIORITY_HIGH) -> list[can.Message]:
+    """One RawCommand transfer of values already scaled to -8191..8191 (``command_to_raw``)."""
+    return _fast_frames(fast.RAW_COMMAND_DTID, fast.RAW_COMMAND_CRC,
+                        fast.pack_raw_command(_raw_values(raw)), node_id, transfer_id, priority)
+
+
+def reference_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
+                         priority: int = PRIORITY_HIGH) -> list[can.Message]:
+    """``encode_raw_values`` by the ``dronecan`` package (the reference)."""
+    msg = _uavcan.equipment.esc.RawCommand(cmd=_raw_values(raw))
+    return reference_frames(msg, node_id, transfer_id, priority)
+
+
+def _node_status_fields(uptime_s: float, health: int, mode: int, sub_mode: int,
+                        vendor_status: int) -> dict[str, int]:
+    return dict(uptime_sec=max(0, int(uptime_s)) & 0xFFFFFFFF, health=int(health) & 0x3,
+                mode=int(mode) & 0x7, sub_mode=int(sub_mode) & 0x7,
+                vendor_specific_status_code=int(vendor_status) & 0xFFFF)
 
 
 def encode_node_status(uptime_s: float, health: int, mode: int, node_id: int, transfer_id: int,
                        sub_mode: int = 0, vendor_status: int = 0,
                        priority: int = PRIORITY_LOW) -> list[can.Message]:
-    msg = _uavcan.protocol.NodeStatus(uptime_sec=max(0, int(uptime_s)) & 0xFFFFFFFF,
-                                      health=int(health) & 0x3, mode=int(mode) & 0x7,
-                                      sub_mode=int(sub_mode) & 0x7,
-                                      vendor_specific_status_code=int(vendor_status) & 0xFFFF)
-    return _to_messages(msg, node_id, transfer_id, priority)
+    fields = _node_status_fields(uptime_s, health, mode, sub_mode, vendor_status)
+    return _fast_frames(fast.NODE_STATUS_DTID, fast.NODE_STATUS_CRC,
+                        fast.pack_node_status(**fields), node_id, transfer_id, priority)
+
+
+def reference_node_status(uptime_s: float, health: int, mode: int, node_id: int,
+                          transfer_id: int, sub_mode: int = 0, vendor_status: int = 0,
+                          priority: int = PRIORITY_LOW) -> list[can.Message]:
+    """``encode_node_status`` by the ``dronecan`` package (the reference)."""
+    msg = _uavcan.protocol.NodeStatus(**_node_status_fields(uptime_s, health, mode, sub_mode,
+                                                            vendor_status))
+    return reference_frames(msg, node_id, transfer_id, priority)
+
+
+def _esc_status_fields(esc_index: int, rpm: int, voltage: float, current: float,
+                       temperature_k: float, error_count: int,
+                       power_rating_pct: int) -> dict[str, Any]:
+    return dict(error_count=int(error_count), voltage=float(voltage), current=float(current),
+                temperature=float(temperature_k), rpm=int(rpm),
+                power_rating_pct=int(power_rating_pct), esc_index=int(esc_index))
 
 
 def encode_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm: int = 0,
@@ -109,18 +161,36 @@ def encode_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm: in
                       error_count: int = 0, power_rating_pct: int = 0,
                       priority: int = PRIORITY_MEDIUM) -> list[can.Message]:
     """An ESC's Status (what an ESC node, or a SITL stand-in, broadcasts)."""
-    msg = _uavcan.equipment.esc.Status(error_count=int(error_count), voltage=float(voltage),
-                                       current=float(current), temperature=float(temperature_k),
-                                       rpm=int(rpm), power_rating_pct=int(power_rating_pct),
-                                       esc_index=int(esc_index))
-    return _to_messages(msg, node_id, transfer_id, priority)
+    fields = _esc_status_fields(esc_index, rpm, voltage, current, temperature_k, error_count,
+                                power_rating_pct)
+    return _fast_frames(fast.ESC_STATUS_DTID, fast.ESC_STATUS_CRC, fast.pack_esc_status(**fields),
+                        node_id, transfer_id, priority)
+
+
+def reference_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm: int = 0,
+                         voltage: float = 0.0, current: float = 0.0, temperature_k: float = 0.0,
+                         error_count: int = 0, power_rating_pct: int = 0,
+                         priority: int = PRIORITY_MEDIUM) -> list[can.Message]:
+    """``encode_esc_status`` by the ``dronecan`` package (the reference)."""
+    msg = _uavcan.equipment.esc.Status(**_esc_status_fields(
+        esc_index, rpm, voltage, current, temperature_k, error_count, power_rating_pct))
+    return reference_frames(msg, node_id, transfer_id, priority)
 
 
 class Decoded(NamedTuple):
     name: str               # e.g. "uavcan.equipment.esc.Status"
     source_node_id: int
-    payload: Any            # the dronecan CompoundValue (fields as attributes)
+    payload: Any            # fields as attributes: a dronecan CompoundValue or a dronecan_fast tuple
     transfer_id: int = 0    # the 5-bit transfer id of the tail bytes
+
+
+# data type id -> (full name, its signature CRC, the fast decoder; it returns None for a payload
+# it leaves to dronecan)
+_FAST_DECODERS: dict[int, tuple[str, int, Callable[[bytes], Any]]] = {
+    fast.RAW_COMMAND_DTID: (RAW_COMMAND, fast.RAW_COMMAND_CRC, fast.unpack_raw_command),
+    fast.ESC_STATUS_DTID: (ESC_STATUS, fast.ESC_STATUS_CRC, fast.unpack_esc_status),
+    fast.NODE_STATUS_DTID: (NODE_STATUS, fast.NODE_STATUS_CRC, fast.unpack_node_status),
+}
 
 
 @dataclass
@@ -141,11 +211,12 @@ class ReassemblyStats:
                 + self.unknown_type + self.decode_errors)
 
 
-@dataclass
+@dataclass(slots=True)
 class _Partial:
     transfer_id: int
     expected_toggle: int
-    frames: list = field(default_factory=list)
+    frames: list[bytes] = field(default_factory=list)     # each frame's data, tail byte included
+    fd: bool = False
 
 
 class Reassembler:
@@ -155,12 +226,13 @@ class Reassembler:
     transfers from several nodes interleave freely; per key, frames must arrive in order, as the
     CAN bus delivers them. A transfer with a toggle, transfer id or CRC error is dropped and
     counted in ``stats``. Memory is bounded: one unfinished transfer per CAN id, at most
-    ``max_partial`` of them.
+    ``max_partial`` of them. ``fast``: RawCommand, esc.Status and NodeStatus by ``dronecan_fast``.
     """
 
-    def __init__(self, max_partial: int = 256):
+    def __init__(self, max_partial: int = 256, fast: bool = False):
         self.stats = ReassemblyStats()
         self.max_partial = max_partial
+        self.fast = fast
         self._partial: dict[int, _Partial] = {}
 
     def push(self, msg: can.Message) -> Decoded | None:
@@ -171,9 +243,15 @@ class Reassembler:
             return None
         key = msg.arbitration_id
         tail = data[-1]
-        start, end, toggle, tid = bool(tail & 0x80), bool(tail & 0x40), tail & 0x20, tail & 0x1F
+        toggle = tail & 0x20
         partial = self._partial.get(key)
-        if start:
+        if tail & 0xC0 == 0xC0 and not toggle:
+            # a single-frame transfer (the common case): nothing to keep
+            if partial is not None:
+                del self._partial[key]
+                self.stats.incomplete += 1
+            return self._decode(key, [data], bool(msg.is_fd))
+        if tail & 0x80:
             if partial is not None:
                 self.stats.incomplete += 1
             if toggle:
@@ -183,11 +261,11 @@ class Reassembler:
             if partial is None and len(self._partial) >= self.max_partial:
                 self._partial.pop(next(iter(self._partial)))
                 self.stats.incomplete += 1
-            partial = self._partial[key] = _Partial(tid, 0)
+            partial = self._partial[key] = _Partial(tail & 0x1F, 0)
         elif partial is None:
             self.stats.orphans += 1
             return None
-        elif tid != partial.transfer_id:
+        elif tail & 0x1F != partial.transfer_id:
             del self._partial[key]
             self.stats.transfer_id_errors += 1
             return None
@@ -195,12 +273,13 @@ class Reassembler:
             del self._partial[key]
             self.stats.toggle_errors += 1
             return None
-        partial.frames.append(Frame(message_id=key, data=data, canfd=bool(msg.is_fd)))
+        partial.frames.append(data)
+        partial.fd = partial.fd or bool(msg.is_fd)
         partial.expected_toggle ^= 0x20
-        if not end:
+        if not tail & 0x40:
             return None
         del self._partial[key]
-        return self._decode(partial.frames)
+        return self._decode(key, partial.frames, partial.fd)
 
     def feed(self, frames: Iterable[can.Message]) -> Iterator[Decoded]:
         for msg in frames:
@@ -208,10 +287,32 @@ class Reassembler:
             if decoded is not None:
                 yield decoded
 
-    def _decode(self, frames: list) -> Decoded | None:
+    def _decode(self, key: int, frames: list[bytes], fd: bool) -> Decoded | None:
+        entry = _FAST_DECODERS.get(key >> 8 & 0xFFFF) if self.fast and not fd \
+            and not key & 0x80 and key & 0x7F else None
+        if entry is None:
+            return self._decode_reference(key, frames, fd)
+        name, base_crc, unpack = entry
+        if len(frames) == 1:
+            payload = frames[0][:-1]
+        else:
+            payload = b"".join([f[:-1] for f in frames])
+            if len(payload) < 2:      # no room for the CRC: dronecan's decode error
+                return self._decode_reference(key, frames, fd)
+            if payload[0] | payload[1] << 8 != fast.transfer_crc(payload[2:], base_crc):
+                self.stats.crc_errors += 1
+                return None
+            payload = payload[2:]
+        value = unpack(payload)
+        if value is None:             # not a length this message packs to: as dronecan says
+            return self._decode_reference(key, frames, fd)
+        self.stats.transfers += 1
+        return Decoded(name, key & 0x7F, value, frames[0][-1] & 0x1F)
+
+    def _decode_reference(self, key: int, frames: list[bytes], fd: bool) -> Decoded | None:
         transfer = Transfer()
         try:
-            transfer.from_frames(frames)
+            transfer.from_frames([Frame(message_id=key, data=f, canfd=fd) for f in frames])
         except TransferError as exc:
             text = str(exc)
             if text.startswith("CRC mismatch"):
