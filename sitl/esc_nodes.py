@@ -178,7 +178,7 @@ class EscBus:
         self.autopilot_node_id = int(autopilot_node_id)
         self.escs = {k: SimEsc(k, node_id_base + k, watchdog_s) for k in indices}
         self._nodes = [_Node(self.escs[k], period_s) for k in indices]
-        self.reassembler = codec.Reassembler()
+        self.reassembler = codec.Reassembler(fast=True)
         self.last_command_tid: int | None = None
         self.commands_received = 0
         self.tx_frames = 0

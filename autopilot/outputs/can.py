@@ -90,7 +90,7 @@ class CanOutput:
         self.health = codec.HEALTH_OK
         self.last_raw: list[int] = [0] * self.n_escs
         self.tx_errors = 0
-        self.reassembler = codec.Reassembler()
+        self.reassembler = codec.Reassembler(fast=True)
         self.escs: dict[int, EscStatus] = {}
         self.nodes: dict[int, NodeInfo] = {}
 

@@ -101,26 +101,26 @@ def encode_raw_command(commands: Sequence[float], node_id: int, transfer_id: int
                              priority)
 
 
-def _raw_values(raw: Sequence[int]) -> list[int]:
+def _check_raw(raw: Sequence[int]) -> Sequence[int]:
     if len(raw) > RAW_COMMAND_MAX_ESCS:
         raise ValueError(f"RawCommand carries at most {RAW_COMMAND_MAX_ESCS} ESCs, got {len(raw)}")
     if not len(raw):
         # an empty array would pack to zero bytes, which dronecan's Transfer treats as "no payload"
         raise ValueError("RawCommand needs at least one ESC")
-    return [int(v) for v in raw]
+    return raw
 
 
 def encode_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
                       priority: int = PRIORITY_HIGH) -> list[can.Message]:
-    """One RawCommand transfer of values already scaled to -8191..8191 (``command_to_raw``)."""
+    """One RawCommand transfer of integers already scaled to -8191..8191 (``command_to_raw``)."""
     return _fast_frames(fast.RAW_COMMAND_DTID, fast.RAW_COMMAND_CRC,
-                        fast.pack_raw_command(_raw_values(raw)), node_id, transfer_id, priority)
+                        fast.pack_raw_command(_check_raw(raw)), node_id, transfer_id, priority)
 
 
 def reference_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
                          priority: int = PRIORITY_HIGH) -> list[can.Message]:
     """``encode_raw_values`` by the ``dronecan`` package (the reference)."""
-    msg = _uavcan.equipment.esc.RawCommand(cmd=_raw_values(raw))
+    msg = _uavcan.equipment.esc.RawCommand(cmd=[int(v) for v in _check_raw(raw)])
     return reference_frames(msg, node_id, transfer_id, priority)
 
 
@@ -307,7 +307,7 @@ class Reassembler:
         if value is None:             # not a length this message packs to: as dronecan says
             return self._decode_reference(key, frames, fd)
         self.stats.transfers += 1
-        return Decoded(name, key & 0x7F, value, frames[0][-1] & 0x1F)
+        return Decoded._make((name, key & 0x7F, value, frames[0][-1] & 0x1F))
 
     def _decode_reference(self, key: int, frames: list[bytes], fd: bool) -> Decoded | None:
         transfer = Transfer()

@@ -96,7 +96,7 @@ def split_transfer(payload: bytes, transfer_id: int, base_crc: int) -> list[byte
     tid = transfer_id & 0x1F
     if len(payload) <= MAX_FRAME_PAYLOAD:
         return [payload + _BYTE[0xC0 | tid]]
-    crc = binascii.crc_hqx(payload, base_crc)
+    crc = transfer_crc(payload, base_crc)
     buf = _BYTE[crc & 0xFF] + _BYTE[crc >> 8] + payload
     out = [buf[:MAX_FRAME_PAYLOAD] + _BYTE[0x80 | tid]]
     k, toggle = MAX_FRAME_PAYLOAD, 0x20
@@ -119,8 +119,8 @@ def f16_from_float(value: float) -> int:
     u = _U32.unpack(_F32.pack(value))[0]
     sign = u & 0x80000000
     u ^= sign
-    if u >= 0x7F800000:                      # NaN (inf cannot pass the cast)
-        out = 0x7FFF if u > 0x7F800000 else 0x7C00
+    if u > 0x7F800000:                       # NaN (an infinity cannot pass the cast)
+        out = 0x7FFF
     else:
         # drop 12 mantissa bits, scale by 2**-112 in float32, add the rounding bias back
         scaled = _F32.unpack(_U32.pack(u & 0xFFFFF000))[0] * 2.0 ** -112
@@ -179,7 +179,8 @@ def unpack_raw_command(payload: bytes) -> RawCommand | None:
         return None
     acc = int.from_bytes(payload, "big")
     table = _INT14_FROM_BITS
-    return RawCommand(tuple([table[acc >> s & 0x3FFF] for s in shifts]))
+    # _make: the C constructor, without the keyword handling of RawCommand(...)
+    return RawCommand._make((tuple([table[acc >> s & 0x3FFF] for s in shifts]),))
 
 
 def pack_esc_status(error_count: int, voltage: float, current: float, temperature: float,
