@@ -2,10 +2,10 @@
 
     python -m benchmarks.dronecan_codec [--json] [--cases N] [--seed S] [--repeats R]
 
-1. Speed: microseconds per encode (values -> python-can frames) and per decode (the frames
-   pushed through a ``Reassembler`` until it hands out the transfer) of a six-ESC RawCommand,
-   an esc.Status and a NodeStatus, fast path (``dronecan_fast``) and reference (``dronecan``):
-   the median of ``--repeats`` timeit runs.
+1. Speed: microseconds per encode (values -> python-can frames, ``codec.encode_*`` against
+   ``codec.reference_*``) and per decode (the frames pushed through a ``Reassembler`` until it
+   hands out the transfer, ``fast=True`` against ``fast=False``) of a six-ESC RawCommand, an
+   esc.Status and a NodeStatus: the median (and min) of ``--repeats`` short timeit runs.
 2. Agreement: ``--cases`` seeded random cases, RawCommand, esc.Status and NodeStatus in turn,
    ESC counts cycling 1..20 and transfer ids 0..31 (every pair within 480 cases), any node id and
    priority, values in and out of range, float16 specials, ties and random bit patterns. A case
@@ -172,13 +172,15 @@ def check(cases: int, seed: int = 1) -> tuple[int, list[int]]:
 
 # ------------------------------------------------------------------------------ timing
 
-def _median_us(fn: Callable[[], Any], number: int, repeats: int) -> float:
-    return statistics.median(timeit.repeat(fn, number=number, repeat=repeats)) / number * 1e6
+def _timeit_us(fn: Callable[[], Any], number: int, repeats: int) -> tuple[float, float]:
+    """(median, min) us per call over ``repeats`` runs of ``number`` calls: each run short
+    (~1 ms), so most fit in one time slice on a shared machine."""
+    runs = [t / number * 1e6 for t in timeit.repeat(fn, number=number, repeat=repeats)]
+    return statistics.median(runs), min(runs)
 
 
 def _decoder(frames: list[can.Message], fast_path: bool) -> Callable[[], Any]:
-    reassembler = codec.Reassembler(fast=fast_path)
-    push = reassembler.push
+    push = codec.Reassembler(fast=fast_path).push
 
     def run() -> Any:
         for msg in frames:
@@ -187,28 +189,29 @@ def _decoder(frames: list[can.Message], fast_path: bool) -> Callable[[], Any]:
     return run
 
 
-_TIMED = {
-    "raw_command_6": (codec.RAW_COMMAND, {"raw": SIX_ESCS}),
-    "esc_status": (codec.ESC_STATUS, {"esc_index": 3, "rpm": -2400, "voltage": 15.8,
-                                      "current": 2.5, "temperature_k": 293.15,
-                                      "error_count": 4, "power_rating_pct": 40}),
-    "node_status": (codec.NODE_STATUS, {"uptime_s": 12.0, "health": 0, "mode": 0,
-                                        "sub_mode": 0, "vendor_status": 0}),
+_STATUS = {"rpm": -2400, "voltage": 15.8, "current": 2.5, "temperature_k": 293.15,
+           "error_count": 4, "power_rating_pct": 40}
+# label -> (fast encoder, reference encoder), each a call with the hot path's arguments
+_TIMED: dict[str, tuple[Callable[[], list[can.Message]], Callable[[], list[can.Message]]]] = {
+    "raw_command_6": (lambda: codec.encode_raw_values(SIX_ESCS, 10, 7),
+                      lambda: codec.reference_raw_values(SIX_ESCS, 10, 7)),
+    "esc_status": (lambda: codec.encode_esc_status(3, 23, 7, **_STATUS),
+                   lambda: codec.reference_esc_status(3, 23, 7, **_STATUS)),
+    "node_status": (lambda: codec.encode_node_status(12.0, 0, 0, 10, 7),
+                    lambda: codec.reference_node_status(12.0, 0, 0, 10, 7)),
 }
 
 
 def timings(repeats: int) -> dict[str, dict[str, float]]:
+    """Per message: fast / dronecan encode and decode, median and min us, and the totals."""
     out = {}
-    for label, (kind, args) in _TIMED.items():
-        frames = encode(kind, args, 10, 7, 16)
+    for label, encoders in _TIMED.items():
         row = {}
-        for path, reference, number in (("fast", False, 5000), ("dronecan", True, 300)):
-            row[f"{path}_encode_us"] = _median_us(
-                lambda: encode(kind, args, 10, 7, 16, reference), number, repeats)
-            row[f"{path}_decode_us"] = _median_us(_decoder(frames, not reference), number,
-                                                  repeats)
-        row["fast_total_us"] = row["fast_encode_us"] + row["fast_decode_us"]
-        row["dronecan_total_us"] = row["dronecan_encode_us"] + row["dronecan_decode_us"]
+        for path, encoder, number in (("fast", encoders[0], 200), ("dronecan", encoders[1], 10)):
+            for step, fn in (("encode", encoder), ("decode", _decoder(encoder(), path == "fast"))):
+                row[f"{path}_{step}_us"], row[f"{path}_{step}_us_min"] = \
+                    _timeit_us(fn, number, repeats)
+            row[f"{path}_total_us"] = row[f"{path}_encode_us"] + row[f"{path}_decode_us"]
         out[label] = row
     return out
 
@@ -218,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--cases", type=int, default=100_000, help="bit-exact cases (100000)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--repeats", type=int, default=9, help="timeit repeats; the median (9)")
+    ap.add_argument("--repeats", type=int, default=101,
+                    help="timeit runs of ~1 ms each; the median (101)")
     args = ap.parse_args(argv)
     result: dict[str, Any] = {"timings_us": timings(args.repeats)}
     passed, failed = check(args.cases, args.seed)

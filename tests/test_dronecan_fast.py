@@ -2,6 +2,7 @@
 bit for bit: frames, CRCs, tail bytes, float16 rounding, decoded values, reassembly errors."""
 from __future__ import annotations
 
+import random
 import struct
 
 import can
@@ -108,3 +109,14 @@ def test_odd_lengths_fall_back_to_dronecan():
     r_fast, r_ref = codec.Reassembler(fast=True), codec.Reassembler()
     assert list(r_fast.feed(frames)) == list(r_ref.feed(frames)) == []
     assert r_fast.stats == r_ref.stats and r_fast.stats.decode_errors == 1
+
+
+def test_float16_encoding_over_every_float32_exponent():
+    """Normals, subnormals, the overflow to +-65504 and NaN: 64 random values per exponent."""
+    rng = random.Random(5)
+    for exponent in range(256):
+        for _ in range(64):
+            bits = rng.getrandbits(1) << 31 | exponent << 23 | rng.getrandbits(23)
+            value = struct.unpack("<f", struct.pack("<I", bits))[0]
+            saturated = dt.cast(value, dronecan.TYPENAMES[codec.ESC_STATUS].fields[1].type)
+            assert fast.f16_from_float(value) == dt.f16_from_f32(saturated), value

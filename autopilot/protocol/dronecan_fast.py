@@ -121,6 +121,9 @@ def f16_from_float(value: float) -> int:
     u ^= sign
     if u > 0x7F800000:                       # NaN (an infinity cannot pass the cast)
         out = 0x7FFF
+    elif u >= 113 << 23:
+        # a float16 normal: the float32 scaling below is exact, a shift of the exponent
+        out = (min((u & 0xFFFFF000) - (112 << 23) + 0x1000, 31 << 23) >> 13) & 0xFFFF
     else:
         # drop 12 mantissa bits, scale by 2**-112 in float32, add the rounding bias back
         scaled = _F32.unpack(_U32.pack(u & 0xFFFFF000))[0] * 2.0 ** -112
