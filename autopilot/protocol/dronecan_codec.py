@@ -6,8 +6,10 @@ package, whose ``Transfer`` does the DSDL (de)serialisation, the multi-frame spl
 transfer CRC, the tail byte (start/end of transfer, toggle bit, 5-bit transfer id) and the CRC
 check on reassembly. ``Reassembler(fast=True)`` decodes the three hot messages with
 ``dronecan_fast`` (payloads as its NamedTuples, same field names) and everything else with
-``dronecan``; ``fast=False`` (the monitor, the reference in tests) decodes all with ``dronecan``. The bus stays in python-can's hands: dronecan 1.0.27's own python-can
-driver (``dronecan.driver``, ``dronecan.make_node``) mis-handles ``flush_tx_buffer`` and takes its
+``dronecan``; ``fast=False`` (the monitor, the reference in tests) decodes all with ``dronecan``.
+
+The bus stays in python-can's hands: dronecan 1.0.27's own python-can driver
+(``dronecan.driver``, ``dronecan.make_node``) mis-handles ``flush_tx_buffer`` and takes its
 timeout in milliseconds, so it is not used; nor is its ``TransferManager``, whose
 ``remove_inactive_transfers`` deletes from a dict while iterating it.
 
@@ -180,7 +182,7 @@ def reference_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm:
 class Decoded(NamedTuple):
     name: str               # e.g. "uavcan.equipment.esc.Status"
     source_node_id: int
-    payload: Any            # fields as attributes: a dronecan CompoundValue or a dronecan_fast tuple
+    payload: Any            # fields as attributes: a dronecan CompoundValue, or dronecan_fast's
     transfer_id: int = 0    # the 5-bit transfer id of the tail bytes
 
 
