@@ -136,7 +136,7 @@ def send_can_transfers(port: int, count: int, period_ns: int, conn) -> None:
 
 
 def receive_can_transfers(port: int, stop, conn) -> None:
-    reassembler = codec.Reassembler()
+    reassembler = codec.Reassembler(fast=True)        # as the SITL's ESC nodes decode
     received = []
     with _socketcand(port) as bus:
         conn.send(port)
