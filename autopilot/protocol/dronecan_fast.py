@@ -165,8 +165,8 @@ _RAW_COMMAND_SHIFTS = {size: tuple(size * 8 - 14 * (k + 1) for k in range(n))
 
 
 def pack_raw_command(raw: Sequence[int]) -> bytes:
-    """``int14[<=20] cmd`` (ints, at most 20), tail-array optimised: 14 bits per ESC, zero
-    padded to a byte."""
+    """``int14[<=20] cmd`` (at most 20 ints, saturated to -8192..8191), tail-array optimised:
+    14 bits per ESC, zero padded to a byte."""
     table = _INT14_TO_BITS
     acc = 0
     for v in raw:
