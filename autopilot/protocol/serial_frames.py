@@ -8,6 +8,7 @@ is autopilot/outputs/serial_link.py, the board stand-in sitl/thruster_board.py.
 """
 from __future__ import annotations
 
+import binascii
 import math
 import struct
 from dataclasses import dataclass
@@ -50,27 +51,13 @@ MAX_STATUS_THRUSTERS = (MAX_PAYLOAD - 2) // _THRUSTER_STATUS.size   # 31
 
 # ---------------------------------------------------------------------------------- CRC
 
-def _crc_table() -> tuple:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return tuple(table)
-
-
-_CRC_TABLE = _crc_table()
-
-
 def crc16_ccitt_false(data: Union[bytes, bytearray, memoryview], crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, no final xor.
+    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, no final xor: the standard
+    library's ``binascii.crc_hqx`` (C) is that CRC with the init given.
 
     Check value: ``crc16_ccitt_false(b"123456789") == 0x29B1``.
     """
-    for b in data:
-        crc = ((crc << 8) & 0xFFFF) ^ _CRC_TABLE[((crc >> 8) ^ b) & 0xFF]
-    return crc
+    return binascii.crc_hqx(data, crc)
 
 
 # ---------------------------------------------------------------------------------- frames
