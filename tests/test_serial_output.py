@@ -1,5 +1,4 @@
 """The framed serial protocol to the thruster board (docs/serial_protocol.md) and SerialOutput."""
-import binascii
 import math
 import os
 import random
@@ -26,7 +25,17 @@ STATUS_6 = [ThrusterStatus(rpm=100 * i - 250, voltage_mV=16000 + i, current_mA=1
 def test_crc_is_ccitt_false():
     assert crc16_ccitt_false(b"123456789") == 0x29B1
     data = bytes(random.Random(1).randrange(256) for _ in range(300))
-    assert crc16_ccitt_false(data) == binascii.crc_hqx(data, 0xFFFF)
+    assert crc16_ccitt_false(data) == _bitwise_ccitt_false(data)      # the definition
+    assert crc16_ccitt_false(b"") == 0xFFFF
+
+
+def _bitwise_ccitt_false(data: bytes) -> int:
+    crc = 0xFFFF
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
 
 
 def test_worked_example_of_the_doc():
