@@ -34,6 +34,13 @@ settings:
     values: [1, 7]
     description: "Thruster frame, ArduSub's numbering: 1 Vectored (config/frames/vectored6), 7 Custom (config/frames/direct4, the paper's ideal actuation)"
     reboot_required: true
+  ARMING_CHECK:
+    type: INT32
+    default: 1         # ArduPilot's default, 1: every pre-arm check (AP_Arming.cpp)
+    min: 1
+    max: 1
+    values: [1]
+    description: "Pre-arm checks: always 1, all of them (autopilot/core/vehicle.py arming_checks); a forced arm (COMMAND_LONG ARM_DISARM param2 21196) skips them. Ground stations read it: MAVProxy warns \"Arming checks disabled\" at each arming unless it is 1"
   MOT_1_DIRECTION:
     type: INT32
     default: 1

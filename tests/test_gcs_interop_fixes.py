@@ -274,3 +274,21 @@ def test_identical_state_texts_are_merged_but_failsafes_always_pass():
     assert len([1 for _, t in got if t == info.text]) == 2         # t = 0.25 and 5.25
     crits = [t for t, text in got if text == crit.text]
     assert len(crits) == 10 and all(b - a >= 1.0 for a, b in zip(crits, crits[1:]))
+
+
+def _param_value(rig: Rig, name: str):
+    station = rig.gcs
+    got = rig.send(station, station.mav.param_request_read_encode(1, 1, name.encode(), -1))
+    return [m for m in got if m.get_type() == "PARAM_VALUE"]
+
+
+def test_arming_check_says_every_check_runs_as_ardusub_default():
+    """MAVProxy's arm module says "Arming checks disabled" at every arming unless ARMING_CHECK
+    is 1 (or has every bit): a vehicle without the parameter got the warning."""
+    rig = Rig()
+    got = _param_value(rig, "ARMING_CHECK")
+    assert got and got[0].param_id == "ARMING_CHECK" and got[0].param_value == 1.0
+    station = rig.gcs
+    rig.send(station, station.mav.param_set_encode(1, 1, b"ARMING_CHECK", 0.0,
+                                                   R.MAV_PARAM_TYPE_INT32))
+    assert _param_value(rig, "ARMING_CHECK")[0].param_value == 1.0   # no way to skip them

@@ -135,3 +135,46 @@ def _est(t):
     from gcs_rig import estimate
     return estimate(t)
 
+
+
+def rc_channels(rig: Rig):
+    """The next RC_CHANNELS the vehicle streams, as the ground station parses it."""
+    for _ in range(4):                         # due within a stream interval (0.25 s)
+        out = rig._deliver(rig.gcs, rig.surface.report(rig.t, [], [0.0] * 6, False, None, 0.5))
+        rig.step(dt=0.1)
+        got = [m for m in out if m.get_type() == "RC_CHANNELS"]
+        if got:
+            return got[-1]
+    raise AssertionError("no RC_CHANNELS streamed")
+
+
+def raw(msg) -> list[int]:
+    return [getattr(msg, f"chan{i}_raw") for i in range(1, 19)]
+
+
+def test_rc_channels_without_input_reports_ardusub_neutral(rig):
+    m = rc_channels(rig)
+    assert raw(m) == [1500] * 6 + [0] * 12     # set_neutral_controls; no receiver
+    assert m.chancount == 6 and m.rssi == 255
+
+
+def test_rc_channels_reports_the_held_override_then_its_timeout(rig):
+    override(rig, [0, 0, 1400, 0, 1600, 0, 1300])
+    m = rc_channels(rig)
+    assert raw(m)[:8] == [1500, 1500, 1400, 1500, 1600, 1500, 1300, 0]
+    assert m.chancount == 7
+    rig.step(dt=0.5, n=8)                      # 4 s > RC_OVERRIDE_TIME
+    assert raw(rc_channels(rig)) == [1500] * 6 + [0] * 12
+
+
+def test_rc_channels_clamps_to_what_the_vehicle_acts_on(rig):
+    override(rig, [0, 0, 0, 0, 2100, 900])
+    assert raw(rc_channels(rig))[4:6] == [1900, 1100]
+
+
+def test_rc_channels_is_in_the_rc_channels_stream(rig):
+    tel = rig.surface.telemetry
+    tel.set_stream_rate(3, 0)                  # MAV_DATA_STREAM_RC_CHANNELS off
+    assert tel.interval_s(65) is None          # RC_CHANNELS
+    tel.set_stream_rate(3, 2)
+    assert tel.interval_s(65) == pytest.approx(0.5)

@@ -23,6 +23,10 @@ Sources (ArduPilot master):
   break;``): the MAVLink surface filters (autopilot/mavlink/gcs_filter.py). Each accepted
   override also feeds the pilot-input failsafe (``failsafe.last_pilot_input_ms``) and counts
   as the GCS's heartbeat (``sysid_mygcs_seen``).
+- Report (RC_CHANNELS, GCS_Common.cpp ``send_rc_channels``: ``rc().get_radio_in``): each held
+  slot as the PWM the vehicle acts on; with no override, channels 1-6 at 1500 (ArduSub holds
+  them at trim with no pilot input, joystick.cpp ``set_neutral_controls``) and the rest 0 (no
+  receiver).
 """
 from __future__ import annotations
 
@@ -34,6 +38,7 @@ N_CHANNELS = 18
 UINT16_MAX = 0xFFFF
 RC_MIN, RC_TRIM, RC_MAX = 1100, 1500, 1900
 PITCH, ROLL, THROTTLE, YAW, FORWARD, LATERAL = range(6)   # 0-based: channel n is index n - 1
+PILOT_CHANNELS = 6                   # channels 1-6: the sticks, neutral when not overridden
 
 
 def pwm_to_unit(pwm: float) -> float:
@@ -45,6 +50,12 @@ def pwm_to_unit(pwm: float) -> float:
     else:
         v = (pwm - RC_TRIM) / (RC_TRIM - RC_MIN)
     return max(-1.0, min(1.0, v))
+
+
+def unit_to_pwm(unit: float) -> int:
+    """The inverse of ``pwm_to_unit`` on [-1, 1]."""
+    span = RC_MAX - RC_TRIM if unit >= 0 else RC_TRIM - RC_MIN
+    return int(round(RC_TRIM + span * unit))
 
 
 class RcOverride:
@@ -85,15 +96,28 @@ class RcOverride:
         self.last_input_s = t
         self.used = True
 
-    def channel(self, ch: int, t: float) -> float:
-        """The slot's value at ``t`` (0, neutral, when released, timed out or disabled)."""
+    def held(self, ch: int, t: float) -> float | None:
+        """The slot's value at ``t``; None when released, timed out or overrides disabled."""
         v, age = self.value[ch], t - self.time[ch]
         if v is None or self.timeout_s == 0:
-            return 0.0
+            return None
         if self.timeout_s > 0 and age > self.timeout_s:
             self.value[ch] = None                    # RC_Channels: the override is cleared
-            return 0.0
+            return None
         return v
+
+    def channel(self, ch: int, t: float) -> float:
+        """The slot's value at ``t`` (0, neutral, when not held)."""
+        v = self.held(ch, t)
+        return 0.0 if v is None else v
+
+    def pwm(self, t: float) -> list[int]:
+        """RC_CHANNELS' chan1_raw .. chan18_raw at ``t`` (see Report above)."""
+        out = []
+        for ch in range(N_CHANNELS):
+            v = self.held(ch, t)
+            out.append(unit_to_pwm(v) if v is not None else RC_TRIM if ch < PILOT_CHANNELS else 0)
+        return out
 
     def pilot(self, t: float) -> PilotInput:
         """The sticks the modes fly at ``t``: PilotInput's z is down, the throttle up."""

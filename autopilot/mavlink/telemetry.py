@@ -21,7 +21,7 @@ without a request; SET_MESSAGE_INTERVAL -1 turns either off.
     VFR_HUD 4                                                  EXTRA2
     BATTERY_STATUS 1                                           EXTRA3
     SCALED_PRESSURE 2, SCALED_PRESSURE2 2                      RAW_SENSORS
-    SERVO_OUTPUT_RAW 4                                         RC_CHANNELS
+    SERVO_OUTPUT_RAW 4, RC_CHANNELS 4                          RC_CHANNELS
     ESC_STATUS 10, ESC_INFO 1                                  EXTRA3
 
 SCALED_PRESSURE2 is the external pressure sensor, the depth sensor (ArduSub's second barometer,
@@ -51,7 +51,7 @@ from autopilot.mavlink.telemetry_messages import (  # noqa: F401  (re-exported f
     ATTITUDE, ATTITUDE_QUATERNION, AUTOPILOT_VERSION, BATTERY_STATUS, GPS_RAW_INT, DEFAULT_CAPABILITIES, ESC_INFO, ESC_STATUS,
     EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
     MISSION_CURRENT, NAMED_VALUE_FLOAT, NAV_CONTROLLER_OUTPUT, SCALED_PRESSURE, SCALED_PRESSURE2,
-    SERVO_OUTPUT_RAW, SYS_STATUS, VFR_HUD, MessageBuilder, NavOutput, SensorStatus, Snapshot,
+    RC_CHANNELS, SERVO_OUTPUT_RAW, SYS_STATUS, VFR_HUD, MessageBuilder, NavOutput, SensorStatus, Snapshot,
     statustext)
 from autopilot.model import finite
 from autopilot.protocol.mavlink_dialect import mavlink
@@ -69,6 +69,7 @@ STREAMS: dict[int, tuple[float | None, int | None]] = {
     SCALED_PRESSURE: (2.0, mavlink.MAV_DATA_STREAM_RAW_SENSORS),
     SCALED_PRESSURE2: (2.0, mavlink.MAV_DATA_STREAM_RAW_SENSORS),
     SERVO_OUTPUT_RAW: (4.0, mavlink.MAV_DATA_STREAM_RC_CHANNELS),
+    RC_CHANNELS: (4.0, mavlink.MAV_DATA_STREAM_RC_CHANNELS),
     MISSION_CURRENT: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     NAV_CONTROLLER_OUTPUT: (4.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     NAMED_VALUE_FLOAT: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),

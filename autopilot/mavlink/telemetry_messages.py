@@ -55,6 +55,7 @@ ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 SERVO_OUTPUT_RAW = mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW
+RC_CHANNELS = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
 MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
 NAV_CONTROLLER_OUTPUT = mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT
 VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
@@ -132,6 +133,8 @@ class Snapshot:
     esc_bus: str = "can"                       # the output type: "can", else SERIAL
     esc_timeout_s: float = 0.5                 # heard within this (s): online in ESC_INFO
     saturation: float | None = None            # fraction of the last second's ticks saturated
+    rc_channels: Sequence[int] | None = None   # the 18 channels' PWM the vehicle acts on
+                                               # (RcOverride.pwm); None: no RC_CHANNELS
 
 
 def _i(x, lo: int, hi: int, default: int = 0) -> int:
@@ -375,6 +378,15 @@ class MessageBuilder:
             pwm[k] = int(round(1500 + 400 * c))                 # 1100..1900, 1500 neutral
         return self.mav.servo_output_raw_encode(int(snap.time_s * 1e6) & 0xFFFFFFFF, 0, *pwm)
 
+    def _rc_channels(self, snap):
+        """ArduPilot's send_rc_channels: chancount the channels with a value (no receiver to
+        count them), rssi 255 (unknown: no radio link)."""
+        pwm = list(snap.rc_channels or ())
+        if len(pwm) != 18:
+            return None
+        count = max((k + 1 for k, v in enumerate(pwm) if v), default=0)
+        return self.mav.rc_channels_encode(self._boot_ms(snap), count, *pwm, 255)
+
     def _mission_current(self, snap):
         return snap.mission_current() if snap.mission_current is not None else None
 
@@ -465,7 +477,7 @@ class MessageBuilder:
         HEARTBEAT: _heartbeat, SYS_STATUS: _sys_status, ATTITUDE: _attitude,
         GLOBAL_POSITION_INT: _global_position, LOCAL_POSITION_NED: _local_position,
         VFR_HUD: _vfr_hud, SCALED_PRESSURE: _scaled_pressure, SCALED_PRESSURE2: _scaled_pressure2,
-        SERVO_OUTPUT_RAW: _servo_output,
+        SERVO_OUTPUT_RAW: _servo_output, RC_CHANNELS: _rc_channels,
         MISSION_CURRENT: _mission_current, NAV_CONTROLLER_OUTPUT: _nav_output,
         HOME_POSITION: _home_position, NAMED_VALUE_FLOAT: _current, BATTERY_STATUS: _battery,
         EXTENDED_SYS_STATE: _extended_sys_state, ESC_STATUS: _esc_status, ESC_INFO: _esc_info,
