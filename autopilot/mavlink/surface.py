@@ -161,7 +161,7 @@ class GcsSurface:
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
                         sensors=sensor_status(core), saturation=self.saturation.fraction,
-                        depth_sensor=core.depth_sensor, rc_channels=core.rc.pwm(t),
+                        depth_sensor=core.depth_sensor, rc_channels=lambda: core.rc.pwm(t),
                         **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 

@@ -51,8 +51,8 @@ from autopilot.mavlink.telemetry_messages import (  # noqa: F401  (re-exported f
     ATTITUDE, ATTITUDE_QUATERNION, AUTOPILOT_VERSION, BATTERY_STATUS, GPS_RAW_INT, DEFAULT_CAPABILITIES, ESC_INFO, ESC_STATUS,
     EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
     MISSION_CURRENT, NAMED_VALUE_FLOAT, NAV_CONTROLLER_OUTPUT, SCALED_PRESSURE, SCALED_PRESSURE2,
-    RC_CHANNELS, SERVO_OUTPUT_RAW, SYS_STATUS, VFR_HUD, MessageBuilder, NavOutput, SensorStatus, Snapshot,
-    statustext)
+    RC_CHANNELS, SERVO_OUTPUT_RAW, SYS_STATUS, VFR_HUD, MessageBuilder, NavOutput, SensorStatus,
+    Snapshot, statustext)
 from autopilot.model import finite
 from autopilot.protocol.mavlink_dialect import mavlink
 

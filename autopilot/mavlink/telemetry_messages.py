@@ -133,8 +133,9 @@ class Snapshot:
     esc_bus: str = "can"                       # the output type: "can", else SERIAL
     esc_timeout_s: float = 0.5                 # heard within this (s): online in ESC_INFO
     saturation: float | None = None            # fraction of the last second's ticks saturated
-    rc_channels: Sequence[int] | None = None   # the 18 channels' PWM the vehicle acts on
-                                               # (RcOverride.pwm); None: no RC_CHANNELS
+    rc_channels: Callable[[], Sequence[int]] | None = None   # -> the 18 channels' PWM the
+                                               # vehicle acts on (RcOverride.pwm); called
+                                               # only when RC_CHANNELS is due
 
 
 def _i(x, lo: int, hi: int, default: int = 0) -> int:
@@ -381,9 +382,9 @@ class MessageBuilder:
     def _rc_channels(self, snap):
         """ArduPilot's send_rc_channels: chancount the channels with a value (no receiver to
         count them), rssi 255 (unknown: no radio link)."""
-        pwm = list(snap.rc_channels or ())
-        if len(pwm) != 18:
+        if snap.rc_channels is None:
             return None
+        pwm = list(snap.rc_channels())
         count = max((k + 1 for k, v in enumerate(pwm) if v), default=0)
         return self.mav.rc_channels_encode(self._boot_ms(snap), count, *pwm, 255)
 
