@@ -4,8 +4,8 @@ PARAM_REQUEST_LIST), sets and shows WPNAV_SPEED, loads and lists a mission, chan
 ArduSub's names, arms, drives forward with `rc 5 1600` (RC_CHANNELS_OVERRIDE, seen back in
 RC_CHANNELS) and disarms; never a "fence breach", never "Arming checks disabled".
 
-Skipped without MAVProxy (the `interop` extra). rov-sitl sends to a free UDP port where MAVProxy
-listens (`--master=udpin:`). Every wait is bounded, and MAVProxy and the SITL run in process
+Skipped without MAVProxy (the README's test command installs it). rov-sitl sends to a free UDP
+port where MAVProxy listens (`--master=udpin:`). Every wait is bounded, and MAVProxy and the SITL run in process
 groups of their own, killed in a ``finally``: the test cannot hang.
 """
 from __future__ import annotations
