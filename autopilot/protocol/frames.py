@@ -1,0 +1,108 @@
+"""Whole MAVLink 2 frames decoded the way pymavlink's parser decodes them, without its
+byte-by-byte state machine: the lockstep link's hot path (a tick's bundle is a few complete,
+unsigned frames; pymavlink's ``parse_char`` / ``decode`` cost ~10 us a message in Python).
+
+``decode_frames(mav, data)`` decodes the leading run of frames it can vouch for (protocol 2,
+no incompatibility flag, known message id, good CRC, nothing buffered in ``mav``, no signing,
+no callback) into the same message objects pymavlink builds (fields, ``_header``, ``_msgbuf``,
+``_payload``, ``_crc``) and keeps ``mav``'s receive counters as ``parse_char`` would; it returns
+them with the offset where it stopped. The caller hands the rest to pymavlink, which then sees
+exactly the bytes it would have seen at that frame boundary.
+"""
+from __future__ import annotations
+
+import re
+from operator import itemgetter
+
+from autopilot.protocol.mavlink_dialect import mavlink
+
+_HEADER = 10          # MAVLink 2 header: magic, len, incompat, compat, seq, sys, comp, id (3)
+_CRC = 2
+_crc16 = mavlink.mcrf4xx
+_plans: dict = {}
+
+
+def _codes(fmt: str) -> list[str]:
+    """One struct code per unpacked item ('10s' is one bytes item, '4f' four floats)."""
+    out = []
+    for count, code in re.findall(r"(\d*)([a-zA-Z?])", fmt):
+        out.extend([code] if code == "s" else [code] * int(count or 1))
+    return out
+
+
+def _plan(msgtype) -> tuple:
+    """Per message class: (struct, CRC extra, the constructor's values from the unpacked
+    wire-order items ``t``), as pymavlink's decode maps them: fields reordered, arrays as lists,
+    strings stripped of their trailing NULs."""
+    codes = _codes(msgtype.unpacker.format)
+    lengths = msgtype.lengths
+    fields = []
+    for order in msgtype.orders:
+        tip = sum(lengths[:order])
+        is_bytes = codes[tip] in ("s", "c")
+        fields.append((tip, 0 if lengths[order] == 1 or is_bytes else lengths[order], is_bytes))
+    if all(not length and not is_bytes for _, length, is_bytes in fields) and len(fields) > 1:
+        values = itemgetter(*(tip for tip, _, _ in fields))      # the common case: scalars
+    else:
+        def values(t, fields=tuple(fields)):
+            return [t[tip].rstrip(b"\x00") if is_bytes else
+                    list(t[tip:tip + length]) if length else t[tip]
+                    for tip, length, is_bytes in fields]
+    return msgtype.unpacker, msgtype.crc_extra, values
+
+
+def _plan_of(msgtype) -> tuple:
+    plan = _plans.get(msgtype)
+    if plan is None:
+        plan = _plans[msgtype] = _plan(msgtype)
+    return plan
+
+
+def _message(msgtype, msgbuf: bytearray, mlen: int):
+    unpacker, _, values = _plan_of(msgtype)
+    mbuf = msgbuf[_HEADER:_HEADER + mlen]
+    size = unpacker.size
+    if mlen < size:
+        mbuf.extend(bytes(size - mlen))         # MAVLink 2 strips trailing zeros
+    m = msgtype(*values(unpacker.unpack(mbuf[:size])))
+    m._signed = False
+    m._msgbuf = msgbuf
+    m._payload = msgbuf[6:-_CRC]                # pymavlink's slice, as it is
+    m._crc = msgbuf[-2] | msgbuf[-1] << 8
+    m._header = mavlink.MAVLink_header(msgbuf[7] | msgbuf[8] << 8 | msgbuf[9] << 16, 0,
+                                       msgbuf[3], mlen, msgbuf[4], msgbuf[5], msgbuf[6])
+    return m
+
+
+def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
+    """(messages, offset): the frames at the start of ``data`` decoded, and where the bytes
+    the fast path does not take begin (0: hand all of them to pymavlink)."""
+    if (mav.buf_index != len(mav.buf) or mav.signing.secret_key is not None
+            or mav.callback is not None or _crc16 is None):
+        return [], 0
+    out = []
+    off = 0
+    end = len(data)
+    known = mavlink.mavlink_map
+    while off + _HEADER + _CRC <= end and data[off] == mavlink.PROTOCOL_MARKER_V2 \
+            and data[off + 2] == 0:
+        mlen = data[off + 1]
+        stop = off + _HEADER + mlen + _CRC
+        msgtype = known.get(data[off + 7] | data[off + 8] << 8 | data[off + 9] << 16)
+        if stop > end or msgtype is None:
+            break
+        crc = data[stop - 2] | data[stop - 1] << 8
+        if _crc16(bytes(data[off + 1:stop - 2]) + bytes((_plan_of(msgtype)[1],)),
+                  0xFFFF) != crc:
+            break
+        try:
+            m = _message(msgtype, bytearray(data[off:stop]), mlen)
+        except Exception:                       # pymavlink will say what is wrong with it
+            break
+        out.append(m)
+        off = stop
+    if out:
+        mav.total_bytes_received += off
+        mav.total_packets_received += len(out)
+        mav.expected_length = _HEADER + _CRC
+    return out, off

@@ -1,0 +1,64 @@
+"""autopilot/protocol/frames.py against pymavlink's own parser: the same messages (fields,
+header, buffers), the same parser state, on the lockstep link's messages, cut and corrupted."""
+from __future__ import annotations
+
+import random
+
+from autopilot.protocol.mavlink_dialect import mavlink
+from autopilot.protocol.transport import new_parser, parse
+
+
+def _frames(rng: random.Random) -> bytes:
+    mav = new_parser(1, 200)
+    f = [rng.uniform(-1e3, 1e3) for _ in range(21)]
+    msgs = [mav.hil_sensor_encode(rng.randrange(2**40), *f[:13], rng.randrange(2**13), 0),
+            mav.odometry_encode(rng.randrange(2**40), 1, 12, *f[:3], f[:4], *f[3:9], f[:21],
+                                [0.0] * 21, 0, 0, rng.randrange(-1, 101)),
+            mav.named_value_int_encode(rng.randrange(2**32), b"LEAK", rng.randrange(2)),
+            mav.battery_status_encode(0, 0, 1, 32767, [rng.randrange(65536)] * 10, -1, 5, -1, -1),
+            mav.hil_actuator_controls_encode(rng.randrange(2**40), f[:16], 128, 1)]
+    rng.shuffle(msgs)
+    return b"".join(m.pack(mav) for m in msgs[:rng.randrange(1, len(msgs) + 1)])
+
+
+def _signature(m) -> tuple:
+    h = m.get_header()
+    fields = (bytes(m.data), m.reason) if m.get_type() == "BAD_DATA" else repr(m.to_dict())
+    return (m.get_type(), fields, bytes(m.get_msgbuf()), m.get_payload(), m.get_crc(),
+            (h.msgId, h.incompat_flags, h.compat_flags, h.mlen, h.seq, h.srcSystem,
+             h.srcComponent), m._signed)
+
+
+def _state(mav) -> tuple:
+    return (mav.total_bytes_received, mav.total_packets_received, mav.total_receive_errors,
+            bytes(mav.buf[mav.buf_index:]), mav.expected_length)
+
+
+def test_the_fast_path_decodes_what_pymavlink_decodes():
+    rng = random.Random(14)
+    for _ in range(2000):
+        data = bytearray(_frames(rng))
+        if rng.random() < 0.3:
+            data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
+        if rng.random() < 0.2:
+            data.insert(0, rng.randrange(256))
+        data = bytes(data)
+        cut = rng.randrange(len(data) + 1)
+        ref, fast = new_parser(1, 1), new_parser(1, 1)
+        expected, got, bad = [], [], 0
+        for part in (data[:cut], data[cut:]):
+            expected += ref.parse_buffer(part) or []
+            good, n = parse(fast, part)
+            got += good
+            bad += n
+        assert [_signature(m) for m in got] == \
+            [_signature(m) for m in expected if m.get_type() != "BAD_DATA"]
+        assert bad == sum(len(m.get_msgbuf()) for m in expected if m.get_type() == "BAD_DATA")
+        assert _state(fast) == _state(ref)
+
+
+def test_a_signed_link_is_left_to_pymavlink():
+    mav = new_parser(1, 1)
+    mav.signing.secret_key = bytes(32)
+    frame = mavlink.MAVLink(None, 1, 200).heartbeat_encode(12, 3, 0, 0, 0).pack(new_parser(1, 2))
+    assert parse(mav, frame)[0] == []       # unsigned, and no allow_unsigned_callback: refused
