@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.model import Vec4, VehicleParams, n_function
+from autopilot.model import Vec4, VehicleParams
 
 _cos = math.cos
 _sin = math.sin
@@ -19,15 +19,22 @@ State8 = tuple[float, float, float, float, float, float, float, float]
 
 
 def _derivative(p: VehicleParams):
-    """x' = f(x, F, v_c) of Eq. 11-12 in scalars, F = tau + tau_d (runs four times per step)."""
-    n = n_function(p)
+    """x' = f(x, F, v_c) of Eq. 11-12 in scalars, F = tau + tau_d (runs four times per step):
+    n(nu_r) = C nu_r + D nu_r + g written out as in ``n_function``, term for term, to save a
+    call."""
+    m11, m22, dm = p.m11, p.m22, p.m22 - p.m11
+    Xu, Yv, Zw, Nr = p.X_u, p.Y_v, p.Z_w, p.N_r
+    Xuu, Yvv, Zww, Nrr = p.X_uu, p.Y_vv, p.Z_ww, p.N_rr
+    gz = p.g_z
     i11, i22, i33, i44 = 1.0 / p.m11, 1.0 / p.m22, 1.0 / p.m33, 1.0 / p.m44
 
-    def f(psi, u, v, w, r, F, cx, cy, cz):   # x, y, z do not enter the dynamics
+    def f(psi, u, v, w, r, F0, F1, F2, F3, cx, cy, cz):   # x, y, z do not enter the dynamics
         c, s = _cos(psi), _sin(psi)
-        n0, n1, n2, n3 = n(u, v, w, r)
         return (c * u - s * v + cx, s * u + c * v + cy, w + cz, r,
-                (F[0] - n0) * i11, (F[1] - n1) * i22, (F[2] - n2) * i33, (F[3] - n3) * i44)
+                (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11,
+                (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22,
+                (F2 - (-(Zw + Zww * abs(w)) * w + gz)) * i33,
+                (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44)
 
     return f
 
@@ -88,20 +95,20 @@ class Plant:
         """Advance one dt under thrust tau, unknown dynamics tau_d and current v_c (NED)."""
         tau = self._saturate(tau)
         self.tau_applied = tau
-        F = (tau[0] + tau_d[0], tau[1] + tau_d[1], tau[2] + tau_d[2] + self._lost_buoyancy_n(),
-             tau[3] + tau_d[3])
+        F0, F1, F2, F3 = (tau[0] + tau_d[0], tau[1] + tau_d[1],
+                          tau[2] + tau_d[2] + self._lost_buoyancy_n(), tau[3] + tau_d[3])
         cx, cy, cz = v_c_ned
         h = self.dt
         h2 = 0.5 * h
         f = self._f
         x0, x1, x2, x3, x4, x5, x6, x7 = self.x
-        a0, a1, a2, a3, a4, a5, a6, a7 = f(x3, x4, x5, x6, x7, F, cx, cy, cz)
+        a0, a1, a2, a3, a4, a5, a6, a7 = f(x3, x4, x5, x6, x7, F0, F1, F2, F3, cx, cy, cz)
         b0, b1, b2, b3, b4, b5, b6, b7 = f(x3 + h2 * a3, x4 + h2 * a4, x5 + h2 * a5,
-                                           x6 + h2 * a6, x7 + h2 * a7, F, cx, cy, cz)
+                                           x6 + h2 * a6, x7 + h2 * a7, F0, F1, F2, F3, cx, cy, cz)
         c0, c1, c2, c3, c4, c5, c6, c7 = f(x3 + h2 * b3, x4 + h2 * b4, x5 + h2 * b5,
-                                           x6 + h2 * b6, x7 + h2 * b7, F, cx, cy, cz)
+                                           x6 + h2 * b6, x7 + h2 * b7, F0, F1, F2, F3, cx, cy, cz)
         d0, d1, d2, d3, d4, d5, d6, d7 = f(x3 + h * c3, x4 + h * c4, x5 + h * c5,
-                                           x6 + h * c6, x7 + h * c7, F, cx, cy, cz)
+                                           x6 + h * c6, x7 + h * c7, F0, F1, F2, F3, cx, cy, cz)
         h6 = h / 6.0
         s4, s5 = a4 + 2.0 * (b4 + c4) + d4, a5 + 2.0 * (b5 + c5) + d5
         s6, s7 = a6 + 2.0 * (b6 + c6) + d6, a7 + 2.0 * (b7 + c7) + d7
