@@ -1,9 +1,10 @@
-"""autopilot/protocol/frames.py against pymavlink's own parser: the same messages (fields,
-header, buffers), the same parser state, on the lockstep link's messages, cut and corrupted."""
+"""autopilot/protocol/frames.py against pymavlink: the same messages (fields, header,
+buffers), the same parser state, the same packed bytes, on the lockstep link's messages."""
 from __future__ import annotations
 
 import random
 
+from autopilot.protocol.frames import encode
 from autopilot.protocol.mavlink_dialect import mavlink
 from autopilot.protocol.transport import new_parser, parse
 
@@ -62,3 +63,23 @@ def test_a_signed_link_is_left_to_pymavlink():
     mav.signing.secret_key = bytes(32)
     frame = mavlink.MAVLink(None, 1, 200).heartbeat_encode(12, 3, 0, 0, 0).pack(new_parser(1, 2))
     assert parse(mav, frame)[0] == []       # unsigned, and no allow_unsigned_callback: refused
+
+
+def test_encode_packs_what_pymavlink_packs():
+    rng = random.Random(41)
+    mav = new_parser(1, 200)
+    for _ in range(2000):
+        f = [rng.choice([0.0, -0.0, float("nan"), rng.uniform(-1e3, 1e3)]) for _ in range(21)]
+        mav.seq = rng.randrange(256)
+        for cls, values in (
+                (mavlink.MAVLink_hil_sensor_message,
+                 (rng.randrange(2**40), *f[:13], rng.randrange(2**13), rng.randrange(2))),
+                (mavlink.MAVLink_odometry_message,
+                 (rng.randrange(2**40), 1, 12, *f[:3], f[:4], *f[3:9], f[:21], [0.0] * 21, 0, 0,
+                  rng.randrange(-1, 101))),
+                (mavlink.MAVLink_hil_gps_message,
+                 (rng.randrange(2**40), 3, rng.randrange(-2**31, 2**31), 5, 6, 7, 65535, 65535,
+                  0, 0, 0, 65535, 10, 0, 0)),
+                (mavlink.MAVLink_hil_actuator_controls_message,
+                 (rng.randrange(2**40), f[:16], 128, 1))):
+            assert encode(mav, cls, *values) == cls(*values).pack(mav)

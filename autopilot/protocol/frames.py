@@ -7,11 +7,14 @@ no incompatibility flag, known message id, good CRC, nothing buffered in ``mav``
 no callback) into the same message objects pymavlink builds (fields, ``_header``, ``_msgbuf``,
 ``_payload``, ``_crc``) and keeps ``mav``'s receive counters as ``parse_char`` would; it returns
 them with the offset where it stopped. The caller hands the rest to pymavlink, which then sees
-exactly the bytes it would have seen at that frame boundary.
+exactly the bytes it would have seen at that frame boundary. ``encode(mav, msgtype, *values)``
+is the other direction: the bytes ``msgtype(*values).pack(mav)`` gives, without building the
+message object.
 """
 from __future__ import annotations
 
 import re
+import struct
 from operator import itemgetter
 
 from autopilot.protocol.mavlink_dialect import mavlink
@@ -106,3 +109,40 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
         mav.total_packets_received += len(out)
         mav.expected_length = _HEADER + _CRC
     return out, off
+
+
+def _wire_plan(msgtype) -> tuple:
+    """(constructor index, array length or 0) per wire-order field of ``msgtype``."""
+    names = msgtype.fieldnames
+    return tuple((names.index(name), length)
+                 for name, length in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
+
+
+_wire: dict = {}
+_frame_header = struct.Struct("<BBBBBBBHB")
+
+
+def encode(mav: mavlink.MAVLink, msgtype, *values) -> bytes:
+    """``msgtype(*values).pack(mav)`` without building the message: the same bytes (payload's
+    trailing zeros stripped, header with ``mav``'s seq and ids, CRC with the CRC extra). For
+    messages of numbers and number arrays (no strings); a signing ``mav`` takes pymavlink's
+    path."""
+    if mav.signing.sign_outgoing or _crc16 is None:
+        return msgtype(*values).pack(mav)
+    plan = _wire.get(msgtype)
+    if plan is None:
+        plan = _wire[msgtype] = _wire_plan(msgtype)
+    wire = []
+    for i, length in plan:
+        if length:
+            wire.extend(values[i][:length])
+        else:
+            wire.append(values[i])
+    payload = msgtype.unpacker.pack(*wire)
+    payload = payload.rstrip(b"\x00") or payload[:1]
+    msg_id = msgtype.id
+    frame = _frame_header.pack(mavlink.PROTOCOL_MARKER_V2, len(payload), 0, 0, mav.seq,
+                               mav.srcSystem, mav.srcComponent, msg_id & 0xFFFF,
+                               msg_id >> 16) + payload
+    crc = _crc16(frame[1:] + bytes((msgtype.crc_extra,)), 0xFFFF)
+    return frame + bytes((crc & 0xFF, crc >> 8))

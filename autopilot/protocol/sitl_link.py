@@ -26,6 +26,7 @@ from autopilot.hydrostatics import depth_from_pressure
 from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
                                 EnclosureSample, LeakSample, PowerSample, PressureSample)
 from autopilot.model import finite
+from autopilot.protocol.frames import encode
 from autopilot.protocol.mavlink_dialect import mavlink
 
 SITL_SYSID, SITL_COMPID = 1, 200
@@ -52,6 +53,11 @@ FLAG_LOCKSTEP = 1         # HIL_ACTUATOR_CONTROLS.flags bit 0: the simulation ru
 FLAG_EXTERNAL = 2         # bit 1 (ours, docs/sitl_protocol.md): the commands are on the bus,
                           # bits 8-15 the bus sequence number of this tick's command
 NAN16 = [math.nan] * 16
+
+# The tick's sensor messages, packed by frames.encode (the same bytes as pymavlink's pack)
+HIL_SENSOR = mavlink.MAVLink_hil_sensor_message
+HIL_GPS = mavlink.MAVLink_hil_gps_message
+ODOMETRY = mavlink.MAVLink_odometry_message
 
 
 def echo_flags(sequence: int | None = None) -> int:
@@ -106,10 +112,8 @@ class SensorEncoder:
             abs_hpa = pressure_pa / 100.0
         accel, gyro = (imu.accel_mps2, imu.gyro_radps) if imu.fresh else (ZERO3, ZERO3)
         (ax, ay, az), (gx, gy, gz) = accel, gyro
-        msg = self.mav.hil_sensor_encode(int(round(imu.time_s * 1e6)), ax, ay, az, gx, gy, gz,
-                                         mx, my, mz, abs_hpa, 0.0, -depth_m, temperature_c,
-                                         bits, 0)
-        return msg.pack(self.mav)
+        return encode(self.mav, HIL_SENSOR, int(round(imu.time_s * 1e6)), ax, ay, az, gx, gy, gz,
+                      mx, my, mz, abs_hpa, 0.0, -depth_m, temperature_c, bits, 0)
 
     def power(self, sample: PowerSample) -> bytes:
         """The power module as BATTERY_STATUS: voltages[0] mV, current cA, consumed mAh."""
@@ -141,25 +145,19 @@ class SensorEncoder:
                                                         # quantised to HIL_GPS's 1e-7 deg
             lat, lon, _ = self.home.to_geodetic(fix.north_m, fix.east_m)
             eph_cm = min(65534, max(1, int(round(fix.sigma_m * 100))))
-            msg = self.mav.hil_gps_encode(t_us, 3, self._int(lat * 1e7), self._int(lon * 1e7),
-                                          self._int(-depth_m * 1000), eph_cm, 65535, 65535,
-                                          0, 0, 0, 65535, 10, 0, 0)
-        else:
-            msg = self.mav.odometry_encode(t_us, MAV_FRAME_LOCAL_NED,
-                                           MAV_FRAME_BODY_FRD, fix.north_m, fix.east_m,
-                                           NAN, NAN4, NAN, NAN, NAN, NAN, NAN, NAN,
-                                           _cov21(fix.sigma_m), NAN21, 0,
-                                           mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
-        return msg.pack(self.mav)
+            return encode(self.mav, HIL_GPS, t_us, 3, self._int(lat * 1e7),
+                          self._int(lon * 1e7), self._int(-depth_m * 1000), eph_cm, 65535,
+                          65535, 0, 0, 0, 65535, 10, 0, 0)
+        return encode(self.mav, ODOMETRY, t_us, MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_FRD,
+                      fix.north_m, fix.east_m, NAN, NAN4, NAN, NAN, NAN, NAN, NAN, NAN,
+                      _cov21(fix.sigma_m), NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
 
     def dvl(self, s: DvlVelocity) -> bytes:
         frame = MAV_FRAME_LOCAL_FRD if s.bottom_track else MAV_FRAME_BODY_FRD
         vx, vy, vz = s.velocity_mps
-        msg = self.mav.odometry_encode(int(round(s.time_s * 1e6)), frame,
-                                       MAV_FRAME_BODY_FRD, NAN, NAN, NAN, NAN4,
-                                       vx, vy, vz, NAN, NAN, NAN, NAN21, _cov21(s.sigma_mps), 0,
-                                       mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
-        return msg.pack(self.mav)
+        return encode(self.mav, ODOMETRY, int(round(s.time_s * 1e6)), frame, MAV_FRAME_BODY_FRD,
+                      NAN, NAN, NAN, NAN4, vx, vy, vz, NAN, NAN, NAN, NAN21, _cov21(s.sigma_mps),
+                      0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
 
     def truth(self, time_s: float, eta, nu) -> bytes:
         """HIL_STATE_QUATERNION: attitude from yaw, position around home, NED velocity."""
