@@ -65,6 +65,7 @@ class OceanCurrent:
         self._k = 0
         self._dt_cached = -1.0
         self._decay = self._sd = 0.0
+        self._gauss_markov = cfg.gm_psd > 0.0
         # Scheduled part as (start time, speed, direction) segments, the first from t = 0.
         segments = [(0.0, cfg.speed_mps, cfg.direction_rad)]
         for step in cfg.steps:
@@ -101,7 +102,7 @@ class OceanCurrent:
     def advance(self, t: float) -> tuple[float, float, float]:
         dt = t - self.t
         if dt > 0.0:
-            if self.cfg.gm_psd > 0.0:
+            if self._gauss_markov:
                 if dt != self._dt_cached:
                     mu = self.cfg.gm_mu
                     self._decay = math.exp(-mu * dt)

@@ -82,13 +82,17 @@ class World:
         """Integrate one tick under ``commands``; the sensor samples that came due, in order."""
         samples = []
         dt = self.dt
+        commands = tuple(commands)          # held over the tick: converted once, not per step
+        thrust, plant, tau_d, current = self.thrusters.step, self.plant.step, self.tau_d, \
+            self.current
+        sensors = self.sensors
         for _ in range(self.steps_per_tick):
-            self.tau = self.thrusters.step(commands, dt)
-            self.plant.step(self.tau, self.tau_d(self.time_s), self.current.velocity_ned)
+            self.tau = tau = thrust(commands, dt)
+            plant(tau, tau_d(self.time_s), current.velocity_ned)
             self.step_count += 1
             self.time_s = self.step_count * dt
-            self.current.advance(self.time_s)
-            if self.time_s >= self.sensors.next_due_s:   # build the truth only when sampled
+            current.advance(self.time_s)
+            if self.time_s >= sensors.next_due_s:   # build the truth only when sampled
                 samples.extend(self.sample())
         return samples
 
