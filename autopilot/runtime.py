@@ -33,6 +33,7 @@ from autopilot.protocol.sitl_link import SensorDecoder
 
 
 SENSOR_SILENT_S = 1.0     # wall time without a tick before the sensor link is called silent
+NO_GROUND = GroundInput()  # no ground station: no sticks, no GCS heartbeat (frozen: shared)
 
 
 def _nothing() -> None:
@@ -205,7 +206,7 @@ class Runtime:
         self._report(t, step.events, commands, alloc.saturated, escs)
 
     def _ground_input(self, wall: float) -> GroundInput:
-        return self.surface.ground_input(wall) if self.surface is not None else GroundInput()
+        return self.surface.ground_input(wall) if self.surface is not None else NO_GROUND
 
     def _report(self, t: float, events: list, commands, saturated: bool, escs) -> None:
         """Events and telemetry of this tick (protocol polling is in _serve_gcs, once a loop)."""

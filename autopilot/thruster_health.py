@@ -88,6 +88,7 @@ class ThrusterHealth:
         self.names = tuple(names) if names is not None else (None,) * self.n
         self.changed = False            # healthy changed in the last update
         self._states = [OK] * self.n
+        self._healthy = (True,) * self.n   # the mask, rebuilt only when a state changes
         self._latched = [False] * self.n
         self._t0: float | None = None   # time of the first update with reports
 
@@ -98,7 +99,7 @@ class ThrusterHealth:
     @property
     def healthy(self) -> tuple[bool, ...]:
         """One per thruster, True only for "ok": the mask for ``Allocator.set_healthy``."""
-        return tuple(s == OK for s in self._states)
+        return self._healthy
 
     @property
     def all_healthy(self) -> bool:
@@ -118,6 +119,7 @@ class ThrusterHealth:
             state = self._state(i, now_s, by_thruster.get(i))
             if state != self._states[i]:
                 self._states[i] = state
+                self._healthy = tuple(s == OK for s in self._states)
                 text, severity = _EVENT[state]
                 events.append(HealthEvent(i, state, event_text(i, self.names[i], text), severity))
         self.changed = self.healthy != before

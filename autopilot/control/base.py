@@ -27,9 +27,10 @@ class Controller(Protocol):
 
 
 def short_axes(tau: Vec4, tau_achieved: Vec4) -> tuple[bool, bool, bool, bool]:
-    """Per axis: did allocation fall short of the demand?"""
-    return tuple(abs(a - d) > 1e-6 * (1.0 + abs(d))  # type: ignore[return-value]
-                 for d, a in zip(tau, tau_achieved))
+    """Per axis: did allocation fall short of the demand? (Written out: once a tick.)"""
+    (d0, d1, d2, d3), (a0, a1, a2, a3) = tau, tau_achieved
+    return (abs(a0 - d0) > 1e-6 * (1.0 + abs(d0)), abs(a1 - d1) > 1e-6 * (1.0 + abs(d1)),
+            abs(a2 - d2) > 1e-6 * (1.0 + abs(d2)), abs(a3 - d3) > 1e-6 * (1.0 + abs(d3)))
 
 
 class StepClock:
