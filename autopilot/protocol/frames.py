@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import re
 import struct
-from operator import itemgetter
 
 from autopilot.protocol.mavlink_dialect import mavlink
 
@@ -36,21 +35,20 @@ def _codes(fmt: str) -> list[str]:
 def _plan(msgtype) -> tuple:
     """Per message class: (struct, CRC extra, the constructor's values from the unpacked
     wire-order items ``t``), as pymavlink's decode maps them: fields reordered, arrays as lists,
-    strings stripped of their trailing NULs."""
+    strings stripped of their trailing NULs. The mapping is compiled to one expression (as
+    ``collections.namedtuple`` does): a loop over the fields costs more than the decode."""
     codes = _codes(msgtype.unpacker.format)
     lengths = msgtype.lengths
-    fields = []
+    terms = []
     for order in msgtype.orders:
         tip = sum(lengths[:order])
-        is_bytes = codes[tip] in ("s", "c")
-        fields.append((tip, 0 if lengths[order] == 1 or is_bytes else lengths[order], is_bytes))
-    if all(not length and not is_bytes for _, length, is_bytes in fields) and len(fields) > 1:
-        values = itemgetter(*(tip for tip, _, _ in fields))      # the common case: scalars
-    else:
-        def values(t, fields=tuple(fields)):
-            return [t[tip].rstrip(b"\x00") if is_bytes else
-                    list(t[tip:tip + length]) if length else t[tip]
-                    for tip, length, is_bytes in fields]
+        if codes[tip] in ("s", "c"):
+            terms.append(f"t[{tip}].rstrip(NUL)")
+        elif lengths[order] == 1:
+            terms.append(f"t[{tip}]")
+        else:
+            terms.append(f"list(t[{tip}:{tip + lengths[order]}])")
+    values = eval(f"lambda t: ({', '.join(terms)},)", {"NUL": b"\x00"})
     return msgtype.unpacker, msgtype.crc_extra, values
 
 
@@ -63,11 +61,12 @@ def _plan_of(msgtype) -> tuple:
 
 def _message(msgtype, msgbuf: bytearray, mlen: int):
     unpacker, _, values = _plan_of(msgtype)
-    mbuf = msgbuf[_HEADER:_HEADER + mlen]
     size = unpacker.size
-    if mlen < size:
-        mbuf.extend(bytes(size - mlen))         # MAVLink 2 strips trailing zeros
-    m = msgtype(*values(unpacker.unpack(mbuf[:size])))
+    if mlen >= size:
+        t = unpacker.unpack_from(msgbuf, _HEADER)
+    else:                                       # MAVLink 2 strips trailing zeros
+        t = unpacker.unpack(msgbuf[_HEADER:_HEADER + mlen] + bytes(size - mlen))
+    m = msgtype(*values(t))
     m._signed = False
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-_CRC]                # pymavlink's slice, as it is
