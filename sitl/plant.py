@@ -18,25 +18,63 @@ _sin = math.sin
 State8 = tuple[float, float, float, float, float, float, float, float]
 
 
-def _derivative(p: VehicleParams):
-    """x' = f(x, F, v_c) of Eq. 11-12 in scalars, F = tau + tau_d (runs four times per step):
-    n(nu_r) = C nu_r + D nu_r + g written out as in ``n_function``, term for term, to save a
-    call."""
+def _rk4(p: VehicleParams):
+    """One classical RK4 step of x' = f(x, F, v_c) (Eq. 11-12 in scalars, F = tau + tau_d held
+    over the step): ``step(x, F, v_c, h) -> (x_next, mean nu_r')``. The four stages are written
+    out, and n(nu_r) = C nu_r + D nu_r + g inside them term for term as in ``n_function``: this
+    runs at 1 kHz and the calls would cost more than the arithmetic."""
     m11, m22, dm = p.m11, p.m22, p.m22 - p.m11
     Xu, Yv, Zw, Nr = p.X_u, p.Y_v, p.Z_w, p.N_r
     Xuu, Yvv, Zww, Nrr = p.X_uu, p.Y_vv, p.Z_ww, p.N_rr
     gz = p.g_z
     i11, i22, i33, i44 = 1.0 / p.m11, 1.0 / p.m22, 1.0 / p.m33, 1.0 / p.m44
 
-    def f(psi, u, v, w, r, F0, F1, F2, F3, cx, cy, cz):   # x, y, z do not enter the dynamics
-        c, s = _cos(psi), _sin(psi)
-        return (c * u - s * v + cx, s * u + c * v + cy, w + cz, r,
-                (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11,
-                (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22,
-                (F2 - (-(Zw + Zww * abs(w)) * w + gz)) * i33,
-                (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44)
+    def step(x, F, v_c, h):
+        F0, F1, F2, F3 = F
+        cx, cy, cz = v_c
+        h2 = 0.5 * h
+        x0, x1, x2, x3, x4, x5, x6, x7 = x
+        # k1 = f(x); x, y, z do not enter the dynamics
+        u, v, w, r = x4, x5, x6, x7
+        c, s = _cos(x3), _sin(x3)
+        a0, a1, a2, a3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
+        a4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
+        a5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
+        a6 = (F2 - (-(Zw + Zww * abs(w)) * w + gz)) * i33
+        a7 = (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44
+        # k2 = f(x + h/2 k1)
+        u, v, w, r = x4 + h2 * a4, x5 + h2 * a5, x6 + h2 * a6, x7 + h2 * a7
+        c, s = _cos(x3 + h2 * a3), _sin(x3 + h2 * a3)
+        b0, b1, b2, b3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
+        b4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
+        b5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
+        b6 = (F2 - (-(Zw + Zww * abs(w)) * w + gz)) * i33
+        b7 = (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44
+        # k3 = f(x + h/2 k2)
+        u, v, w, r = x4 + h2 * b4, x5 + h2 * b5, x6 + h2 * b6, x7 + h2 * b7
+        c, s = _cos(x3 + h2 * b3), _sin(x3 + h2 * b3)
+        c0, c1, c2, c3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
+        c4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
+        c5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
+        c6 = (F2 - (-(Zw + Zww * abs(w)) * w + gz)) * i33
+        c7 = (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44
+        # k4 = f(x + h k3)
+        u, v, w, r = x4 + h * c4, x5 + h * c5, x6 + h * c6, x7 + h * c7
+        c, s = _cos(x3 + h * c3), _sin(x3 + h * c3)
+        d0, d1, d2, d3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
+        d4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
+        d5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
+        d6 = (F2 - (-(Zw + Zww * abs(w)) * w + gz)) * i33
+        d7 = (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44
+        h6 = h / 6.0
+        s4, s5 = a4 + 2.0 * (b4 + c4) + d4, a5 + 2.0 * (b5 + c5) + d5
+        s6, s7 = a6 + 2.0 * (b6 + c6) + d6, a7 + 2.0 * (b7 + c7) + d7
+        return ((x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
+                 x2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),
+                 x4 + h6 * s4, x5 + h6 * s5, x6 + h6 * s6, x7 + h6 * s7),
+                (s4 / 6.0, s5 / 6.0, s6 / 6.0, s7 / 6.0))
 
-    return f
+    return step
 
 
 class Plant:
@@ -52,7 +90,7 @@ class Plant:
         self.t = 0.0
         self.tau_applied: Vec4 = (0.0, 0.0, 0.0, 0.0)
         self.saturated = False
-        self._f = _derivative(params)
+        self._rk4 = _rk4(params)
         # The water surface: buoyancy falls with the part of the hull out of the water, so a
         # positively buoyant vehicle floats with a small freeboard instead of rising forever.
         self.hull_height_m = params.dimensions_m[2] if surface else None
@@ -95,27 +133,9 @@ class Plant:
         """Advance one dt under thrust tau, unknown dynamics tau_d and current v_c (NED)."""
         tau = self._saturate(tau)
         self.tau_applied = tau
-        F0, F1, F2, F3 = (tau[0] + tau_d[0], tau[1] + tau_d[1],
-                          tau[2] + tau_d[2] + self._lost_buoyancy_n(), tau[3] + tau_d[3])
-        cx, cy, cz = v_c_ned
-        h = self.dt
-        h2 = 0.5 * h
-        f = self._f
-        x0, x1, x2, x3, x4, x5, x6, x7 = self.x
-        a0, a1, a2, a3, a4, a5, a6, a7 = f(x3, x4, x5, x6, x7, F0, F1, F2, F3, cx, cy, cz)
-        b0, b1, b2, b3, b4, b5, b6, b7 = f(x3 + h2 * a3, x4 + h2 * a4, x5 + h2 * a5,
-                                           x6 + h2 * a6, x7 + h2 * a7, F0, F1, F2, F3, cx, cy, cz)
-        c0, c1, c2, c3, c4, c5, c6, c7 = f(x3 + h2 * b3, x4 + h2 * b4, x5 + h2 * b5,
-                                           x6 + h2 * b6, x7 + h2 * b7, F0, F1, F2, F3, cx, cy, cz)
-        d0, d1, d2, d3, d4, d5, d6, d7 = f(x3 + h * c3, x4 + h * c4, x5 + h * c5,
-                                           x6 + h * c6, x7 + h * c7, F0, F1, F2, F3, cx, cy, cz)
-        h6 = h / 6.0
-        s4, s5 = a4 + 2.0 * (b4 + c4) + d4, a5 + 2.0 * (b5 + c5) + d5
-        s6, s7 = a6 + 2.0 * (b6 + c6) + d6, a7 + 2.0 * (b7 + c7) + d7
-        # Mean acceleration through the water over the step (for the accelerometer).
-        self.nu_r_dot = (s4 / 6.0, s5 / 6.0, s6 / 6.0, s7 / 6.0)
-        self.x = (x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-                  x2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),
-                  x4 + h6 * s4, x5 + h6 * s5, x6 + h6 * s6, x7 + h6 * s7)
-        self.t += h
+        F = (tau[0] + tau_d[0], tau[1] + tau_d[1], tau[2] + tau_d[2] + self._lost_buoyancy_n(),
+             tau[3] + tau_d[3])
+        # nu_r_dot: the mean acceleration through the water over the step (the accelerometer's)
+        self.x, self.nu_r_dot = self._rk4(self.x, F, v_c_ned, self.dt)
+        self.t += self.dt
         return self.x
