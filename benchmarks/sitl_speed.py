@@ -1,58 +1,249 @@
-"""Speed of the two-process SITL: real-time factor and the autopilot's per-iteration cost.
+"""Speed of the lockstep SITL: where a tick's wall time goes, and the floor under it.
 
-    python -m benchmarks.sitl_speed [--json] [--duration S]
+    python -m benchmarks.sitl_speed [--json] [--duration S] [--thrusters hil can serial]
 
-Runs ``rov-sitl --speedup max`` on ``helix`` (realistic sensors, EKF, vectored6 thrusters,
-200 Hz control) and ``paper_helix`` (ideal sensors, 1 kHz), and reads from the autopilot's log
-the cost of each iteration (estimator + guidance + controller + allocation, timed inside the
-autopilot; I/O excluded). Target: median <= 150 us, so that 1 kHz fits a Raspberry Pi 4.
+Three parts, in one run:
+
+- ``cases``: ``rov-sitl --speedup max`` on ``helix`` (realistic sensors, EKF, vectored6
+  thrusters, 200 Hz control) with each of ``--thrusters`` (hil, can, serial), and on
+  ``paper_helix`` (ideal sensors, 1 kHz, hil): real-time factor, wall time per tick, and from
+  the autopilot's log the cost of each iteration (estimator + guidance + controller +
+  allocation, timed inside the autopilot; I/O excluded).
+- ``in_process``: ``helix`` in one process (campaign/runner.py, the same pipeline and the same
+  MAVLink bytes) with a perf_counter timer around each stage, per tick: SITL physics (plant,
+  thrusters, current substeps), sensors, sensor encode, autopilot decode, estimator, vehicle
+  core (modes, failsafes, guidance), controller, allocation, output encode (HIL_ACTUATOR_CONTROLS)
+  and the rest (the MAVLink parse on both sides, logs); medians and p99 in us. The timers are
+  put around the runner's objects here, in the benchmark: the code under test has none, so
+  they cost nothing when it is not measured (each adds ~0.2 us to its stage).
+- ``floor``: a bare two-process TCP ping-pong on 127.0.0.1 (TCP_NODELAY, both ends
+  busy-polling as ``--speedup max`` does) with the sizes of a helix tick's bundle and answer:
+  the round trip no lockstep over that link can beat.
+
+Targets (issue 14): autopilot iteration median <= 40 us at 200 Hz, p99 <= 120 us.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
-CASES = ("helix", "paper_helix")    # 200 Hz realistic, 1 kHz ideal
+THRUSTERS = ("hil", "can", "serial")
+STAGES = ("sitl_physics", "sensors", "sensor_encode", "autopilot_decode", "estimator", "core",
+          "controller", "allocation", "output_encode")      # in_process's timed stages
+PONG_TRIPS = 5000
+PONG_MAX_S = 5.0                  # a loaded machine: stop the ping-pong after this long
 
 
-def measure(scenario: str, duration_s: float) -> dict:
+# ---------------------------------------------------------------- two processes (rov-sitl)
+
+def measure(scenario: str, duration_s: float, thrusters: str = "hil") -> dict:
     with tempfile.TemporaryDirectory(prefix="sitl-speed-") as tmp:
         proc = subprocess.run([sys.executable, "-m", "sitl.launcher", "--scenario", scenario,
-                               "--duration", str(duration_s), "--json", "--log", tmp],
+                               "--duration", str(duration_s), "--json", "--log", tmp,
+                               "--thrusters", thrusters],
                               capture_output=True, text=True, timeout=600)
         if proc.returncode != 0:
-            raise RuntimeError(f"rov-sitl {scenario} failed:\n{proc.stderr}")
+            raise RuntimeError(f"rov-sitl {scenario} --thrusters {thrusters} failed:\n"
+                               f"{proc.stderr}")
         run = json.loads(proc.stdout)
         with np.load(Path(tmp) / "autopilot.npz") as f:
             cols = [str(c) for c in f["columns"]]
             iter_us = f["data"][:, cols.index("iter_us")]
-    return {"scenario": scenario, "control_rate_hz": run["control_rate_hz"],
+    return {"scenario": scenario, "thrusters": thrusters,
+            "control_rate_hz": run["control_rate_hz"],
             "sim_time_s": run["sim_time_s"], "wall_s": run["wall_s"],
             "real_time_factor": run["real_time_factor"],
+            "tick_us": run["wall_s"] / run["steps"] * 1e6 if run["steps"] else None,
             "iteration_us_median": float(np.median(iter_us)),
             "iteration_us_p99": float(np.percentile(iter_us, 99)),
             "iterations": int(len(iter_us)), "rmse_m": run["rmse_m"]}
 
 
+# ---------------------------------------------------------------- one process, per stage
+
+class StageClock:
+    """Per-tick sums of the wall time spent in wrapped calls, by stage name."""
+
+    def __init__(self):
+        self.tick: dict[str, float] = {}
+        self.rows: list[dict[str, float]] = []
+
+    def wrap(self, obj, attr: str, stage: str) -> None:
+        """Time ``obj.attr`` (an instance's method, or its class's when it has slots)."""
+        inner = getattr(obj, attr)
+        tick = self.tick
+        pc = time.perf_counter
+
+        def timed(*args, **kwargs):
+            t0 = pc()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                tick[stage] = tick.get(stage, 0.0) + pc() - t0
+        try:
+            setattr(obj, attr, timed)
+        except AttributeError:                      # __slots__: on the class, this one only
+            setattr(type(obj), attr, lambda self, *a, **k: timed(*a, **k))
+
+    def end_tick(self, total_s: float) -> None:
+        row = dict(self.tick)
+        row["tick"] = total_s
+        self.rows.append(row)
+        self.tick.clear()
+
+
+def in_process(duration_s: float) -> dict:
+    """The helix in one process, each stage timed per tick (see the module doc)."""
+    from campaign.runner import InProcessRun
+
+    run = InProcessRun("helix", duration_s)
+    clock = StageClock()
+    world, rt = run.world, run.runtime
+    p = rt.pipeline
+    targets = ((world, "advance"), (world, "sample"), (run.ticker, "bundle"),
+               (rt.decoder, "decode"), (p, "estimate_step"), (rt.core, "step"),
+               (p.controller, "step"), (p.allocator, "allocate"), (rt.output, "send"))
+    for (obj, attr), stage in zip(targets, STAGES):
+        clock.wrap(obj, attr, stage)
+    sizes = {"bundle": [], "answer": []}
+    take = run.link.take
+
+    def take_sized():
+        out = take()
+        sizes["answer"].append(len(out))
+        return out
+    run.link.take = take_sized
+    bundle = run.ticker.bundle
+
+    def bundle_sized():
+        out = bundle()
+        sizes["bundle"].append(len(out[0]))
+        return out
+    run.ticker.bundle = bundle_sized
+    pc = time.perf_counter
+    start = pc()
+    while world.time_s < run.duration_s - 1e-9:
+        t0 = pc()
+        run.tick()
+        clock.end_tick(pc() - t0)
+    wall = pc() - start
+    return {"scenario": "helix", "ticks": run.ticks, "wall_s": wall,
+            "real_time_factor": world.time_s / wall, "stages_us": _stage_figures(clock.rows),
+            "bundle_bytes_median": int(np.median(sizes["bundle"])),
+            "answer_bytes_median": int(np.median(sizes["answer"]))}
+
+
+def _stage_figures(rows: list[dict[str, float]]) -> dict:
+    """Median and p99 per stage (us per tick); physics without the sensors inside it, and
+    ``other``: the tick less every timed stage (parsing on both sides, logs, the loop)."""
+    names = list(STAGES)
+    table = {n: np.array([r.get(n, 0.0) for r in rows]) * 1e6 for n in names + ["tick"]}
+    table["sitl_physics"] = table["sitl_physics"] - table["sensors"]
+    autopilot = ("estimator", "core", "controller", "allocation")
+    table["autopilot_iteration"] = sum(table[n] for n in autopilot)
+    table["other"] = table["tick"] - sum(table[n] for n in names)
+    return {n: {"median": float(np.median(v)), "p99": float(np.percentile(v, 99))}
+            for n, v in table.items()}
+
+
+# ---------------------------------------------------------------- the floor: bare ping-pong
+
+def _recv_exactly(sock: socket.socket, n: int) -> None:
+    """Busy-poll until ``n`` bytes have come (what --speedup max does: no sleep)."""
+    got = 0
+    while got < n:
+        try:
+            data = sock.recv(n - got)
+        except BlockingIOError:
+            continue
+        if not data:
+            raise ConnectionError("the other end closed")
+        got += len(data)
+
+
+def pong(port: int, request: int, answer: int) -> None:
+    """The far end: answer ``answer`` bytes to each ``request`` bytes, until EOF."""
+    sock = socket.create_connection(("127.0.0.1", port))
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    sock.setblocking(False)
+    reply = bytes(answer)
+    try:
+        while True:
+            _recv_exactly(sock, request)
+            sock.sendall(reply)
+    except (ConnectionError, OSError):
+        pass
+
+
+def ping_pong(request: int, answer: int, trips: int = PONG_TRIPS) -> dict:
+    """Round trips of ``request`` bytes out and ``answer`` bytes back to a second process."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+    child = subprocess.Popen([sys.executable, "-m", "benchmarks.sitl_speed", "--pong",
+                              str(port), str(request), str(answer)])
+    try:
+        conn, _ = listener.accept()
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        conn.setblocking(False)
+        out = bytes(request)
+        rtt = []
+        pc = time.perf_counter
+        end = pc() + PONG_MAX_S
+        while len(rtt) < trips and pc() < end:
+            t0 = pc()
+            conn.sendall(out)
+            _recv_exactly(conn, answer)
+            rtt.append(pc() - t0)
+        conn.close()
+    finally:
+        listener.close()
+        child.wait(timeout=10)
+    rtt = np.array(rtt[len(rtt) // 10:]) * 1e6       # the first tenth: warm-up
+    return {"request_bytes": request, "answer_bytes": answer, "trips": len(rtt),
+            "round_trip_us_median": float(np.median(rtt)),
+            "round_trip_us_p99": float(np.percentile(rtt, 99))}
+
+
+# ---------------------------------------------------------------- report
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds per case")
+    ap.add_argument("--thrusters", nargs="+", choices=THRUSTERS, default=list(THRUSTERS),
+                    help="thruster paths for the helix (default: all three)")
+    ap.add_argument("--pong", nargs=3, type=int, help=argparse.SUPPRESS)   # the floor's far end
     args = ap.parse_args(argv)
-    results = [measure(name, args.duration) for name in CASES]
-    if args.json:
-        print(json.dumps({"cases": results}, indent=1))
+    if args.pong:
+        pong(*args.pong)
         return 0
-    print(f"{'scenario':<14}{'rate Hz':>8}{'RTF':>8}{'iter median us':>16}{'iter p99 us':>13}")
-    for r in results:
-        print(f"{r['scenario']:<14}{r['control_rate_hz']:>8.0f}{r['real_time_factor']:>8.1f}"
+    cases = [measure("helix", args.duration, t) for t in args.thrusters]
+    cases.append(measure("paper_helix", args.duration))
+    one = in_process(args.duration)
+    floor = ping_pong(one["bundle_bytes_median"], one["answer_bytes_median"])
+    if args.json:
+        print(json.dumps({"cases": cases, "in_process": one, "floor": floor}, indent=1))
+        return 0
+    print(f"{'scenario':<14}{'thrusters':>10}{'rate Hz':>8}{'RTF':>8}{'tick us':>9}"
+          f"{'iter median us':>16}{'iter p99 us':>13}")
+    for r in cases:
+        print(f"{r['scenario']:<14}{r['thrusters']:>10}{r['control_rate_hz']:>8.0f}"
+              f"{r['real_time_factor']:>8.1f}{r['tick_us']:>9.0f}"
               f"{r['iteration_us_median']:>16.1f}{r['iteration_us_p99']:>13.1f}")
+    print(f"\nin process, helix: {one['real_time_factor']:.1f}x real time; per tick (us):")
+    for name, v in one["stages_us"].items():
+        print(f"  {name:<20}{v['median']:>9.1f} median{v['p99']:>9.1f} p99")
+    print(f"\nfloor: ping-pong {floor['request_bytes']} B / {floor['answer_bytes']} B between "
+          f"two processes: {floor['round_trip_us_median']:.1f} us median, "
+          f"{floor['round_trip_us_p99']:.1f} us p99")
     return 0
 
 

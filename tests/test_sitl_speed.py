@@ -1,0 +1,22 @@
+"""benchmarks/sitl_speed.py's in-process breakdown and its ping-pong floor, on short runs."""
+from __future__ import annotations
+
+from benchmarks.sitl_speed import STAGES, in_process, ping_pong
+
+
+def test_the_in_process_breakdown_times_every_stage_of_every_tick():
+    out = in_process(0.5)
+    assert out["ticks"] == 100
+    stages = out["stages_us"]
+    assert set(STAGES) | {"tick", "autopilot_iteration", "other"} == set(stages)
+    assert all(v["median"] >= 0.0 for n, v in stages.items() if n != "other")
+    parts = sum(stages[n]["median"] for n in STAGES)
+    assert 0.0 < parts <= stages["tick"]["p99"]
+    assert out["bundle_bytes_median"] > 0 and out["answer_bytes_median"] > 0
+
+
+def test_the_floor_is_a_round_trip_between_two_processes():
+    out = ping_pong(73, 93, trips=200)
+    assert out["request_bytes"] == 73 and out["answer_bytes"] == 93
+    assert 0 < out["trips"] <= 200
+    assert 0.0 < out["round_trip_us_median"] <= out["round_trip_us_p99"]
