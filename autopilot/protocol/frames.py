@@ -1,0 +1,147 @@
+"""Whole MAVLink 2 frames decoded the way pymavlink's parser decodes them, without its
+byte-by-byte state machine: the lockstep link's hot path (a tick's bundle is a few complete,
+unsigned frames; pymavlink's ``parse_char`` / ``decode`` cost ~10 us a message in Python).
+
+``decode_frames(mav, data)`` decodes the leading run of frames it can vouch for (protocol 2,
+no incompatibility flag, known message id, good CRC, nothing buffered in ``mav``, no signing,
+no callback) into the same message objects pymavlink builds (fields, ``_header``, ``_msgbuf``,
+``_payload``, ``_crc``) and keeps ``mav``'s receive counters as ``parse_char`` would; it returns
+them with the offset where it stopped. The caller hands the rest to pymavlink, which then sees
+exactly the bytes it would have seen at that frame boundary. ``encode(mav, msgtype, *values)``
+is the other direction: the bytes ``msgtype(*values).pack(mav)`` gives, without building the
+message object.
+"""
+from __future__ import annotations
+
+import re
+import struct
+
+from autopilot.protocol.mavlink_dialect import mavlink
+
+_HEADER = 10          # MAVLink 2 header: magic, len, incompat, compat, seq, sys, comp, id (3)
+_CRC = 2
+_crc16 = mavlink.mcrf4xx
+_plans: dict = {}
+
+
+def _codes(fmt: str) -> list[str]:
+    """One struct code per unpacked item ('10s' is one bytes item, '4f' four floats)."""
+    out = []
+    for count, code in re.findall(r"(\d*)([a-zA-Z?])", fmt):
+        out.extend([code] if code == "s" else [code] * int(count or 1))
+    return out
+
+
+def _plan(msgtype) -> tuple:
+    """Per message class: (struct, CRC extra, the constructor's values from the unpacked
+    wire-order items ``t``), as pymavlink's decode maps them: fields reordered, arrays as lists,
+    strings stripped of their trailing NULs. The mapping is compiled to one expression (as
+    ``collections.namedtuple`` does): a loop over the fields costs more than the decode."""
+    codes = _codes(msgtype.unpacker.format)
+    lengths = msgtype.lengths
+    terms = []
+    for order in msgtype.orders:
+        tip = sum(lengths[:order])
+        if codes[tip] in ("s", "c"):
+            terms.append(f"t[{tip}].rstrip(NUL)")
+        elif lengths[order] == 1:
+            terms.append(f"t[{tip}]")
+        else:
+            terms.append(f"list(t[{tip}:{tip + lengths[order]}])")
+    values = eval(f"lambda t: ({', '.join(terms)},)", {"NUL": b"\x00"})
+    return msgtype.unpacker, msgtype.crc_extra, values
+
+
+def _plan_of(msgtype) -> tuple:
+    plan = _plans.get(msgtype)
+    if plan is None:
+        plan = _plans[msgtype] = _plan(msgtype)
+    return plan
+
+
+def _message(msgtype, msgbuf: bytearray, mlen: int):
+    unpacker, _, values = _plan_of(msgtype)
+    size = unpacker.size
+    if mlen >= size:
+        t = unpacker.unpack_from(msgbuf, _HEADER)
+    else:                                       # MAVLink 2 strips trailing zeros
+        t = unpacker.unpack(msgbuf[_HEADER:_HEADER + mlen] + bytes(size - mlen))
+    m = msgtype(*values(t))
+    m._signed = False
+    m._msgbuf = msgbuf
+    m._payload = msgbuf[6:-_CRC]                # pymavlink's slice, as it is
+    m._crc = msgbuf[-2] | msgbuf[-1] << 8
+    m._header = mavlink.MAVLink_header(msgbuf[7] | msgbuf[8] << 8 | msgbuf[9] << 16, 0,
+                                       msgbuf[3], mlen, msgbuf[4], msgbuf[5], msgbuf[6])
+    return m
+
+
+def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
+    """(messages, offset): the frames at the start of ``data`` decoded, and where the bytes
+    the fast path does not take begin (0: hand all of them to pymavlink)."""
+    if (mav.buf_index != len(mav.buf) or mav.signing.secret_key is not None
+            or mav.callback is not None or _crc16 is None):
+        return [], 0
+    out = []
+    off = 0
+    end = len(data)
+    known = mavlink.mavlink_map
+    while off + _HEADER + _CRC <= end and data[off] == mavlink.PROTOCOL_MARKER_V2 \
+            and data[off + 2] == 0:
+        mlen = data[off + 1]
+        stop = off + _HEADER + mlen + _CRC
+        msgtype = known.get(data[off + 7] | data[off + 8] << 8 | data[off + 9] << 16)
+        if stop > end or msgtype is None:
+            break
+        crc = data[stop - 2] | data[stop - 1] << 8
+        if _crc16(bytes(data[off + 1:stop - 2]) + bytes((_plan_of(msgtype)[1],)),
+                  0xFFFF) != crc:
+            break
+        try:
+            m = _message(msgtype, bytearray(data[off:stop]), mlen)
+        except Exception:                       # pymavlink will say what is wrong with it
+            break
+        out.append(m)
+        off = stop
+    if out:
+        mav.total_bytes_received += off
+        mav.total_packets_received += len(out)
+        mav.expected_length = _HEADER + _CRC
+    return out, off
+
+
+def _wire_plan(msgtype) -> tuple:
+    """(constructor index, array length or 0) per wire-order field of ``msgtype``."""
+    names = msgtype.fieldnames
+    return tuple((names.index(name), length)
+                 for name, length in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
+
+
+_wire: dict = {}
+_frame_header = struct.Struct("<BBBBBBBHB")
+
+
+def encode(mav: mavlink.MAVLink, msgtype, *values) -> bytes:
+    """``msgtype(*values).pack(mav)`` without building the message: the same bytes (payload's
+    trailing zeros stripped, header with ``mav``'s seq and ids, CRC with the CRC extra). For
+    messages of numbers and number arrays (no strings); a signing ``mav`` takes pymavlink's
+    path."""
+    if mav.signing.sign_outgoing or _crc16 is None:
+        return msgtype(*values).pack(mav)
+    plan = _wire.get(msgtype)
+    if plan is None:
+        plan = _wire[msgtype] = _wire_plan(msgtype)
+    wire = []
+    for i, length in plan:
+        if length:
+            wire.extend(values[i][:length])
+        else:
+            wire.append(values[i])
+    payload = msgtype.unpacker.pack(*wire)
+    payload = payload.rstrip(b"\x00") or payload[:1]
+    msg_id = msgtype.id
+    frame = _frame_header.pack(mavlink.PROTOCOL_MARKER_V2, len(payload), 0, 0, mav.seq,
+                               mav.srcSystem, mav.srcComponent, msg_id & 0xFFFF,
+                               msg_id >> 16) + payload
+    crc = _crc16(frame[1:] + bytes((msgtype.crc_extra,)), 0xFFFF)
+    return frame + bytes((crc & 0xFF, crc >> 8))
