@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import operator
 import sys
 import time
 
@@ -26,7 +27,7 @@ import numpy as np
 from autopilot.links.sim_link import AUTOPILOT_COMPID, AUTOPILOT_SYSID
 from autopilot.model import load_frame
 from autopilot.outputs.hil import HilOutput
-from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID
+from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID, encode_actuators
 from autopilot.protocol.thruster_bus import load_output_config
 from autopilot.protocol.transport import new_parser, parse
 from autopilot.runtime import RunLog, Runtime
@@ -59,8 +60,7 @@ class MemoryLink:
         self.outbox: list[bytes] = []
 
     def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
-        msg = self.mav.hil_actuator_controls_encode(time_usec, controls, mode, flags)
-        self.outbox.append(msg.pack(self.mav))
+        self.outbox.append(encode_actuators(self.mav, time_usec, controls, mode, flags))
 
     def take(self) -> bytes:
         out, self.outbox = b"".join(self.outbox), []
@@ -73,11 +73,13 @@ class MemoryRows:
 
     def __init__(self, names: list[str], keep):
         self.keep = list(keep)
-        self.index = [names.index(n) for n in self.keep]
+        index = [names.index(n) for n in self.keep]
+        pick = operator.itemgetter(*index)
+        self.pick = pick if len(index) > 1 else (lambda row: (pick(row),))
         self.rows: list[tuple] = []
 
     def add(self, row) -> None:
-        self.rows.append(tuple(row[i] for i in self.index))
+        self.rows.append(self.pick(row))
 
     def finish(self, path=None, keep: bool = True) -> None:
         pass

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from autopilot.messages import REFERENCE_NAMES
 from autopilot.model import COEFFICIENTS, Vec4
-from config.loader import ConfigError, Section, merged  # noqa: F401  (sitl.world's)
+from config.loader import ConfigError, Section
 from config.scenario_keys import open_scenario
 from sitl.battery import BatteryConfig
 from sitl.environment import CurrentConfig, Disturbance

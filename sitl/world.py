@@ -18,10 +18,10 @@ from autopilot.messages import EnclosureSample
 from autopilot.model import load_frame, load_vehicle
 from autopilot.protocol.lifeline import write_line
 from autopilot.protocol.sitl_link import SensorEncoder, encode_bundle
-from config.loader import Section, open_config
+from config.loader import Section, merged, open_config
 from sitl.environment import OceanCurrent
 from sitl.plant import Plant
-from sitl.scenario import HOUSING_C, HOUSING_PA, Scenario, merged, steps_per_tick
+from sitl.scenario import HOUSING_C, HOUSING_PA, Scenario, steps_per_tick
 from sitl.sensor_faults import SensorFaults
 from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray

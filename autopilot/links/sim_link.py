@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import socket
 
+from autopilot.protocol.sitl_link import encode_actuators
 from autopilot.protocol.transport import MavlinkStream
 
 AUTOPILOT_SYSID, AUTOPILOT_COMPID = 1, 1
@@ -35,5 +36,4 @@ class SimLink(MavlinkStream):
     def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
         if self.stream is None:
             return
-        msg = self.mav.hil_actuator_controls_encode(time_usec, controls, mode, flags)
-        self.sendall(msg.pack(self.mav))
+        self.sendall(encode_actuators(self.mav, time_usec, controls, mode, flags))

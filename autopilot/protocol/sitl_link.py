@@ -60,6 +60,13 @@ HIL_GPS = mavlink.MAVLink_hil_gps_message
 ODOMETRY = mavlink.MAVLink_odometry_message
 
 
+def encode_actuators(mav, time_usec: int, controls, mode: int, flags: int) -> bytes:
+    """HIL_ACTUATOR_CONTROLS, the autopilot's answer to a tick: ``pymavlink``'s bytes, packed
+    without building the message (autopilot/protocol/frames.py)."""
+    return encode(mav, mavlink.MAVLink_hil_actuator_controls_message, time_usec, controls,
+                  mode, flags)
+
+
 def echo_flags(sequence: int | None = None) -> int:
     """The answer's ``flags``: lockstep, plus the bus and its command's sequence number when
     the commands travel on a thruster bus (``sequence`` not None)."""
