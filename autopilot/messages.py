@@ -121,6 +121,18 @@ class DvlVelocity:
 
 
 @dataclass(slots=True)
+class RangeSample:
+    """The DVL's range to the bottom (its altitude above the seabed), as a downward rangefinder
+    reports it (DISTANCE_SENSOR, orientation PITCH_270): only while the DVL has bottom lock."""
+
+    time_s: float
+    distance_m: float
+    min_distance_m: float             # the sensor's measuring range
+    max_distance_m: float
+    sigma_m: float | None = None      # 1-sigma; None: unknown (DISTANCE_SENSOR covariance 255)
+
+
+@dataclass(slots=True)
 class Estimate:
     """Estimator output: the state the controller sees, the current, and the uncertainty."""
 

@@ -22,7 +22,7 @@ from autopilot.estimation import make_estimator
 from autopilot.estimation.sensor_health import SensorHealth
 from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import (DepthSample, DvlVelocity, EnclosureSample, ImuSample,
-                                LeakSample, PositionFix, PowerSample)
+                                LeakSample, PositionFix, PowerSample, RangeSample)
 from autopilot.protocol.transport import wait_readable
 from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
 from autopilot.mavlink.surface import GcsSurface
@@ -168,9 +168,9 @@ class Runtime:
                 imu = sample
             elif isinstance(sample, (PowerSample, LeakSample, EnclosureSample)):
                 self.core.board_sample(sample)   # power module, leak: the core's failsafes
-            elif isinstance(sample, DepthSample):
-                self.core.board_sample(sample)   # SCALED_PRESSURE2's reading
-                self.pending.append(sample)
+            elif isinstance(sample, (DepthSample, RangeSample)):
+                self.core.board_sample(sample)   # SCALED_PRESSURE2's, DISTANCE_SENSOR's reading
+                self.pending.append(sample)      # screened by the sensor health too
             else:
                 self.pending.append(sample)   # the pressure inside HIL_SENSOR too: before the tick
         if imu is None:

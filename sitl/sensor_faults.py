@@ -12,13 +12,15 @@ without faults: a fault that ends leaves every noise stream where it would have 
   body-frame horizontal field turned by -value); depth: ``value`` m (pressure and depth
   alike); dvl: ``value`` m/s on surge of both tracks; usbl, gps: ``value`` m north.
 - ``dvl_bottom_lock_loss``: no bottom-track samples (the water track goes on).
+The DVL's range to the bottom goes with its bottom track (dvl dropout, bottom lock loss).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 
-from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix, PressureSample
+from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix, PressureSample,
+                                RangeSample)
 
 KINDS = ("sensor_dropout", "sensor_freeze", "sensor_bias", "dvl_bottom_lock_loss")
 ZERO3 = (0.0, 0.0, 0.0)
@@ -70,7 +72,14 @@ class SensorFaults:
             return self._dvl(s)
         if isinstance(s, PositionFix):
             return self._fix(s)
+        if isinstance(s, RangeSample):
+            return None if self._no_bottom(s.time_s) else s
         return s
+
+    def _no_bottom(self, t: float) -> bool:
+        """No bottom track at ``t``: the DVL is out, or has lost bottom lock."""
+        return self._gone("dvl", t) or any(
+            f.kind == "dvl_bottom_lock_loss" and f.active(t) for f in self.faults)
 
     def _imu(self, s: ImuSample) -> ImuSample:
         t = s.time_s
@@ -99,8 +108,7 @@ class SensorFaults:
 
     def _dvl(self, s: DvlVelocity):
         t = s.time_s
-        if self._gone("dvl", t) or (s.bottom_track and any(
-                f.kind == "dvl_bottom_lock_loss" and f.active(t) for f in self.faults)):
+        if self._no_bottom(t) if s.bottom_track else self._gone("dvl", t):
             return None
         u, v, w = s.velocity_mps
         channel = "dvl_bottom" if s.bottom_track else "dvl_water"

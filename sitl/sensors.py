@@ -22,7 +22,9 @@ Models (body frame FRD, NED, roll = pitch = 0 in this 4-DOF world):
 - GPS: PositionFix(source='gps') only while z < surface_depth_m (unless at_depth); USBL:
   PositionFix(source='usbl') at any depth. White noise of sigma_m on north and on east.
 - DVL: bottom track nu[0:3] + noise (over ground; valid unless an altitude limit is configured
-  and exceeded), water track nu_r[0:3] + noise (through the water, the paper's nu_r).
+  and exceeded), water track nu_r[0:3] + noise (through the water, the paper's nu_r). Over a
+  seabed (``seabed_depth_m`` set) the bottom track also ranges the bottom: altitude
+  seabed - z + noise, a RangeSample at the bottom-track rate while it has lock.
 
 Every sensor draws from its own stream ``default_rng((seed, stream))``, so switching one sensor
 on or off leaves the others' noise unchanged; noise is pre-drawn in blocks (``.tolist()``)
@@ -37,7 +39,7 @@ from typing import Union
 import numpy as np
 
 from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix, PressureSample,
-                                Vec3, Vec4)
+                                RangeSample, Vec3, Vec4)
 from config.loader import ConfigError, Section, open_config
 
 SETTING = "a sensor setting"     # what an unknown key in a sensor file is not
@@ -59,7 +61,7 @@ class Truth:
     current_ned: Vec3           # water velocity, NED (m/s): for logs; the models use nu and nu_r
 
 
-Sample = Union[ImuSample, PressureSample, DepthSample, PositionFix, DvlVelocity]
+Sample = Union[ImuSample, PressureSample, DepthSample, PositionFix, DvlVelocity, RangeSample]
 
 
 # ---------------------------------------------------------------- configuration
@@ -109,6 +111,7 @@ class DvlTrackConfig:
     sigma_mps: float                        # per axis
     max_altitude_m: float | None = None     # bottom lock lost above this altitude ...
     seabed_depth_m: float | None = None     # ... over a flat seabed at this depth
+    altitude_sigma_m: float = 0.0           # the range to that seabed (bottom track only)
 
 
 @dataclass(frozen=True)
@@ -204,7 +207,8 @@ def _usbl(sec: Section) -> FixConfig:
 
 def _dvl_track(sec: Section, bottom: bool) -> DvlTrackConfig:
     keys = ("enabled", "rate_hz", "sigma_mps")
-    sec.only(keys + ("max_altitude_m", "seabed_depth_m") if bottom else keys, SETTING)
+    sec.only(keys + ("max_altitude_m", "seabed_depth_m", "altitude_sigma_m") if bottom else keys,
+             SETTING)
     altitude = sec.number("max_altitude_m", positive=True) if bottom and sec.has(
         "max_altitude_m") else None
     seabed = sec.number("seabed_depth_m", positive=True) if bottom and sec.has(
@@ -213,7 +217,9 @@ def _dvl_track(sec: Section, bottom: bool) -> DvlTrackConfig:
         raise sec.fail("max_altitude_m", "and seabed_depth_m go together: set both or neither")
     return DvlTrackConfig(enabled=sec.boolean("enabled"), rate_hz=_rate(sec),
                           sigma_mps=sec.number("sigma_mps", minimum=0.0),
-                          max_altitude_m=altitude, seabed_depth_m=seabed)
+                          max_altitude_m=altitude, seabed_depth_m=seabed,
+                          altitude_sigma_m=sec.number("altitude_sigma_m", minimum=0.0)
+                          if bottom else 0.0)
 
 
 def _ideal_config(env: EnvironmentConfig, imu_rate_hz: float | None) -> SensorConfig:
@@ -383,15 +389,39 @@ class _DvlTrack(_Sensor):
                                    self._sigma))
 
 
+class _DvlRange(_Sensor):
+    """The bottom track's range to a flat seabed: its altitude, under the same lock rule."""
+
+    MIN_DISTANCE_M = 0.0      # the DVL ranges down to the seabed (the scenario sets no floor)
+
+    def __init__(self, cfg: DvlTrackConfig, rng: np.random.Generator):
+        super().__init__(cfg.rate_hz)
+        self._seabed_m: float = cfg.seabed_depth_m                 # type: ignore[assignment]
+        self._max_m: float = cfg.max_altitude_m                    # type: ignore[assignment]
+        self._min_depth = self._seabed_m - self._max_m             # as _DvlTrack: lock alike
+        self._sigma = cfg.altitude_sigma_m
+        self._noise = _Normals(rng, (cfg.altitude_sigma_m,))
+
+    def fire(self, truth: Truth, out: list) -> None:
+        t = truth.time_s
+        self._tick(t)
+        z = truth.eta[2]
+        if z >= self._min_depth:
+            # Never negative: the plant has no seabed to stop the vehicle going through it.
+            distance_m = max(0.0, self._seabed_m - z + self._noise.row()[0])
+            out.append(RangeSample(t, distance_m, self.MIN_DISTANCE_M, self._max_m, self._sigma))
+
+
 # ---------------------------------------------------------------- the suite
 
 # Fixed noise stream per sensor: stable when other sensors are switched on or off.
-_STREAMS = {"imu": 1, "mag": 2, "depth": 3, "gps": 4, "usbl": 5, "dvl_bottom": 6, "dvl_water": 7}
+_STREAMS = {"imu": 1, "mag": 2, "depth": 3, "gps": 4, "usbl": 5, "dvl_bottom": 6, "dvl_water": 7,
+            "dvl_range": 8}
 
 
 class SensorSuite:
     """All sensors of one run: ``sample(truth)`` returns the samples due at truth.time_s, in the
-    order IMU, pressure, depth, GPS, USBL, DVL bottom track, DVL water track."""
+    order IMU, pressure, depth, GPS, USBL, DVL bottom track, DVL water track, DVL range."""
 
     def __init__(self, cfg: SensorConfig, seed: int = 0):
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -413,6 +443,8 @@ class SensorSuite:
             sensors.append(_DvlTrack(cfg.dvl_bottom, True, rng("dvl_bottom")))
         if cfg.dvl_water.enabled:
             sensors.append(_DvlTrack(cfg.dvl_water, False, rng("dvl_water")))
+        if cfg.dvl_bottom.enabled and cfg.dvl_bottom.seabed_depth_m is not None:
+            sensors.append(_DvlRange(cfg.dvl_bottom, rng("dvl_range")))
         self._sensors = tuple(sensors)
         self.next_due_s = min(s.due_s for s in self._sensors)   # World skips truth until then
 

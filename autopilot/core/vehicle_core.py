@@ -33,7 +33,8 @@ from autopilot.core.vehicle import (SEVERITY_WARNING, Vehicle,
 from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
-from autopilot.messages import DepthSample, EnclosureSample, Estimate, LeakSample, Mode, PowerSample, ThrusterReport
+from autopilot.messages import (DepthSample, EnclosureSample, Estimate, LeakSample, Mode,
+                                PowerSample, RangeSample, ThrusterReport)
 from autopilot.model import ssa
 from autopilot.thruster_health import ThrusterHealth
 
@@ -114,6 +115,7 @@ class VehicleCore(GroundCommands):
         self.leak = False                      # the leak detector's last reading
         self.enclosure: EnclosureSample | None = None
         self.depth_sensor: DepthSample | None = None   # the external pressure sensor's last
+        self.rangefinder: RangeSample | None = None    # the DVL's last range to the bottom
         self.sensor_states: dict[str, str] = {}   # sensor health at the last tick
 
     # ------------------------------------------------------------------ each control tick
@@ -251,12 +253,15 @@ class VehicleCore(GroundCommands):
         return reset
 
     def board_sample(self, sample: PowerSample | LeakSample | EnclosureSample | DepthSample
-                     ) -> None:
-        """The sensor board's power module and leak detector, for the next tick's failsafes."""
+                     | RangeSample) -> None:
+        """The sensor board's power module and leak detector, for the next tick's failsafes;
+        the depth sensor's and rangefinder's last readings, for telemetry."""
         if isinstance(sample, LeakSample):
             self.leak = bool(sample.wet)
         elif isinstance(sample, DepthSample):
             self.depth_sensor = sample         # SCALED_PRESSURE2
+        elif isinstance(sample, RangeSample):
+            self.rangefinder = sample          # DISTANCE_SENSOR, RANGEFINDER
         elif isinstance(sample, EnclosureSample):
             self.enclosure = sample
         else:

@@ -3,7 +3,8 @@ repeat themselves; what is lost or frozen is kept out of the filter. Pure: time 
 samples, no I/O.
 
 Per sensor (``SENSORS``): the IMU (gyro and accelerometer), the compass (the magnetometer inside
-the IMU sample), depth, the DVL's bottom and water tracks, GPS and USBL fixes. Its state:
+the IMU sample), depth, the DVL's bottom and water tracks, GPS and USBL fixes, and the
+rangefinder (the DVL's range to the bottom: reported to ground stations, not fused). Its state:
 
 - ``absent``: never delivered (not fitted, or not yet);
 - ``ok``;
@@ -25,9 +26,9 @@ import dataclasses
 from collections import deque
 from statistics import median
 
-from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix
+from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix, RangeSample
 
-SENSORS = ("imu", "compass", "depth", "dvl_bottom", "dvl_water", "gps", "usbl")
+SENSORS = ("imu", "compass", "depth", "dvl_bottom", "dvl_water", "gps", "usbl", "rangefinder")
 LOST_MIN_S = 0.5
 LOST_PERIODS = 5.0
 FREEZE_SAMPLES = 10
@@ -85,6 +86,8 @@ def sensor_of(sample) -> str | None:
         return "dvl_bottom" if sample.bottom_track else "dvl_water"
     if isinstance(sample, PositionFix):
         return "usbl" if sample.source == "usbl" else "gps"
+    if isinstance(sample, RangeSample):
+        return "rangefinder"
     return None
 
 
@@ -93,6 +96,8 @@ def _values(sample) -> tuple:
         return (sample.depth_m,)
     if isinstance(sample, DvlVelocity):
         return tuple(sample.velocity_mps)
+    if isinstance(sample, RangeSample):
+        return (sample.distance_m,)
     return (sample.north_m, sample.east_m)
 
 

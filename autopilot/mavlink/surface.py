@@ -161,7 +161,8 @@ class GcsSurface:
                         esc_healthy=core.health.healthy if escs is not None else None,
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
                         sensors=sensor_status(core), saturation=self.saturation.fraction,
-                        depth_sensor=core.depth_sensor, rc_channels=lambda: core.rc.pwm(t),
+                        depth_sensor=core.depth_sensor, rangefinder=_range(core),
+                        rc_channels=lambda: core.rc.pwm(t),
                         **_power_fields(core, escs))
         return out + self.telemetry.due(t, snap)
 
@@ -223,7 +224,15 @@ def sensor_status(core) -> SensorStatus:
     return SensorStatus(gyro=imu, accel=imu, mag=bool(_health(states, "compass")),
                         pressure=bool(_health(states, "depth")),
                         gps=_health(states, "gps", "usbl"), battery=battery,
-                        dvl=_health(states, "dvl_bottom", "dvl_water"))
+                        dvl=_health(states, "dvl_bottom", "dvl_water"),
+                        rangefinder=_health(states, "rangefinder"))
+
+
+def _range(core):
+    """The DVL's last range while the rangefinder is healthy (ArduSub streams DISTANCE_SENSOR
+    and RANGEFINDER only while it has data), else None: nothing sent."""
+    ok = not core.vehicle.failsafe_sensors and core.sensor_states.get("rangefinder") == "ok"
+    return core.rangefinder if ok else None
 
 
 def _power_fields(core, escs) -> dict:

@@ -23,6 +23,11 @@ without a request; SET_MESSAGE_INTERVAL -1 turns either off.
     SCALED_PRESSURE 2, SCALED_PRESSURE2 2                      RAW_SENSORS
     SERVO_OUTPUT_RAW 4, RC_CHANNELS 4                          RC_CHANNELS
     ESC_STATUS 10, ESC_INFO 1                                  EXTRA3
+    DISTANCE_SENSOR 1, RANGEFINDER 1                           EXTRA3
+
+DISTANCE_SENSOR and RANGEFINDER are in ArduSub's STREAM_EXTRA3 (ArduSub/GCS_Mavlink.cpp,
+MSG_RANGEFINDER and MSG_DISTANCE_SENSOR beside MSG_BATTERY_STATUS), so at that group's rate;
+sent only while the DVL's range to the bottom is healthy (telemetry_messages.py).
 
 SCALED_PRESSURE2 is the external pressure sensor, the depth sensor (ArduSub's second barometer,
 a Bar30: MSG_SCALED_PRESSURE2 in ArduPilot's STREAM_RAW_SENSORS beside SCALED_PRESSURE, at its
@@ -49,6 +54,7 @@ import math
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.telemetry_messages import (  # noqa: F401  (re-exported for the surface)
     ATTITUDE, ATTITUDE_QUATERNION, AUTOPILOT_VERSION, BATTERY_STATUS, GPS_RAW_INT, DEFAULT_CAPABILITIES, ESC_INFO, ESC_STATUS,
+    DISTANCE_SENSOR, RANGEFINDER,
     EXTENDED_SYS_STATE, GLOBAL_POSITION_INT, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
     MISSION_CURRENT, NAMED_VALUE_FLOAT, NAV_CONTROLLER_OUTPUT, SCALED_PRESSURE, SCALED_PRESSURE2,
     RC_CHANNELS, SERVO_OUTPUT_RAW, SYS_STATUS, VFR_HUD, MessageBuilder, NavOutput, SensorStatus,
@@ -78,6 +84,8 @@ STREAMS: dict[int, tuple[float | None, int | None]] = {
     EXTENDED_SYS_STATE: (1.0, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS),
     ESC_STATUS: (10.0, mavlink.MAV_DATA_STREAM_EXTRA3),
     ESC_INFO: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
+    DISTANCE_SENSOR: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
+    RANGEFINDER: (1.0, mavlink.MAV_DATA_STREAM_EXTRA3),
 }
 DATA_STREAM_GROUPS = (mavlink.MAV_DATA_STREAM_RAW_SENSORS, mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
                       mavlink.MAV_DATA_STREAM_RC_CHANNELS, mavlink.MAV_DATA_STREAM_RAW_CONTROLLER,

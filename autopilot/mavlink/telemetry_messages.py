@@ -17,6 +17,7 @@ BATTERY_STATUS (all fields "unknown" unless the snapshot has a voltage) is there
 QGroundControl's APM plugin re-sends its stream requests every time it has not seen
 BATTERY_STATUS or HOME_POSITION for 10 s (APMFirmwarePlugin::adjustIncomingMavlinkMessage);
 QGC also asks for HOME_POSITION and EXTENDED_SYS_STATE at 1 Hz with SET_MESSAGE_INTERVAL.
+DISTANCE_SENSOR and RANGEFINDER: autopilot/mavlink/range_messages.py.
 """
 from __future__ import annotations
 
@@ -27,12 +28,13 @@ from typing import Callable, Sequence
 from autopilot.core.vehicle import DEPTH_CONTROL, POSITION_CONTROL, Mode
 from autopilot.geodesy import HomeFrame
 from autopilot.hydrostatics import pressure_from_depth
-from autopilot.messages import Estimate, ThrusterReport
+from autopilot.messages import Estimate, RangeSample, ThrusterReport
 from autopilot.model import finite
 from autopilot.protocol.mavlink_dialect import (
     ESC_CONNECTION_TYPE_CAN, ESC_CONNECTION_TYPE_SERIAL, ESC_FAILURE_GENERIC, ESC_FAILURE_NONE,
-    ESC_INFO, ESC_STATUS, ESCS_PER_MESSAGE, INT16_MAX, MAX_ESCS, MAVLink_esc_info_message,
-    MAVLink_esc_status_message, mavlink)
+    ESC_INFO, ESC_STATUS, ESCS_PER_MESSAGE, INT16_MAX, MAX_ESCS, RANGEFINDER,
+    MAVLink_esc_info_message, MAVLink_esc_status_message, mavlink)
+from autopilot.mavlink.range_messages import distance_sensor, rangefinder
 
 MAV_TYPE_SUBMARINE = 12
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
@@ -66,6 +68,7 @@ EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
 ATTITUDE_QUATERNION = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 GPS_RAW_INT = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
+DISTANCE_SENSOR = mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR
 
 # SYS_STATUS bits
 _CONTROL_BITS = (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
@@ -89,6 +92,7 @@ class SensorStatus:
     gps: bool | None = None          # the horizontal position fix (GPS at the surface, USBL)
     battery: bool | None = None      # the power module: healthy unless a battery failsafe
     dvl: bool | None = None          # VISION_POSITION, as ArduSub reports a DVL
+    rangefinder: bool | None = None  # LASER_POSITION, ArduSub's rangefinder bit: the DVL's range
 
 
 @dataclass
@@ -119,6 +123,7 @@ class Snapshot:
     pressure_pa: float | None = None           # absolute; else from the depth estimate
     temperature_c: float | None = None
     depth_sensor: object | None = None         # the last DepthSample (SCALED_PRESSURE2)
+    rangefinder: RangeSample | None = None     # the DVL's range while healthy (DISTANCE_SENSOR)
     sensors: SensorStatus = field(default_factory=SensorStatus)
     motors_healthy: bool = True                # False while thrust saturates
     throttle_pct: float | None = None          # VFR_HUD throttle; else peak |command|
@@ -306,7 +311,8 @@ class MessageBuilder:
                         (mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, sen.pressure),
                         (mavlink.MAV_SYS_STATUS_SENSOR_GPS, sen.gps),
                         (mavlink.MAV_SYS_STATUS_SENSOR_BATTERY, sen.battery),
-                        (mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION, sen.dvl)):
+                        (mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION, sen.dvl),
+                        (mavlink.MAV_SYS_STATUS_SENSOR_LASER_POSITION, sen.rangefinder)):
             if st is not None:
                 present |= bit
                 enabled |= bit
@@ -483,6 +489,7 @@ class MessageBuilder:
         HOME_POSITION: _home_position, NAMED_VALUE_FLOAT: _current, BATTERY_STATUS: _battery,
         EXTENDED_SYS_STATE: _extended_sys_state, ESC_STATUS: _esc_status, ESC_INFO: _esc_info,
         ATTITUDE_QUATERNION: _attitude_quaternion, GPS_RAW_INT: _gps_raw,
+        DISTANCE_SENSOR: distance_sensor, RANGEFINDER: rangefinder,
     }
 
 

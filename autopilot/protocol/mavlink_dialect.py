@@ -1,11 +1,13 @@
 """MAVLink 2 and the common dialect, for the whole project: the one place that sets
 ``MAVLINK20`` (pymavlink reads it when a dialect or ``mavutil`` is first imported, so this module
-is imported before either), and the ESC messages the bundled dialect lacks.
+is imported before either), and the ESC messages the bundled dialect lacks, and RANGEFINDER.
 
 ESC_STATUS (291) and ESC_INFO (290) are common.xml's ESC messages. The pymavlink common dialect
 in use (2.4.50: its bundled common.xml leaves both messages out) has neither, so their classes
 are defined below from mavlink's common.xml (wire order, CRC_EXTRA 251 and 10) and registered
-with the dialect so that its parser decodes them.
+with the dialect so that its parser decodes them. RANGEFINDER (173) is ardupilotmega.xml's
+(CRC_EXTRA 83): ArduSub streams it beside DISTANCE_SENSOR for its downward rangefinder, and
+ground stations written for ArduPilot (MAVProxy, QGroundControl's APM plugin) read it.
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ ESC_FAILURE_GENERIC = 64
 ESCS_PER_MESSAGE = 4
 MAX_ESCS = 64                   # ESC_INFO.index: 0..60 in steps of 4
 INT16_MAX = 32767               # ESC_INFO.temperature: not supplied
+RANGEFINDER = 173               # ardupilotmega.xml
 
 
 class _CommonXmlMessage(mavlink.MAVLink_message):
@@ -100,6 +103,28 @@ class MAVLink_esc_status_message(_CommonXmlMessage):
     instance_offset = 56
 
 
+class MAVLink_rangefinder_message(_CommonXmlMessage):
+    """RANGEFINDER (173), the class mavgen makes from ardupilotmega.xml: the downward range."""
+
+    id = RANGEFINDER
+    msgname = "RANGEFINDER"
+    fieldnames = ["distance", "voltage"]
+    ordered_fieldnames = ["distance", "voltage"]
+    fieldtypes = ["float", "float"]
+    fielddisplays_by_name: dict[str, str] = {}
+    fieldenums_by_name: dict[str, str] = {}
+    fieldunits_by_name = {"distance": "m", "voltage": "V"}
+    native_format = bytearray(b"<ff")
+    orders = [0, 1]
+    lengths = [1, 1]
+    array_lengths = [0, 0]
+    crc_extra = 83
+    unpacker = struct.Struct("<ff")
+    instance_field = None
+    instance_offset = -1
+
+
 # the dialect's parser decodes by this table; a pymavlink that has the messages keeps its own
 mavlink.mavlink_map.setdefault(ESC_INFO, MAVLink_esc_info_message)
 mavlink.mavlink_map.setdefault(ESC_STATUS, MAVLink_esc_status_message)
+mavlink.mavlink_map.setdefault(RANGEFINDER, MAVLink_rangefinder_message)

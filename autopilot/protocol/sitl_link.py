@@ -11,6 +11,9 @@ Message choices:
 - DVL bottom track: ODOMETRY frame LOCAL_FRD -> child BODY_FRD, velocity only (what ArduPilot
   accepts for a DVL); water track: ODOMETRY frame BODY_FRD -> BODY_FRD (our convention: there
   is no common message for velocity through the water).
+- DVL range to the bottom (its altitude): DISTANCE_SENSOR facing down (orientation
+  PITCH_270), what a Water Linked or Nortek DVL driver gives ArduSub as its rangefinder; cm,
+  covariance in cm^2 (255 unknown). Sent only over a seabed, while the DVL has bottom lock.
 - Ground truth: HIL_STATE_QUATERNION (for ground stations and the tlog; metrics use the SITL's
   own exact log).
 - The answer: HIL_ACTUATOR_CONTROLS with the commands in ``controls`` (``flags`` FLAG_LOCKSTEP),
@@ -24,7 +27,8 @@ import math
 from autopilot.geodesy import HomeFrame
 from autopilot.hydrostatics import depth_from_pressure
 from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
-                                EnclosureSample, LeakSample, PowerSample, PressureSample)
+                                EnclosureSample, LeakSample, PowerSample, PressureSample,
+                                RangeSample)
 from autopilot.model import finite
 from autopilot.protocol.frames import encode
 from autopilot.protocol.mavlink_dialect import mavlink
@@ -47,6 +51,11 @@ MAV_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED        # 1
 MAV_FRAME_BODY_FRD = mavlink.MAV_FRAME_BODY_FRD          # 12
 MAV_FRAME_LOCAL_FRD = mavlink.MAV_FRAME_LOCAL_FRD        # 20
 
+# DISTANCE_SENSOR: the DVL's range, facing down
+MAV_SENSOR_ROTATION_PITCH_270 = mavlink.MAV_SENSOR_ROTATION_PITCH_270     # 25
+MAV_DISTANCE_SENSOR_ULTRASOUND = mavlink.MAV_DISTANCE_SENSOR_ULTRASOUND   # acoustic, as a DVL
+COVARIANCE_UNKNOWN = 255
+
 # HIL_ACTUATOR_CONTROLS
 MODE_ARMED = 128          # MAV_MODE_FLAG_SAFETY_ARMED, as PX4 sets it
 FLAG_LOCKSTEP = 1         # HIL_ACTUATOR_CONTROLS.flags bit 0: the simulation runs in lockstep
@@ -58,6 +67,7 @@ NAN16 = [math.nan] * 16
 HIL_SENSOR = mavlink.MAVLink_hil_sensor_message
 HIL_GPS = mavlink.MAVLink_hil_gps_message
 ODOMETRY = mavlink.MAVLink_odometry_message
+DISTANCE_SENSOR = mavlink.MAVLink_distance_sensor_message
 
 
 def encode_actuators(mav, time_usec: int, controls, mode: int, flags: int) -> bytes:
@@ -166,6 +176,11 @@ class SensorEncoder:
                       NAN, NAN, NAN, NAN4, vx, vy, vz, NAN, NAN, NAN, NAN21, _cov21(s.sigma_mps),
                       0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
 
+    def distance(self, s: RangeSample) -> bytes:
+        """The DVL's range as DISTANCE_SENSOR (id 0, facing down)."""
+        return encode(self.mav, DISTANCE_SENSOR, int(round(s.time_s * 1e3)) & 0xFFFFFFFF,
+                      *distance_sensor_fields(s))
+
     def truth(self, time_s: float, eta, nu) -> bytes:
         """HIL_STATE_QUATERNION: attitude from yaw, position around home, NED velocity."""
         x, y, z, psi = eta
@@ -178,6 +193,21 @@ class SensorEncoder:
             self._int(lon * 1e7), self._int(-z * 1000), self._int(vn * 100, 16),
             self._int(ve * 100, 16), self._int(nu[2] * 100, 16), 0, 0, 0, 0, 0)
         return msg.pack(self.mav)
+
+
+def _cm(metres: float) -> int:
+    """A distance in DISTANCE_SENSOR's uint16 centimetres (65535 is not a reading: clipped)."""
+    return int(min(65534, max(0, round(metres * 100.0))))
+
+
+def distance_sensor_fields(s: RangeSample) -> tuple:
+    """DISTANCE_SENSOR's fields after time_boot_ms, for a downward range (id 0): the lockstep
+    link's and the ground stations' message alike."""
+    cov = (COVARIANCE_UNKNOWN if s.sigma_m is None
+           else int(min(254, round((s.sigma_m * 100.0) ** 2))))
+    return (_cm(s.min_distance_m), _cm(s.max_distance_m), _cm(s.distance_m),
+            MAV_DISTANCE_SENSOR_ULTRASOUND, 0, MAV_SENSOR_ROTATION_PITCH_270, cov,
+            0.0, 0.0, [0.0] * 4, 0)
 
 
 def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[bytes, ImuSample]:
@@ -194,6 +224,8 @@ def encode_bundle(enc: SensorEncoder, samples: list, depth_m: float) -> tuple[by
             out.append(enc.position(s, depth_m))
         elif isinstance(s, DvlVelocity):
             out.append(enc.dvl(s))
+        elif isinstance(s, RangeSample):
+            out.append(enc.distance(s))
     if imu is None:
         raise RuntimeError("no IMU sample at this tick: the IMU rate must equal the control rate")
     p_pa = pressure.abs_pressure_pa if pressure is not None else None
@@ -273,6 +305,8 @@ class SensorDecoder:
             return self.odometry(m)
         if kind == "BATTERY_STATUS":
             return self.battery_status(m)
+        if kind == "DISTANCE_SENSOR":
+            return self.distance_sensor(m)
         if kind == "SCALED_PRESSURE":
             if not finite(m.press_abs):
                 return self._reject()
@@ -286,3 +320,11 @@ class SensorDecoder:
             return self._reject()
         current = m.current_battery / 100.0 if m.current_battery != -1 else 0.0
         return [PowerSample(m.voltages[0] / 1e3, current, float(max(0, m.current_consumed)))]
+
+    def distance_sensor(self, m) -> list:
+        """A downward DISTANCE_SENSOR (the DVL's range); other orientations are not ours."""
+        if m.orientation != MAV_SENSOR_ROTATION_PITCH_270:
+            return self._reject()
+        sigma = None if m.covariance == COVARIANCE_UNKNOWN else math.sqrt(m.covariance) / 100.0
+        return [RangeSample(m.time_boot_ms * 1e-3, m.current_distance / 100.0,
+                            m.min_distance / 100.0, m.max_distance / 100.0, sigma)]

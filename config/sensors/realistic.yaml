@@ -43,6 +43,7 @@ dvl:
     sigma_mps: 0.02                   # per axis
     max_altitude_m: null              # with seabed_depth_m: no bottom lock above this altitude
     seabed_depth_m: null              # flat seabed depth, m; null with max_altitude_m: always lock
+    altitude_sigma_m: 0.05            # the range to that seabed (DISTANCE_SENSOR), 1 sigma, m
   water_track:                        # body velocity through the water, nu_r[0:3]
     enabled: true
     rate_hz: 5.0
