@@ -76,22 +76,29 @@ class StageClock:
         self.tick: dict[str, float] = {}
         self.rows: list[dict[str, float]] = []
 
-    def wrap(self, obj, attr: str, stage: str) -> None:
-        """Time ``obj.attr`` (an instance's method, or its class's when it has slots)."""
-        inner = getattr(obj, attr)
+    def wrap(self, obj, attr: str, stage: str):
+        """Time ``obj.attr``; returns the undo. On the instance where it can be; a class with
+        ``__slots__`` gets a class-level wrapper of its function (every instance timed until
+        the undo puts the function back: nothing stays patched after the measure)."""
         tick = self.tick
         pc = time.perf_counter
 
-        def timed(*args, **kwargs):
-            t0 = pc()
-            try:
-                return inner(*args, **kwargs)
-            finally:
-                tick[stage] = tick.get(stage, 0.0) + pc() - t0
+        def timer(inner):
+            def timed(*args, **kwargs):
+                t0 = pc()
+                try:
+                    return inner(*args, **kwargs)
+                finally:
+                    tick[stage] = tick.get(stage, 0.0) + pc() - t0
+            return timed
         try:
-            setattr(obj, attr, timed)
-        except AttributeError:                      # __slots__: on the class, this one only
-            setattr(type(obj), attr, lambda self, *a, **k: timed(*a, **k))
+            setattr(obj, attr, timer(getattr(obj, attr)))
+            return lambda: delattr(obj, attr)
+        except AttributeError:                      # __slots__
+            cls = type(obj)
+            own = cls.__dict__.get(attr)
+            setattr(cls, attr, timer(getattr(cls, attr)))
+            return lambda: setattr(cls, attr, own) if own is not None else delattr(cls, attr)
 
     def end_tick(self, total_s: float) -> None:
         row = dict(self.tick)
@@ -111,8 +118,16 @@ def in_process(duration_s: float) -> dict:
     targets = ((world, "advance"), (world, "sample"), (run.ticker, "bundle"),
                (rt.decoder, "decode"), (p, "estimate_step"), (rt.core, "step"),
                (p.controller, "step"), (p.allocator, "allocate"), (rt.output, "send"))
-    for (obj, attr), stage in zip(targets, STAGES):
-        clock.wrap(obj, attr, stage)
+    undo = [clock.wrap(obj, attr, stage) for (obj, attr), stage in zip(targets, STAGES)]
+    try:
+        return _timed_run(run, clock)
+    finally:
+        for put_back in undo:
+            put_back()
+
+
+def _timed_run(run, clock: StageClock) -> dict:
+    world = run.world
     sizes = {"bundle": [], "answer": []}
     take = run.link.take
 

@@ -1,11 +1,14 @@
 """benchmarks/sitl_speed.py's in-process breakdown and its ping-pong floor, on short runs."""
 from __future__ import annotations
 
+from autopilot.allocation import Allocator
 from benchmarks.sitl_speed import STAGES, in_process, ping_pong
 
 
 def test_the_in_process_breakdown_times_every_stage_of_every_tick():
+    allocate = Allocator.allocate                  # a slotted class: timed at the class
     out = in_process(0.5)
+    assert Allocator.allocate is allocate          # put back: later allocators are untouched
     assert out["ticks"] == 100
     stages = out["stages_us"]
     assert set(STAGES) | {"tick", "autopilot_iteration", "other"} == set(stages)
