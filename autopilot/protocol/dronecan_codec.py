@@ -25,7 +25,8 @@ Messages used (uavcan.* standard DSDL, as ArduPilot's AP_DroneCAN sends and read
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from binascii import crc_hqx
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
 
 import can
@@ -37,6 +38,9 @@ import dronecan  # noqa: E402
 from dronecan.transport import Frame, Transfer, TransferError
 
 from autopilot.protocol import dronecan_fast as fast
+
+_Message = can.Message
+_split_transfer = fast.split_transfer
 
 RAW_COMMAND = "uavcan.equipment.esc.RawCommand"
 ESC_STATUS = "uavcan.equipment.esc.Status"
@@ -79,9 +83,16 @@ def reference_frames(payload: Any, node_id: int, transfer_id: int,
 
 def _fast_frames(dtid: int, base_crc: int, payload: bytes, node_id: int, transfer_id: int,
                  priority: int) -> list[can.Message]:
-    ident = fast.can_id(int(priority), dtid, _check_node_id(node_id))
-    return [can.Message(arbitration_id=ident, data=data, is_extended_id=True)
-            for data in fast.split_transfer(payload, int(transfer_id), base_crc)]
+    if node_id.__class__ is not int or not 0 < node_id < 128:
+        node_id = _check_node_id(node_id)
+    ident = (int(priority) & 0x1F) << 24 | dtid << 8 | node_id      # fast.can_id, inline
+    frames = _split_transfer(payload, int(transfer_id), base_crc)
+    # positional: (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
+    # channel, dlc, data), ~40 % cheaper than the keywords on every frame of the hot path
+    if len(frames) == 2:
+        return [_Message(0.0, ident, True, False, False, None, None, frames[0]),
+                _Message(0.0, ident, True, False, False, None, None, frames[1])]
+    return [_Message(0.0, ident, True, False, False, None, None, data) for data in frames]
 
 
 def command_to_raw(value: float) -> int:
@@ -186,6 +197,8 @@ class Decoded(NamedTuple):
     transfer_id: int = 0    # the 5-bit transfer id of the tail bytes
 
 
+_make_decoded = Decoded._make      # the C constructor, bound once for the hot path
+
 # data type id -> (full name, its signature CRC, the fast decoder; it returns None for a payload
 # it leaves to dronecan)
 _FAST_DECODERS: dict[int, tuple[str, int, Callable[[bytes], Any]]] = {
@@ -213,12 +226,15 @@ class ReassemblyStats:
                 + self.unknown_type + self.decode_errors)
 
 
-@dataclass(slots=True)
 class _Partial:
-    transfer_id: int
-    expected_toggle: int
-    frames: list[bytes] = field(default_factory=list)     # each frame's data, tail byte included
-    fd: bool = False
+    """An unfinished multi-frame transfer (a plain slotted class: made for every transfer)."""
+    __slots__ = ("transfer_id", "expected_toggle", "frames", "fd")
+
+    def __init__(self, transfer_id: int):
+        self.transfer_id = transfer_id
+        self.expected_toggle = 0
+        self.frames: list[bytes] = []     # each frame's data, tail byte included
+        self.fd = False
 
 
 class Reassembler:
@@ -239,10 +255,11 @@ class Reassembler:
 
     def push(self, msg: can.Message) -> Decoded | None:
         """Feed one frame; the decoded transfer if this frame completed one."""
-        data = bytes(msg.data)
-        if (not msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or not data):
+        data = msg.data
+        if not data or not msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
             self.stats.ignored += 1
             return None
+        data = bytes(data)
         key = msg.arbitration_id
         tail = data[-1]
         toggle = tail & 0x20
@@ -263,7 +280,7 @@ class Reassembler:
             if partial is None and len(self._partial) >= self.max_partial:
                 self._partial.pop(next(iter(self._partial)))
                 self.stats.incomplete += 1
-            partial = self._partial[key] = _Partial(tail & 0x1F, 0)
+            partial = self._partial[key] = _Partial(tail & 0x1F)
         elif partial is None:
             self.stats.orphans += 1
             return None
@@ -290,6 +307,7 @@ class Reassembler:
                 yield decoded
 
     def _decode(self, key: int, frames: list[bytes], fd: bool) -> Decoded | None:
+        # a message (not a service, bit 7) from a node (not anonymous, id 0), on classic CAN
         entry = _FAST_DECODERS.get(key >> 8 & 0xFFFF) if self.fast and not fd \
             and not key & 0x80 and key & 0x7F else None
         if entry is None:
@@ -298,10 +316,11 @@ class Reassembler:
         if len(frames) == 1:
             payload = frames[0][:-1]
         else:
-            payload = b"".join([f[:-1] for f in frames])
+            payload = frames[0][:-1] + frames[1][:-1] if len(frames) == 2 \
+                else b"".join([f[:-1] for f in frames])
             if len(payload) < 2:      # no room for the CRC: dronecan's decode error
                 return self._decode_reference(key, frames, fd)
-            if payload[0] | payload[1] << 8 != fast.transfer_crc(payload[2:], base_crc):
+            if payload[0] | payload[1] << 8 != crc_hqx(payload[2:], base_crc):  # transfer_crc
                 self.stats.crc_errors += 1
                 return None
             payload = payload[2:]
@@ -309,7 +328,7 @@ class Reassembler:
         if value is None:             # not a length this message packs to: as dronecan says
             return self._decode_reference(key, frames, fd)
         self.stats.transfers += 1
-        return Decoded._make((name, key & 0x7F, value, frames[0][-1] & 0x1F))
+        return _make_decoded((name, key & 0x7F, value, frames[0][-1] & 0x1F))
 
     def _decode_reference(self, key: int, frames: list[bytes], fd: bool) -> Decoded | None:
         transfer = Transfer()

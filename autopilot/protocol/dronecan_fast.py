@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import binascii
 import struct
-from typing import NamedTuple, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 RAW_COMMAND_DTID = 1030
 ESC_STATUS_DTID = 1034
@@ -54,6 +54,7 @@ _F16 = struct.Struct("<e")
 _U16 = struct.Struct("<H")
 _STATUS_HEAD = struct.Struct("<IHHH")       # error_count, voltage, current, temperature
 _NODE_STATUS = struct.Struct("<IBH")        # uptime_sec, health|mode|sub_mode, vendor code
+_FIRST_OF_TWO = struct.Struct("<H5sB")      # transfer CRC, 5 payload bytes, tail byte
 _BYTE = [bytes((b,)) for b in range(256)]
 
 
@@ -79,6 +80,11 @@ class NodeStatus(NamedTuple):
     vendor_specific_status_code: int
 
 
+# bound once: _make is the C constructor, without the keyword handling of RawCommand(...)
+_make_raw_command = RawCommand._make
+_from_bytes = int.from_bytes
+
+
 # ------------------------------------------------------------------------------ transfer layer
 
 def can_id(priority: int, dtid: int, node_id: int) -> int:
@@ -96,7 +102,11 @@ def split_transfer(payload: bytes, transfer_id: int, base_crc: int) -> list[byte
     tid = transfer_id & 0x1F
     if len(payload) <= MAX_FRAME_PAYLOAD:
         return [payload + _BYTE[0xC0 | tid]]
-    crc = transfer_crc(payload, base_crc)
+    crc = binascii.crc_hqx(payload, base_crc)
+    if len(payload) <= 2 * MAX_FRAME_PAYLOAD - 2:
+        # two frames (a RawCommand of up to 6 ESCs, an esc.Status): one struct call, no loop
+        return [_FIRST_OF_TWO.pack(crc, payload, 0x80 | tid),
+                payload[MAX_FRAME_PAYLOAD - 2:] + _BYTE[0x60 | tid]]
     buf = _BYTE[crc & 0xFF] + _BYTE[crc >> 8] + payload
     out = [buf[:MAX_FRAME_PAYLOAD] + _BYTE[0x80 | tid]]
     k, toggle = MAX_FRAME_PAYLOAD, 0x20
@@ -158,10 +168,21 @@ def _int14_tables() -> tuple[list[int], list[int]]:
 
 # tables: a lookup is several times faster than the shifts and the sign fix done per item
 _INT14_TO_BITS, _INT14_FROM_BITS = _int14_tables()
-# ESC count -> (payload bytes, pad bits); payload length -> each item's shift in the payload int
+# ESC count -> (payload bytes, pad bits)
 _RAW_COMMAND_SIZE = [((14 * n + 7) >> 3, -14 * n % 8) for n in range(RAW_COMMAND_MAX_ESCS + 1)]
-_RAW_COMMAND_SHIFTS = {size: tuple(size * 8 - 14 * (k + 1) for k in range(n))
-                       for n, (size, _) in enumerate(_RAW_COMMAND_SIZE) if n}
+
+
+def _raw_command_unpacker(n_escs: int) -> Callable[[int], tuple[tuple[int, ...]]]:
+    """The payload (as one big-endian int) of ``n_escs`` items -> ``(cmd,)``, written out: a
+    tuple display of shifts and lookups has no loop and no inner frame, ~2x the comprehension."""
+    size = _RAW_COMMAND_SIZE[n_escs][0]
+    items = "".join(f"T[a >> {size * 8 - 14 * (k + 1)} & 16383], " for k in range(n_escs))
+    return eval(f"lambda a: (({items}),)", {"T": _INT14_FROM_BITS})  # noqa: S307 (our text)
+
+
+# payload length -> its unpacker
+_RAW_COMMAND_UNPACK = {_RAW_COMMAND_SIZE[n][0]: _raw_command_unpacker(n)
+                       for n in range(1, RAW_COMMAND_MAX_ESCS + 1)}
 
 
 def pack_raw_command(raw: Sequence[int]) -> bytes:
@@ -177,13 +198,10 @@ def pack_raw_command(raw: Sequence[int]) -> bytes:
 
 def unpack_raw_command(payload: bytes) -> RawCommand | None:
     """None for a length no RawCommand packs to (left to the reference decoder)."""
-    shifts = _RAW_COMMAND_SHIFTS.get(len(payload))
-    if shifts is None:
+    unpack = _RAW_COMMAND_UNPACK.get(len(payload))
+    if unpack is None:
         return None
-    acc = int.from_bytes(payload, "big")
-    table = _INT14_FROM_BITS
-    # _make: the C constructor, without the keyword handling of RawCommand(...)
-    return RawCommand._make((tuple([table[acc >> s & 0x3FFF] for s in shifts]),))
+    return _make_raw_command(unpack(_from_bytes(payload, "big")))
 
 
 def pack_esc_status(error_count: int, voltage: float, current: float, temperature: float,
