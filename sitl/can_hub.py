@@ -17,8 +17,8 @@ provides in Python (doc/protocol.md of socketcand):
     server: < frame 1A2B3C4D 1702000000.123456 0102030405060708 >
 
 A frame one client sends reaches every other raw-mode client (SocketCAN does not loop a
-socket's own frames back to it) and the hub's ``local`` python-can bus: a ``virtual`` bus
-on which in-process nodes (the SITL's ESC stand-ins) sit; their frames reach every client.
+socket's own frames back to it) and every in-process node (the SITL's ESC stand-ins), each on a
+python-can bus of its own from ``attach``; their frames reach every client and the other nodes.
 Nothing here runs in a thread: the owner calls ``service`` from its loop (the SITL does it
 while it waits for the autopilot), or ``serve_forever`` for a stand-alone hub.
 """
@@ -29,7 +29,7 @@ import select
 import socket
 import sys
 import time
-import uuid
+from collections import deque
 
 import can
 
@@ -47,12 +47,15 @@ def frame_text(msg: can.Message, timestamp_s: float) -> bytes:
 
 def parse_send(text: str) -> can.Message | None:
     """``< send ID LEN B0 .. >`` -> a frame; None if malformed (ignored, as socketcand does)."""
-    parts = text[1:-1].split()
+    return _parse_send_words(text[1:-1].split())
+
+
+def _parse_send_words(parts: list[str]) -> can.Message | None:
     if len(parts) < 3 or parts[0] != "send":
         return None
     try:
         ident, length = int(parts[1], 16), int(parts[2], 16)
-        data = bytes(int(b, 16) for b in parts[3:])
+        data = bytes([int(b, 16) for b in parts[3:]])
     except ValueError:
         return None
     extended = len(parts[1]) > 3
@@ -72,23 +75,24 @@ class _Client:
 class SocketcandHub:
     """Serves one bus named ``channel`` on ``host:port`` (0: a free port, see ``port``)."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, channel: str = "can0",
-                 local_channel: str | None = None):
+    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, channel: str = "can0"):
         self.channel = channel
         self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.listener.bind((host, port))
         self.listener.listen(8)
         self.port = self.listener.getsockname()[1]
-        self.local_channel = local_channel or f"hub-{uuid.uuid4().hex}"
-        self.local = can.Bus(interface="virtual", channel=self.local_channel)
+        self.nodes: list[NodeBus] = []
+        self.from_nodes: deque[tuple[can.Message, NodeBus]] = deque()
         self.clients: list[_Client] = []
         self.frames_in = 0            # from TCP clients
         self.malformed = 0
 
     def attach(self) -> can.BusABC:
-        """A python-can bus for an in-process node: sees every frame on the hub."""
-        return can.Bus(interface="virtual", channel=self.local_channel)
+        """A python-can bus for an in-process node: sees every frame on the hub but its own."""
+        node = NodeBus(self)
+        self.nodes.append(node)
+        return node
 
     def fds(self) -> list:
         return [self.listener] + [c.sock for c in self.clients]
@@ -109,14 +113,17 @@ class SocketcandHub:
         return self.frames_in - before
 
     def pump(self) -> int:
-        """Forward the in-process nodes' frames to the TCP clients; how many."""
+        """Forward the in-process nodes' frames to the TCP clients and the other nodes; how
+        many."""
         n = 0
-        while True:
-            msg = self.local.recv(timeout=0)
-            if msg is None:
-                return n
+        while self.from_nodes:
+            msg, sender = self.from_nodes.popleft()
+            for node in self.nodes:
+                if node is not sender:
+                    node.rx.append(msg)
             self._broadcast(msg, None)
             n += 1
+        return n
 
     def serve_forever(self) -> None:
         while True:
@@ -127,7 +134,8 @@ class SocketcandHub:
             c.sock.close()
         self.clients.clear()
         self.listener.close()
-        self.local.shutdown()
+        for node in list(self.nodes):
+            node.shutdown()
 
     # -- internals ---------------------------------------------------------------------------
     def _accept(self) -> None:
@@ -170,12 +178,13 @@ class SocketcandHub:
         words = text[1:-1].split()
         verb = words[0] if words else ""
         if verb == "send" and client.raw_since is not None:
-            msg = parse_send(text)
+            msg = _parse_send_words(words)
             if msg is None:
                 self.malformed += 1
                 return
             self.frames_in += 1
-            self.local.send(msg)
+            for node in self.nodes:
+                node.rx.append(msg)
             self._broadcast(msg, client)
         elif verb == "open":
             if len(words) == 2 and words[1] == self.channel:
@@ -193,10 +202,12 @@ class SocketcandHub:
             self._write(client, b"< error unsupported >")
 
     def _broadcast(self, msg: can.Message, sender: _Client | None) -> None:
-        text = frame_text(msg, time.time())
         now = time.monotonic()
-        for c in list(self.clients):
-            if c is not sender and c.raw_since is not None and now - c.raw_since >= RAW_GRACE_S:
+        to = [c for c in self.clients
+              if c is not sender and c.raw_since is not None and now - c.raw_since >= RAW_GRACE_S]
+        if to:                          # the autopilot's own frames usually have nobody else
+            text = frame_text(msg, time.time())
+            for c in to:
                 self._write(c, text)
 
     def _write(self, client: _Client, data: bytes) -> None:
@@ -206,6 +217,48 @@ class SocketcandHub:
             # a client that stopped reading (its buffer full) or went away loses its place:
             # the bus must not stall for one slow listener
             self._drop(client)
+
+
+class NodeBus(can.BusABC):
+    """An in-process node's bus on the hub: frames in a deque, read and written in the hub's
+    own thread. Written here rather than python-can's ``virtual`` bus, which serves threads:
+    a Queue with its lock and a deepcopy of every frame for every receiver (~12 us a frame,
+    several frames every lockstep tick); a frame handed out here is shared, and no node
+    changes a frame it received."""
+
+    def __init__(self, hub: SocketcandHub):
+        super().__init__(channel=hub.channel)
+        self.hub: SocketcandHub | None = hub
+        self.rx: deque[can.Message] = deque()
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The next frame that passes the filters, or None: never waits, since the hub's owner
+        fills ``rx`` in this thread and nothing arrives meanwhile (BusABC.recv's wait loop
+        and its log call cost more than the read, every frame of every tick)."""
+        rx = self.rx
+        while rx:
+            msg = rx.popleft()
+            if self._filters is None or self._matches_filters(msg):
+                return msg
+        if timeout is None:
+            raise can.CanOperationError("recv() without a timeout on a hub node: nothing can "
+                                        "arrive until the hub's owner services the hub")
+        return None
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return self.recv(timeout), True
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.hub is None:
+            raise can.CanOperationError("the bus is shut down")
+        msg.timestamp = time.time()
+        self.hub.from_nodes.append((msg, self))
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        if self.hub is not None and self in self.hub.nodes:
+            self.hub.nodes.remove(self)
+        self.hub = None
 
 
 def main(argv: list[str] | None = None) -> int:
