@@ -1,11 +1,15 @@
 """Speed of the lockstep SITL: where a tick's wall time goes, and the floor under it.
 
     python -m benchmarks.sitl_speed [--json] [--duration S] [--thrusters hil can serial]
+                                    [--repeats N]
 
-Three parts, in one run:
+Three parts, in one run, and issue 14's ratios from them (``can_over_hil``,
+``serial_over_hil``: real-time factors; ``hil_tick_over_compute``: the lockstep tick's wall time
+over the same tick computed in one process):
 
 - ``cases``: ``rov-sitl --speedup max`` on ``helix`` (realistic sensors, EKF, vectored6
-  thrusters, 200 Hz control) with each of ``--thrusters`` (hil, can, serial), and on
+  thrusters, 200 Hz control) with each of ``--thrusters`` (hil, can, serial; ``--repeats`` runs
+  each, taken in turn, the median reported with all the factors), and on
   ``paper_helix`` (ideal sensors, 1 kHz, hil): real-time factor, wall time per tick, and from
   the autopilot's log the cost of each iteration (estimator + guidance + controller +
   allocation, timed inside the autopilot; I/O excluded).
@@ -229,23 +233,54 @@ def ping_pong(request: int, answer: int, trips: int = PONG_TRIPS) -> dict:
 
 # ---------------------------------------------------------------- report
 
+def helix_cases(thrusters: list[str], duration_s: float, repeats: int) -> list[dict]:
+    """Each thruster path's median run (by real-time factor) of ``repeats``, the paths taken in
+    turn so that a slow spell of a shared machine falls on all of them alike."""
+    runs: dict[str, list[dict]] = {t: [] for t in thrusters}
+    for _ in range(max(1, repeats)):
+        for t in thrusters:
+            runs[t].append(measure("helix", duration_s, t))
+    out = []
+    for t, rs in runs.items():
+        rs.sort(key=lambda r: r["real_time_factor"])
+        out.append({**rs[len(rs) // 2], "runs": len(rs),
+                    "real_time_factors": [r["real_time_factor"] for r in rs]})
+    return out
+
+
+def ratios(cases: list[dict], one: dict) -> dict:
+    """Issue 14's ratios: can and serial RTF over hil's, and hil's lockstep tick over the same
+    tick computed in one process (the two processes' own compute, without the link)."""
+    rtf = {c["thrusters"]: c["real_time_factor"] for c in cases if c["scenario"] == "helix"}
+    hil = next((c for c in cases if c["scenario"] == "helix" and c["thrusters"] == "hil"), None)
+    compute_us = one["wall_s"] / one["ticks"] * 1e6
+    return {"can_over_hil": rtf["can"] / rtf["hil"] if {"can", "hil"} <= rtf.keys() else None,
+            "serial_over_hil": rtf["serial"] / rtf["hil"] if {"serial", "hil"} <= rtf.keys()
+            else None,
+            "hil_tick_over_compute": hil["tick_us"] / compute_us if hil else None}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds per case")
     ap.add_argument("--thrusters", nargs="+", choices=THRUSTERS, default=list(THRUSTERS),
                     help="thruster paths for the helix (default: all three)")
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="runs of each helix case, interleaved; the median run is reported (3)")
     ap.add_argument("--pong", nargs=3, type=int, help=argparse.SUPPRESS)   # the floor's far end
     args = ap.parse_args(argv)
     if args.pong:
         pong(*args.pong)
         return 0
-    cases = [measure("helix", args.duration, t) for t in args.thrusters]
+    cases = helix_cases(args.thrusters, args.duration, args.repeats)
     cases.append(measure("paper_helix", args.duration))
     one = in_process(args.duration)
     floor = ping_pong(one["bundle_bytes_median"], one["answer_bytes_median"])
+    summary = ratios(cases, one)
     if args.json:
-        print(json.dumps({"cases": cases, "in_process": one, "floor": floor}, indent=1))
+        print(json.dumps({"cases": cases, "in_process": one, "floor": floor, **summary},
+                         indent=1))
         return 0
     print(f"{'scenario':<14}{'thrusters':>10}{'rate Hz':>8}{'RTF':>8}{'tick us':>9}"
           f"{'iter median us':>16}{'iter p99 us':>13}")
@@ -256,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nin process, helix: {one['real_time_factor']:.1f}x real time; per tick (us):")
     for name, v in one["stages_us"].items():
         print(f"  {name:<20}{v['median']:>9.1f} median{v['p99']:>9.1f} p99")
+    print("\n" + ", ".join(f"{k} {v:.2f}" for k, v in summary.items() if v is not None))
     print(f"\nfloor: ping-pong {floor['request_bytes']} B / {floor['answer_bytes']} B between "
           f"two processes: {floor['round_trip_us_median']:.1f} us median, "
           f"{floor['round_trip_us_p99']:.1f} us p99")
