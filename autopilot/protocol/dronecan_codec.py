@@ -25,7 +25,6 @@ Messages used (uavcan.* standard DSDL, as ArduPilot's AP_DroneCAN sends and read
 from __future__ import annotations
 
 import math
-from binascii import crc_hqx
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
 
@@ -41,6 +40,7 @@ from autopilot.protocol import dronecan_fast as fast
 
 _Message = can.Message
 _split_transfer = fast.split_transfer
+_transfer_crc = fast.transfer_crc
 
 RAW_COMMAND = "uavcan.equipment.esc.RawCommand"
 ESC_STATUS = "uavcan.equipment.esc.Status"
@@ -320,7 +320,7 @@ class Reassembler:
                 else b"".join([f[:-1] for f in frames])
             if len(payload) < 2:      # no room for the CRC: dronecan's decode error
                 return self._decode_reference(key, frames, fd)
-            if payload[0] | payload[1] << 8 != crc_hqx(payload[2:], base_crc):  # transfer_crc
+            if payload[0] | payload[1] << 8 != _transfer_crc(payload[2:], base_crc):
                 self.stats.crc_errors += 1
                 return None
             payload = payload[2:]

@@ -92,9 +92,10 @@ def can_id(priority: int, dtid: int, node_id: int) -> int:
     return (priority & 0x1F) << 24 | dtid << 8 | node_id
 
 
-def transfer_crc(payload: bytes, base_crc: int) -> int:
-    """CRC-16-CCITT (poly 0x1021, no reflection) seeded with the data type's signature CRC."""
-    return binascii.crc_hqx(payload, base_crc)
+# transfer_crc(payload, base_crc): the CRC-16-CCITT (poly 0x1021, no reflection) of a
+# multi-frame transfer seeded with the data type's signature CRC; binascii's crc_hqx is exactly
+# that, in C, and bound here without a wrapper (a Python call costs more than the CRC)
+transfer_crc = binascii.crc_hqx
 
 
 def split_transfer(payload: bytes, transfer_id: int, base_crc: int) -> list[bytes]:
@@ -102,7 +103,7 @@ def split_transfer(payload: bytes, transfer_id: int, base_crc: int) -> list[byte
     tid = transfer_id & 0x1F
     if len(payload) <= MAX_FRAME_PAYLOAD:
         return [payload + _BYTE[0xC0 | tid]]
-    crc = binascii.crc_hqx(payload, base_crc)
+    crc = transfer_crc(payload, base_crc)
     if len(payload) <= 2 * MAX_FRAME_PAYLOAD - 2:
         # two frames (a RawCommand of up to 6 ESCs, an esc.Status): one struct call, no loop
         return [_FIRST_OF_TWO.pack(crc, payload, 0x80 | tid),
