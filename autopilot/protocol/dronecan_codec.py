@@ -89,7 +89,9 @@ def _fast_frames(dtid: int, base_crc: int, payload: bytes, node_id: int, transfe
     frames = _split_transfer(payload, int(transfer_id), base_crc)
     # positional: (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
     # channel, dlc, data), ~40 % cheaper than the keywords on every frame of the hot path
-    if len(frames) == 2:
+    if len(frames) == 2:      # a six-ESC RawCommand, an esc.Status: spelled out, no
+        # comprehension frame; this and the two-frame join in _decode hold the 6-ESC encode +
+        # decode under 8 us (benchmarks/dronecan_codec.py: ~8.1 us with the general forms)
         return [_Message(0.0, ident, True, False, False, None, None, frames[0]),
                 _Message(0.0, ident, True, False, False, None, None, frames[1])]
     return [_Message(0.0, ident, True, False, False, None, None, data) for data in frames]
