@@ -45,12 +45,9 @@ def frame_text(msg: can.Message, timestamp_s: float) -> bytes:
     return f"< frame {ident} {timestamp_s:.6f} {bytes(msg.data).hex().upper()} >".encode()
 
 
-def parse_send(text: str) -> can.Message | None:
-    """``< send ID LEN B0 .. >`` -> a frame; None if malformed (ignored, as socketcand does)."""
-    return _parse_send_words(text[1:-1].split())
-
-
-def _parse_send_words(parts: list[str]) -> can.Message | None:
+def parse_send(parts: list[str]) -> can.Message | None:
+    """The words of ``< send ID LEN B0 .. >`` -> a frame; None if malformed (ignored, as
+    socketcand does)."""
     if len(parts) < 3 or parts[0] != "send":
         return None
     try:
@@ -178,7 +175,7 @@ class SocketcandHub:
         words = text[1:-1].split()
         verb = words[0] if words else ""
         if verb == "send" and client.raw_since is not None:
-            msg = _parse_send_words(words)
+            msg = parse_send(words)
             if msg is None:
                 self.malformed += 1
                 return
