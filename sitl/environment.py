@@ -72,7 +72,8 @@ class OceanCurrent:
             direction = segments[-1][2] if step.direction_rad is None else step.direction_rad
             segments.append((step.t_s, step.speed_mps, direction))
         self._segments = segments
-        self._next = 1
+        self._index = -1
+        self._enter(0)
         self.velocity_ned = self._compose(0.0)
 
     def _normal(self) -> float:
@@ -91,13 +92,20 @@ class OceanCurrent:
             speed, direction = seg_speed, seg_direction
         return speed, direction
 
-    def _compose(self, t: float) -> tuple[float, float, float]:
+    def _enter(self, index: int) -> None:
+        """Segment ``index`` is the scheduled part from now on (its direction's cos and sin
+        taken once: only the speed varies step by step)."""
         segs = self._segments
-        while self._next < len(segs) and t >= segs[self._next][0]:   # times only move forward
-            self._next += 1
-        _, speed, direction = segs[self._next - 1]
-        speed += self.b
-        return speed * math.cos(direction), speed * math.sin(direction), 0.0
+        self._index = index
+        _, self._speed, direction = segs[index]
+        self._cos, self._sin = math.cos(direction), math.sin(direction)
+        self._next_start = segs[index + 1][0] if index + 1 < len(segs) else math.inf
+
+    def _compose(self, t: float) -> tuple[float, float, float]:
+        while t >= self._next_start:               # times only move forward
+            self._enter(self._index + 1)
+        speed = self._speed + self.b
+        return speed * self._cos, speed * self._sin, 0.0
 
     def advance(self, t: float) -> tuple[float, float, float]:
         dt = t - self.t

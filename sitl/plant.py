@@ -111,30 +111,27 @@ class Plant:
         return (x[4] + c * v_c_ned[0] + s * v_c_ned[1], x[5] - s * v_c_ned[0] + c * v_c_ned[1],
                 x[6] + v_c_ned[2], x[7])
 
-    def _saturate(self, tau: Vec4) -> Vec4:
-        lim = self.tau_limit
-        if lim is None:
-            self.saturated = False
-            return tau
+    def _saturate(self, tau: Vec4, lim: Vec4) -> Vec4:
         out = tuple(min(l, max(-l, f)) for f, l in zip(tau, lim))
         self.saturated = out != tuple(tau)
         return out  # type: ignore[return-value]
 
-    def _lost_buoyancy_n(self) -> float:
-        """Buoyancy missing while the hull breaks the surface (z is its centre's depth; the
-        submerged share grows linearly over the hull height), held over the step."""
-        h = self.hull_height_m
-        if h is None or self.x[2] >= 0.5 * h:
+    def _lost_buoyancy_n(self, h: float) -> float:
+        """Buoyancy missing while the hull (``h`` m high) breaks the surface (z is its centre's
+        depth; the submerged share grows linearly over the hull height), held over the step."""
+        if self.x[2] >= 0.5 * h:
             return 0.0
         submerged = min(1.0, max(0.0, (self.x[2] + 0.5 * h) / h))
         return self.p.buoyancy_n * (1.0 - submerged)
 
     def step(self, tau: Vec4, tau_d: Vec4, v_c_ned: tuple[float, float, float]) -> State8:
         """Advance one dt under thrust tau, unknown dynamics tau_d and current v_c (NED)."""
-        tau = self._saturate(tau)
+        if self.tau_limit is not None:
+            tau = self._saturate(tau, self.tau_limit)
         self.tau_applied = tau
-        F = (tau[0] + tau_d[0], tau[1] + tau_d[1], tau[2] + tau_d[2] + self._lost_buoyancy_n(),
-             tau[3] + tau_d[3])
+        h = self.hull_height_m
+        lost = 0.0 if h is None else self._lost_buoyancy_n(h)
+        F = (tau[0] + tau_d[0], tau[1] + tau_d[1], tau[2] + tau_d[2] + lost, tau[3] + tau_d[3])
         # nu_r_dot: the mean acceleration through the water over the step (the accelerometer's)
         self.x, self.nu_r_dot = self._rk4(self.x, F, v_c_ned, self.dt)
         self.t += self.dt

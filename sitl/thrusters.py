@@ -8,7 +8,8 @@ the step (zero-order hold):
     f_{k+1} = f_ss + exp(-dt / T) (f_k - f_ss)            (T = 0: f_{k+1} = f_ss, no lag)
 
 The body force/moment is tau = B f with the frame's allocation columns, in plain Python: this
-runs once per 1 kHz physics step. No watchdog here (a later issue). A stuck thruster (a
+runs once per 1 kHz physics step, so the lag and B f are one function written out for the
+frame (``_lag_function``), summed in the same order as a loop would. No watchdog here (a later issue). A stuck thruster (a
 scenario fault, ``stick``) drives its own command whatever it is sent.
 """
 from __future__ import annotations
@@ -22,6 +23,27 @@ from autopilot.model import Frame, Vec4
 RPM_AT_FULL_THRUST = 3800.0
 
 
+def _lag_function(columns: tuple[Vec4, ...]):
+    """``lag(f_ss, f, decay) -> (f_next, tau)`` for these B columns, the loop over thrusters
+    written out (a loop with its tuple unpacking costs twice the arithmetic at 1 kHz). Each
+    axis is summed from 0.0 in thruster order, as ``tau += b_i f_i`` would; a zero entry of B
+    is left out, which changes no bit (a sum that starts at +0.0 is never -0.0, and x + 0.0 is
+    x for every other x)."""
+    n = len(columns)
+    unpack = "".join(f"{name}{i}, " for name in "sfd" for i in range(n))
+    lines = [f"def lag(s, f, d):", f"    {unpack} = (*s, *f, *d)"]
+    lines += [f"    t{i} = s{i} + d{i} * (f{i} - s{i})" for i in range(n)]
+    for axis, name in enumerate("XYZN"):
+        terms = "".join(f" + {float(col[axis])!r} * t{i}" for i, col in enumerate(columns)
+                        if col[axis] != 0.0)
+        lines.append(f"    {name} = 0.0{terms}")
+    thrust = "".join(f"t{i}, " for i in range(n))
+    lines.append(f"    return ({thrust}), (X, Y, Z, N)")
+    namespace: dict = {}
+    exec("\n".join(lines), namespace)     # noqa: S102 (our own text, from the frame's numbers)
+    return namespace["lag"]
+
+
 class ThrusterArray:
     """The frame's thrusters, stepped with the physics: ``step(commands, dt_s) -> tau``."""
 
@@ -33,7 +55,7 @@ class ThrusterArray:
         self._forward_n = tuple(t.curve.max_forward_n for t in frame.thrusters)
         self._reverse_n = tuple(t.curve.max_reverse_n for t in frame.thrusters)
         # Columns of B, (X, Y, Z, N) per newton of each thruster: tau = sum_i f_i column_i.
-        self._columns = tuple(t.column for t in frame.thrusters)
+        self._lag = _lag_function(tuple(t.column for t in frame.thrusters))
         self._dt_cached_s = -1.0
         self._decay: tuple[float, ...] = ()
         self.stuck: dict[int, float] = {}      # thruster -> the command it drives (a fault)
@@ -84,19 +106,7 @@ class ThrusterArray:
         if raw != self._raw:        # commands are held between control updates: skip the curves
             self._set_commands(raw)
         decay = self._decay if dt_s == self._dt_cached_s else self._decays(dt_s)
-        X = Y = Z = N = 0.0
-        thrust = []
-        append = thrust.append
-        for f_ss, f, d, (bx, by, bz, bn) in zip(self._steady_n, self.thrust_n, decay,
-                                                self._columns):
-            f = f_ss + d * (f - f_ss)
-            append(f)
-            X += bx * f
-            Y += by * f
-            Z += bz * f
-            N += bn * f
-        self.thrust_n = tuple(thrust)
-        self.tau = (X, Y, Z, N)
+        self.thrust_n, self.tau = self._lag(self._steady_n, self.thrust_n, decay)
         return self.tau
 
     @property

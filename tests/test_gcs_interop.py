@@ -280,10 +280,12 @@ def test_hostile_input_leaves_mission_and_parameters_intact(vehicle):
     for msg in hostile * 3:
         conn.mav.send(msg)
         beat()
-    # Still alive, still the same mission and parameter.
+    # Still alive, still the same parameter and mission. The parameter first: the vehicle
+    # answers in order, so its PARAM_VALUE comes after every answer to the burst (a late
+    # MISSION_ACK to the hostile MISSION_COUNT would read as the download's refusal).
     _wait(conn, "HEARTBEAT", 20, lambda m: m.get_srcSystem() == 1, beat)
-    back = mission_transfer.download(conn)
-    _same_items(items, back)
     conn.mav.param_request_read_send(1, 1, b"WPNAV_SPEED", -1)
     pv = _wait(conn, "PARAM_VALUE", 10, lambda m: m.param_id == "WPNAV_SPEED", beat)
     assert pv.param_value == pytest.approx(55.0)
+    back = mission_transfer.download(conn)
+    _same_items(items, back)
