@@ -72,7 +72,6 @@ class OceanCurrent:
             direction = segments[-1][2] if step.direction_rad is None else step.direction_rad
             segments.append((step.t_s, step.speed_mps, direction))
         self._segments = segments
-        self._index = -1
         self._enter(0)
         self.velocity_ned = self._compose(0.0)
 

@@ -9,8 +9,9 @@ the step (zero-order hold):
 
 The body force/moment is tau = B f with the frame's allocation columns, in plain Python: this
 runs once per 1 kHz physics step, so the lag and B f are one function written out for the
-frame (``_lag_function``), summed in the same order as a loop would. No watchdog here (a later issue). A stuck thruster (a
-scenario fault, ``stick``) drives its own command whatever it is sent.
+frame (``_lag_function``), summed in the order a loop would. No watchdog here (a later
+issue). A stuck thruster (a scenario fault, ``stick``) drives its own command whatever it is
+sent.
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ def _lag_function(columns: tuple[Vec4, ...]):
     x for every other x)."""
     n = len(columns)
     unpack = "".join(f"{name}{i}, " for name in "sfd" for i in range(n))
-    lines = [f"def lag(s, f, d):", f"    {unpack} = (*s, *f, *d)"]
+    lines = ["def lag(s, f, d):", f"    {unpack} = (*s, *f, *d)"]
     lines += [f"    t{i} = s{i} + d{i} * (f{i} - s{i})" for i in range(n)]
     for axis, name in enumerate("XYZN"):
         terms = "".join(f" + {float(col[axis])!r} * t{i}" for i, col in enumerate(columns)
