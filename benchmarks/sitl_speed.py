@@ -14,12 +14,16 @@ over the same tick computed in one process):
   the autopilot's log the cost of each iteration (estimator + guidance + controller +
   allocation, timed inside the autopilot; I/O excluded).
 - ``in_process``: ``helix`` in one process (campaign/runner.py, the same pipeline and the same
-  MAVLink bytes) with a perf_counter timer around each stage, per tick: SITL physics (plant,
+  MAVLink bytes) as this install runs it (``compiled_modules``: how many of config/compiled.py's
+  modules are the compiled ones), each tick timed whole; and its ``stages``, a perf_counter
+  timer around each stage, per tick: SITL physics (plant,
   thrusters, current substeps), sensors, sensor encode, autopilot decode, estimator, vehicle
   core (modes, failsafes, guidance), controller, allocation, output encode (HIL_ACTUATOR_CONTROLS)
   and the rest (the MAVLink parse on both sides, logs); medians and p99 in us. The timers are
   put around the runner's objects here, in the benchmark: the code under test has none, so
-  they cost nothing when it is not measured (each adds ~0.2 us to its stage).
+  they cost nothing when it is not measured (each adds ~0.2 us to its stage). Compiled
+  classes take no wrapper: with compiled modules the stages are timed in a child process that
+  runs the sources (``OSMC_ROV_PURE_PYTHON=1``), the shares of the plain form.
 - ``floor``: a bare two-process TCP ping-pong on 127.0.0.1 (TCP_NODELAY, both ends
   busy-polling as ``--speedup max`` does) with the sizes of a helix tick's bundle and answer:
   the round trip no lockstep over that link can beat.
@@ -30,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -38,6 +43,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from config import compiled
 
 THRUSTERS = ("hil", "can", "serial")
 STAGES = ("sitl_physics", "sensors", "sensor_encode", "autopilot_decode", "estimator", "core",
@@ -112,7 +119,30 @@ class StageClock:
 
 
 def in_process(duration_s: float) -> dict:
-    """The helix in one process, each stage timed per tick (see the module doc)."""
+    """The helix in one process as this install runs it (compiled or not), each tick timed
+    whole, and the stage breakdown (``in_process_stages``) beside it."""
+    from campaign.runner import InProcessRun
+
+    run = InProcessRun("helix", duration_s)
+    ticks: list[float] = []
+    wall = _fly(run, ticks.append)
+    return {"scenario": "helix", "compiled_modules": len(compiled.in_use()), "ticks": run.ticks,
+            "wall_s": wall, "real_time_factor": run.world.time_s / wall,
+            "tick_us_median": float(np.median(ticks)) * 1e6,
+            "stages": in_process_stages(duration_s)}
+
+
+def in_process_stages(duration_s: float) -> dict:
+    """Per-stage times of the helix in one process (see the module doc). The timers wrap
+    methods, which compiled classes do not allow: with compiled modules in use the breakdown
+    runs in a child process on the sources (``OSMC_ROV_PURE_PYTHON``), so it shows the shares
+    of the plain form; the compiled form's whole tick is ``in_process``'s."""
+    if compiled.in_use():
+        env = {**os.environ, compiled.PURE_ENV: "1"}
+        proc = subprocess.run([sys.executable, "-m", "benchmarks.sitl_speed", "--stages",
+                               str(duration_s)], capture_output=True, text=True, env=env,
+                              timeout=600, check=True)
+        return json.loads(proc.stdout)
     from campaign.runner import InProcessRun
 
     run = InProcessRun("helix", duration_s)
@@ -128,6 +158,17 @@ def in_process(duration_s: float) -> dict:
     finally:
         for put_back in undo:
             put_back()
+
+
+def _fly(run, each_tick) -> float:
+    """Tick ``run`` to its end, ``each_tick(seconds)`` after each tick; the wall time (s)."""
+    world, pc = run.world, time.perf_counter
+    start = pc()
+    while world.time_s < run.duration_s - 1e-9:
+        t0 = pc()
+        run.tick()
+        each_tick(pc() - t0)
+    return pc() - start
 
 
 def _timed_run(run, clock: StageClock) -> dict:
@@ -147,14 +188,8 @@ def _timed_run(run, clock: StageClock) -> dict:
         sizes["bundle"].append(len(out[0]))
         return out
     run.ticker.bundle = bundle_sized
-    pc = time.perf_counter
-    start = pc()
-    while world.time_s < run.duration_s - 1e-9:
-        t0 = pc()
-        run.tick()
-        clock.end_tick(pc() - t0)
-    wall = pc() - start
-    return {"scenario": "helix", "ticks": run.ticks, "wall_s": wall,
+    wall = _fly(run, clock.end_tick)
+    return {"form": "source", "ticks": run.ticks, "wall_s": wall,
             "real_time_factor": world.time_s / wall, "stages_us": _stage_figures(clock.rows),
             "bundle_bytes_median": int(np.median(sizes["bundle"])),
             "answer_bytes_median": int(np.median(sizes["answer"]))}
@@ -269,14 +304,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3,
                     help="runs of each helix case, interleaved; the median run is reported (3)")
     ap.add_argument("--pong", nargs=3, type=int, help=argparse.SUPPRESS)   # the floor's far end
+    ap.add_argument("--stages", type=float, help=argparse.SUPPRESS)   # in_process_stages' child
     args = ap.parse_args(argv)
     if args.pong:
         pong(*args.pong)
         return 0
+    if args.stages:
+        print(json.dumps(in_process_stages(args.stages)))
+        return 0
     cases = helix_cases(args.thrusters, args.duration, args.repeats)
     cases.append(measure("paper_helix", args.duration))
     one = in_process(args.duration)
-    floor = ping_pong(one["bundle_bytes_median"], one["answer_bytes_median"])
+    sizes = one["stages"]
+    floor = ping_pong(sizes["bundle_bytes_median"], sizes["answer_bytes_median"])
     summary = ratios(cases, one)
     if args.json:
         print(json.dumps({"cases": cases, "in_process": one, "floor": floor, **summary},
@@ -288,8 +328,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['scenario']:<14}{r['thrusters']:>10}{r['control_rate_hz']:>8.0f}"
               f"{r['real_time_factor']:>8.1f}{r['tick_us']:>9.0f}"
               f"{r['iteration_us_median']:>16.1f}{r['iteration_us_p99']:>13.1f}")
-    print(f"\nin process, helix: {one['real_time_factor']:.1f}x real time; per tick (us):")
-    for name, v in one["stages_us"].items():
+    print(f"\nin process, helix: {one['real_time_factor']:.1f}x real time "
+          f"({one['compiled_modules']} modules compiled), {one['tick_us_median']:.1f} us a tick; "
+          f"per tick from the sources (us):")
+    for name, v in one["stages"]["stages_us"].items():
         print(f"  {name:<20}{v['median']:>9.1f} median{v['p99']:>9.1f} p99")
     print("\n" + ", ".join(f"{k} {v:.2f}" for k, v in summary.items() if v is not None))
     print(f"\nfloor: ping-pong {floor['request_bytes']} B / {floor['answer_bytes']} B between "

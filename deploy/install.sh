@@ -54,8 +54,9 @@ python_env() {
         python3 -m venv "$PREFIX/.venv"
     fi
     # pip always reinstalls from a local folder, so a re-run picks up new commits
+    # and without compiling (setup.py): no C compiler on the vehicle, the plain modules run
     say "installing osmc-rov from $REPO"
-    "$PREFIX/.venv/bin/pip" install --quiet "$REPO"
+    OSMC_ROV_PURE_PYTHON=1 "$PREFIX/.venv/bin/pip" install --quiet "$REPO"
     install -m 0755 "$REPO/deploy/can-up.sh" "$PREFIX/can-up.sh"
     install -D -m 0644 "$REPO/docs/deploy_pi.md" "$PREFIX/docs/deploy_pi.md"
 }

@@ -29,7 +29,8 @@ def _rk4(p: VehicleParams):
     gz = p.g_z
     i11, i22, i33, i44 = 1.0 / p.m11, 1.0 / p.m22, 1.0 / p.m33, 1.0 / p.m44
 
-    def step(x, F, v_c, h):
+    def step(x: State8, F: Vec4, v_c: tuple[float, float, float], h: float
+             ) -> tuple[State8, Vec4]:
         F0, F1, F2, F3 = F
         cx, cy, cz = v_c
         h2 = 0.5 * h

@@ -7,11 +7,10 @@ the step (zero-order hold):
 
     f_{k+1} = f_ss + exp(-dt / T) (f_k - f_ss)            (T = 0: f_{k+1} = f_ss, no lag)
 
-The body force/moment is tau = B f with the frame's allocation columns, in plain Python: this
-runs once per 1 kHz physics step, so the lag and B f are one function written out for the
-frame (``_lag_function``), summed in the order a loop would. No watchdog here (a later
-issue). A stuck thruster (a scenario fault, ``stick``) drives its own command whatever it is
-sent.
+The body force/moment is tau = B f with the frame's allocation columns. This runs once per
+1 kHz physics step: the module is compiled with mypyc (setup.py), so its loops are typed. No
+watchdog here (a later issue). A stuck thruster (a scenario fault, ``stick``) drives its own
+command whatever it is sent.
 """
 from __future__ import annotations
 
@@ -25,24 +24,29 @@ RPM_AT_FULL_THRUST = 3800.0
 
 
 def _lag_function(columns: tuple[Vec4, ...]):
-    """``lag(f_ss, f, decay) -> (f_next, tau)`` for these B columns, the loop over thrusters
-    written out (a loop with its tuple unpacking costs twice the arithmetic at 1 kHz). Each
-    axis is summed from 0.0 in thruster order, as ``tau += b_i f_i`` would; a zero entry of B
-    is left out, which changes no bit (a sum that starts at +0.0 is never -0.0, and x + 0.0 is
-    x for every other x)."""
-    n = len(columns)
-    unpack = "".join(f"{name}{i}, " for name in "sfd" for i in range(n))
-    lines = ["def lag(s, f, d):", f"    {unpack} = (*s, *f, *d)"]
-    lines += [f"    t{i} = s{i} + d{i} * (f{i} - s{i})" for i in range(n)]
-    for axis, name in enumerate("XYZN"):
-        terms = "".join(f" + {float(col[axis])!r} * t{i}" for i, col in enumerate(columns)
-                        if col[axis] != 0.0)
-        lines.append(f"    {name} = 0.0{terms}")
-    thrust = "".join(f"t{i}, " for i in range(n))
-    lines.append(f"    return ({thrust}), (X, Y, Z, N)")
-    namespace: dict = {}
-    exec("\n".join(lines), namespace)     # noqa: S102 (our own text, from the frame's numbers)
-    return namespace["lag"]
+    """``lag(f_ss, f, decay) -> (f_next, tau)`` for these B columns. Each axis is summed from
+    0.0 in thruster order, as ``tau += b_i f_i`` would, over the nonzero entries of B only:
+    leaving a zero out changes no bit (a sum that starts at +0.0 is never -0.0, and x + 0.0 is
+    x for every other x) and saves most of the products (a vectored frame's Z row is zero for
+    its horizontal thrusters)."""
+    rows = tuple([(i, float(col[axis])) for i, col in enumerate(columns) if col[axis] != 0.0]
+                 for axis in range(4))
+
+    def lag(s: tuple[float, ...], f: tuple[float, ...], d: tuple[float, ...]
+            ) -> tuple[tuple[float, ...], Vec4]:
+        t: list[float] = []
+        for i in range(len(s)):
+            si = s[i]
+            t.append(si + d[i] * (f[i] - si))
+        tau = [0.0, 0.0, 0.0, 0.0]
+        for axis in range(4):
+            acc = 0.0
+            for j, b in rows[axis]:
+                acc += b * t[j]
+            tau[axis] = acc
+        return tuple(t), (tau[0], tau[1], tau[2], tau[3])
+
+    return lag
 
 
 class ThrusterArray:

@@ -49,7 +49,7 @@ class World:
             OceanCurrent(scenario.current, scenario.seed), scenario.disturbance, scenario.faults)
         self.thrusters = ThrusterArray(load_frame(scenario.frame))
         base = open_config("sensors", scenario.sensors)
-        sensor_cfg = Section(merged(base.data, scenario.sensor_overrides), base.path)
+        sensor_cfg = Section(merged(dict(base.data), scenario.sensor_overrides), base.path)
         self.sensors = SensorSuite.from_config(sensor_cfg, scenario.seed + 1,
                                                imu_rate_hz=control_rate_hz)
         env = self.sensors.cfg.environment
@@ -80,15 +80,14 @@ class World:
 
     def advance(self, commands) -> list:
         """Integrate one tick under ``commands``; the sensor samples that came due, in order."""
-        samples = []
+        samples: list = []
         dt = self.dt
         commands = tuple(commands)          # held over the tick: converted once, not per step
-        thrust, plant, tau_d, current = self.thrusters.step, self.plant.step, self.tau_d, \
-            self.current
+        thrusters, plant, tau_d, current = self.thrusters, self.plant, self.tau_d, self.current
         sensors = self.sensors
         for _ in range(self.steps_per_tick):
-            self.tau = tau = thrust(commands, dt)
-            plant(tau, tau_d(self.time_s), current.velocity_ned)
+            self.tau = tau = thrusters.step(commands, dt)
+            plant.step(tau, tau_d(self.time_s), current.velocity_ned)
             self.step_count += 1
             self.time_s = self.step_count * dt
             current.advance(self.time_s)

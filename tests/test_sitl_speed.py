@@ -3,19 +3,23 @@ from __future__ import annotations
 
 from autopilot.allocation import Allocator
 from benchmarks.sitl_speed import STAGES, in_process, ping_pong
+from config import compiled
 
 
 def test_the_in_process_breakdown_times_every_stage_of_every_tick():
     allocate = Allocator.allocate                  # a slotted class: timed at the class
     out = in_process(0.5)
     assert Allocator.allocate is allocate          # put back: later allocators are untouched
-    assert out["ticks"] == 100
-    stages = out["stages_us"]
+    assert out["ticks"] == 100 and out["tick_us_median"] > 0.0
+    assert out["compiled_modules"] == len(compiled.in_use())
+    parts = out["stages"]
+    assert parts["form"] == "source" and parts["ticks"] == 100
+    stages = parts["stages_us"]
     assert set(STAGES) | {"tick", "autopilot_iteration", "other"} == set(stages)
     assert all(v["median"] >= 0.0 for n, v in stages.items() if n != "other")
-    parts = sum(stages[n]["median"] for n in STAGES)
-    assert 0.0 < parts <= stages["tick"]["p99"]
-    assert out["bundle_bytes_median"] > 0 and out["answer_bytes_median"] > 0
+    total = sum(stages[n]["median"] for n in STAGES)
+    assert 0.0 < total <= stages["tick"]["p99"]
+    assert parts["bundle_bytes_median"] > 0 and parts["answer_bytes_median"] > 0
 
 
 def test_the_floor_is_a_round_trip_between_two_processes():
