@@ -8,12 +8,14 @@ Each measure is a fresh campaign (a temporary DIR) of ``--runs`` seeds of ``heli
 its first submission to its last row stored, on a cluster started and warmed beforehand (the
 workers' imports are not the runs' cost). ``scaling`` is the 2-worker rate over the 1-worker
 rate. The profile is cProfile on one run in this process, its time per top-level part
-(``profile_parts_s``) and the 15 functions of most own time. Figures printed, nothing asserted.
+(``profile_parts_s``; a compiled module's functions, config/compiled.py, counted with their
+module) and the 15 functions of most own time. Figures printed, nothing asserted.
 """
 from __future__ import annotations
 
 import argparse
 import cProfile
+import importlib
 import json
 import pstats
 import sys
@@ -22,6 +24,7 @@ import time
 from pathlib import Path
 
 from campaign.cli import open_client, run_campaign
+from config import compiled
 
 # where a run's own time goes, by the module a function lives in (first match wins)
 PARTS = (("sitl/sensor", "sensors"), ("sitl/plant", "plant"), ("sitl/thruster", "thrusters"),
@@ -68,8 +71,29 @@ def single_core(runs: int, duration_s: float) -> dict:
             "run_s_median": sorted(walls)[len(walls) // 2]}
 
 
+def _compiled_owners() -> dict[str, str]:
+    """cProfile's label of each compiled class's methods and module's functions -> its module's
+    path (``sitl/plant``): compiled code shows as built-ins, without a file."""
+    owners = {}
+    for name in compiled.in_use():
+        module = importlib.import_module(name)
+        path = name.replace(".", "/")
+        owners[f"built-in method {name}."] = path
+        for attr, obj in vars(module).items():
+            if isinstance(obj, type) and obj.__module__ == name:
+                owners[f" of '{attr}' objects"] = path
+    return owners
+
+
+def _where(file: str, func: str, owners: dict[str, str]) -> str:
+    if file == "~":
+        return next((path for label, path in owners.items() if label in func), file)
+    return file
+
+
 def profile_one(duration_s: float) -> dict:
     from campaign.runner import run
+    owners = _compiled_owners()
     prof = cProfile.Profile()
     start = time.perf_counter()
     prof.runcall(run, "helix", duration_s)
@@ -78,11 +102,13 @@ def profile_one(duration_s: float) -> dict:
     parts: dict[str, float] = {}
     rows = []
     for (file, line, func), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
-        part = next((name for key, name in PARTS if key in file), "python / other")
+        where = _where(file, func, owners)
+        part = next((name for key, name in PARTS if key in where), "python / other")
         parts[part] = parts.get(part, 0.0) + tottime
         rows.append((tottime, f"{Path(file).name}:{line}({func})"))
     top = [{"function": f, "own_s": round(t, 4)} for t, f in sorted(rows, reverse=True)[:15]]
-    return {"wall_s_profiled": wall, "profile_parts_s": dict(
+    return {"compiled_modules": len(compiled.in_use()), "wall_s_profiled": wall,
+            "profile_parts_s": dict(
         sorted(((k, round(v, 4)) for k, v in parts.items()), key=lambda kv: -kv[1])),
         "top_functions": top}
 
