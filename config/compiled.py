@@ -2,9 +2,10 @@
 (setup.py), and which form of them a process uses (``install``, at the first import of
 ``autopilot`` or ``sitl``):
 
-- the compiled ones, unless a source file is newer than its build (edited since: then the
-  sources, all of them, with a warning to rebuild: ``pip install -e .``; compiled modules call
-  each other inside one library, so one stale module cannot be swapped alone);
+- the compiled ones, unless in a source checkout (``pip install -e .``) a source file is newer
+  than its build (edited since: then the sources, all of them, with a warning to rebuild;
+  compiled modules call each other inside one library, so one stale module cannot be swapped
+  alone);
 - the sources with ``OSMC_ROV_PURE_PYTHON=1`` in the environment (slower, for pdb or a
   profiler; the same numbers to the last bit, tests/test_compiled.py).
 
@@ -49,6 +50,8 @@ def _built(source: Path) -> Path | None:
 def _use_sources() -> bool:
     if os.environ.get(PURE_ENV):
         return True
+    if not (_ROOT / "setup.py").exists():
+        return False          # an installed wheel: its files are not edited (nor their mtimes kept)
     stale = [name for name, source in _SOURCES.items()
              if (built := _built(source)) is not None
              and source.stat().st_mtime > built.stat().st_mtime]

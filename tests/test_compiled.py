@@ -2,6 +2,7 @@
 numbers to the last bit: whole runs, and random states far outside a run's through the plant,
 thrusters, current, battery and EKF, each computed in a child process with the compiled modules
 and in one with ``OSMC_ROV_PURE_PYTHON=1`` (the sources)."""
+import importlib.machinery
 import json
 import os
 import subprocess
@@ -76,13 +77,14 @@ def child(script: str, *args: str, plain: bool) -> dict:
     return json.loads(proc.stdout)
 
 
-@pytest.fixture(scope="module", autouse=True)
+@pytest.fixture(scope="module")
 def compiled_install():
     if not compiled.in_use():
         pytest.skip("nothing is compiled in this install (no compiler, or "
                     "OSMC_ROV_PURE_PYTHON set): nothing to compare")
 
 
+@pytest.mark.usefixtures("compiled_install")
 def test_random_states_give_the_same_bits():
     built, source = child(CHILD, plain=False), child(CHILD, plain=True)
     assert len(built["compiled"]) == len(compiled.COMPILED) and source["compiled"] == []
@@ -90,6 +92,7 @@ def test_random_states_give_the_same_bits():
     assert built["values"] == source["values"]
 
 
+@pytest.mark.usefixtures("compiled_install")
 @pytest.mark.parametrize("scenario", ["helix", "faults/thruster_stuck", "comb"])
 def test_a_run_gives_the_same_figures(scenario):
     built, source = child(RUN, scenario, plain=False), child(RUN, scenario, plain=True)
@@ -98,3 +101,44 @@ def test_a_run_gives_the_same_figures(scenario):
     assert a["rmse_m"] is not None
     assert {k: v for k, v in a.items() if k not in WALL_KEYS} == \
         {k: v for k, v in b.items() if k not in WALL_KEYS}
+
+
+def _tree(tmp_path, checkout: bool):
+    """A fake install: one compiled module's source and its build, the build newer."""
+    (tmp_path / "sitl").mkdir()
+    source = tmp_path / "sitl" / "plant.py"
+    built = tmp_path / "sitl" / f"plant{importlib.machinery.EXTENSION_SUFFIXES[0]}"
+    source.write_text("")
+    built.write_bytes(b"")
+    os.utime(source, (1000.0, 1000.0))
+    os.utime(built, (2000.0, 2000.0))
+    if checkout:
+        (tmp_path / "setup.py").write_text("")
+    return source
+
+
+@pytest.fixture
+def fake_install(monkeypatch, tmp_path):
+    def make(checkout: bool):
+        source = _tree(tmp_path, checkout)
+        monkeypatch.setattr(compiled, "_ROOT", tmp_path)
+        monkeypatch.setattr(compiled, "_SOURCES", {"sitl.plant": source})
+        monkeypatch.delenv(compiled.PURE_ENV, raising=False)
+        return source
+    return make
+
+
+def test_a_source_edited_after_its_build_runs_from_source_in_a_checkout(fake_install, capsys):
+    source = fake_install(checkout=True)
+    assert compiled._use_sources() is False
+    os.utime(source, (3000.0, 3000.0))                 # edited after the build
+    assert compiled._use_sources() is True
+    assert "sitl.plant" in capsys.readouterr().err
+
+
+def test_an_installed_wheel_keeps_its_build_whatever_the_mtimes(fake_install, monkeypatch):
+    source = fake_install(checkout=False)
+    os.utime(source, (3000.0, 3000.0))
+    assert compiled._use_sources() is False
+    monkeypatch.setenv(compiled.PURE_ENV, "1")
+    assert compiled._use_sources() is True
