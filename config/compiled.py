@@ -50,6 +50,10 @@ def _built(source: Path) -> Path | None:
 def _use_sources() -> bool:
     if os.environ.get(PURE_ENV):
         return True
+    if any(_built(s) for s in _SOURCES.values()) and not any(_ROOT.glob("*__mypyc.*")):
+        print("[osmc-rov] the compiled modules' shared library is missing (a partial build): "
+              "the sources run", file=sys.stderr)
+        return True           # the modules' small stubs import it: they cannot run without it
     if not (_ROOT / "setup.py").exists():
         return False          # an installed wheel: its files are not edited (nor their mtimes kept)
     stale = [name for name, source in _SOURCES.items()

@@ -104,12 +104,14 @@ def test_a_run_gives_the_same_figures(scenario):
 
 
 def _tree(tmp_path, checkout: bool):
-    """A fake install: one compiled module's source and its build, the build newer."""
+    """A fake install: one compiled module's source and its build (the build newer) beside the
+    shared library mypyc puts at the top."""
     (tmp_path / "sitl").mkdir()
     source = tmp_path / "sitl" / "plant.py"
     built = tmp_path / "sitl" / f"plant{importlib.machinery.EXTENSION_SUFFIXES[0]}"
     source.write_text("")
     built.write_bytes(b"")
+    (tmp_path / f"0123__mypyc{importlib.machinery.EXTENSION_SUFFIXES[0]}").write_bytes(b"")
     os.utime(source, (1000.0, 1000.0))
     os.utime(built, (2000.0, 2000.0))
     if checkout:
@@ -142,3 +144,10 @@ def test_an_installed_wheel_keeps_its_build_whatever_the_mtimes(fake_install, mo
     assert compiled._use_sources() is False
     monkeypatch.setenv(compiled.PURE_ENV, "1")
     assert compiled._use_sources() is True
+
+
+def test_a_build_without_its_shared_library_runs_from_source(fake_install, tmp_path, capsys):
+    fake_install(checkout=False)
+    next(tmp_path.glob("*__mypyc.*")).unlink()         # a partial build: the stubs alone
+    assert compiled._use_sources() is True
+    assert "shared library is missing" in capsys.readouterr().err
