@@ -22,11 +22,11 @@ from pathlib import Path
 from setuptools import setup
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from config.compiled import COMPILED  # noqa: E402 (the list lives with what picks the form)
+from config.compiled import COMPILED, PURE_ENV  # noqa: E402 (beside what picks the form)
 
 
 def compiled_modules() -> list:
-    if os.environ.get("OSMC_ROV_PURE_PYTHON"):
+    if os.environ.get(PURE_ENV):
         return []
     try:
         from mypyc.build import mypycify

@@ -50,15 +50,16 @@ def _built(source: Path) -> Path | None:
 def _use_sources() -> bool:
     if os.environ.get(PURE_ENV):
         return True
-    if any(_built(s) for s in _SOURCES.values()) and not any(_ROOT.glob("*__mypyc.*")):
+    built = {name: path for name, source in _SOURCES.items()
+             if (path := _built(source)) is not None}
+    if built and not any(_ROOT.glob("*__mypyc.*")):
         print("[osmc-rov] the compiled modules' shared library is missing (a partial build): "
               "the sources run", file=sys.stderr)
         return True           # the modules' small stubs import it: they cannot run without it
     if not (_ROOT / "setup.py").exists():
         return False          # an installed wheel: its files are not edited (nor their mtimes kept)
-    stale = [name for name, source in _SOURCES.items()
-             if (built := _built(source)) is not None
-             and source.stat().st_mtime > built.stat().st_mtime]
+    stale = [name for name, path in built.items()
+             if _SOURCES[name].stat().st_mtime > path.stat().st_mtime]
     if stale:
         print(f"[osmc-rov] {', '.join(stale)}: edited since compiled, so every compiled "
               f"module runs from its source (rebuild: pip install -e .)", file=sys.stderr)
