@@ -37,7 +37,8 @@ def compiled_modules() -> list:
               file=sys.stderr)
         return []
     for ext in extensions:
-        ext.extra_compile_args.append("-ffp-contract=off")
+        if "-ffp-contract=off" not in ext.extra_compile_args:   # mypyc shares one list
+            ext.extra_compile_args.append("-ffp-contract=off")
         ext.optional = True                  # no compiler: the plain module is imported
     return extensions
 

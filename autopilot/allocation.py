@@ -79,6 +79,10 @@ import numpy as np
 from autopilot.model import Frame
 
 Vec4 = tuple[float, float, float, float]
+Row = tuple[int, float, float, float, float]           # thruster i and its row of B+
+Member = tuple[int, float, float, bool]                # thruster i, v_i, 1 / v_i, v_i > 0
+Group = tuple[int, tuple[Member, ...], tuple[tuple[int, int], ...]]   # b, members, pairs
+Level = tuple[tuple[Row, ...], tuple[int, ...], tuple[int, ...], tuple[Group, ...]]
 
 METHODS = ("pinv", "lsq")
 DESATURATIONS = ("priority", "uniform")
@@ -126,13 +130,19 @@ def _groups(B: np.ndarray) -> list[list[int]]:
 
 
 
-def _group_lines(groups, g, R, lower, upper, s: float) -> tuple[list, float]:
+Line = tuple[float, float, float]                      # lo, hi, m: t in [lo + m s, hi + m s]
+Lines = list[tuple[int, list[Line]]]                   # per redundant group b, its lines
+
+
+def _group_lines(groups: tuple[Group, ...], g: list[float], R: list[float],
+                 lower: tuple[float, ...], upper: tuple[float, ...],
+                 s: float) -> tuple[Lines, float]:
     """Per redundant group, the lines (lo_i + m_i s, hi_i + m_i s) between which its null-space
     shift t must lie for thruster i to fit; and the level's scale s lowered until some t fits."""
     inf = math.inf
-    lines = []
+    lines: Lines = []
     for b, members, pairs in groups:
-        ls = []
+        ls: list[Line] = []
         top = -inf
         bottom = inf
         for i, _, inv, positive in members:
@@ -164,7 +174,7 @@ def _group_lines(groups, g, R, lower, upper, s: float) -> tuple[list, float]:
     return lines, s
 
 
-def _least_shifts(lines, s: float, t: list[float]) -> None:
+def _least_shifts(lines: Lines, s: float, t: list[float]) -> None:
     """In each redundant group, the t closest to 0 (least |f|) among those that fit at s."""
     inf = math.inf
     for b, ls in lines:
@@ -187,6 +197,12 @@ def _clip(f: list[float], lower: tuple[float, ...], upper: tuple[float, ...]) ->
     return [lo if x < lo else (up if x > up else x) for x, lo, up in zip(f, lower, upper)]
 
 
+def _row(i: int, p: np.ndarray, axes: Sequence[int]) -> Row:
+    """Thruster i's row of B+ (``p``), the axes outside ``axes`` zeroed."""
+    c0, c1, c2, c3 = (float(p[k]) if k in axes else 0.0 for k in range(4))
+    return (i, c0, c1, c2, c3)
+
+
 def _pairs(k: int) -> tuple[tuple[int, int], ...]:
     return tuple((p, q) for p in range(k) for q in range(p + 1, k))
 
@@ -199,9 +215,14 @@ class Allocator:
     "pinv" scales a demand it cannot reach. See the module docstring for the trade-offs.
     """
 
-    __slots__ = ("frame", "method", "desaturation", "_n", "_healthy", "_lower", "_upper",
-                 "_cols", "_cmd", "_rows", "_levels", "_nulls", "_lsq_A", "_lsq_B",
-                 "_lsq_bounds", "_lsq_idx", "_zero")
+    _healthy: tuple[bool, ...]
+    _rows: tuple[Row, ...]
+    _levels: tuple[Level, ...]
+    _nulls: tuple[tuple[Member, ...], ...]
+    _lsq_idx: tuple[int, ...]
+    _lsq_A: np.ndarray | None
+    _lsq_B: np.ndarray | None
+    _lsq_bounds: tuple[np.ndarray, np.ndarray] | None
 
     def __init__(self, frame: Frame, method: str = "pinv", healthy: Sequence[bool] | None = None,
                  *, desaturation: str = "priority") -> None:
@@ -270,14 +291,14 @@ class Allocator:
                 null_of[i] = len(nulls)
             nulls.append(members)
         self._nulls = tuple(nulls)
-        self._rows = tuple((i, *(float(c) for c in P[r])) for r, i in enumerate(idx))
-        built = []
+        self._rows = tuple(_row(i, P[r], range(4)) for r, i in enumerate(idx))
+        built: list[Level] = []
         for axes in levels:
-            rows = []
+            rows: list[Row] = []
             for r, i in enumerate(idx):
-                coeffs = tuple(float(P[r, k]) if k in axes else 0.0 for k in range(4))
-                if any(coeffs):
-                    rows.append((i, *coeffs))
+                row = _row(i, P[r], axes)
+                if any(row[1:]):
+                    rows.append(row)
             if rows:
                 plain = tuple(r[0] for r in rows if null_of[r[0]] < 0)
                 touched = sorted({null_of[r[0]] for r in rows if null_of[r[0]] >= 0})

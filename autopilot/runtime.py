@@ -24,6 +24,7 @@ from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import (DepthSample, DvlVelocity, EnclosureSample, ImuSample,
                                 LeakSample, PositionFix, PowerSample, RangeSample)
 from autopilot.protocol.transport import wait_readable
+from autopilot.core.vehicle import Vehicle
 from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
 from autopilot.mavlink.surface import GcsSurface
 from autopilot.model import load_frame, load_vehicle
@@ -158,7 +159,7 @@ class Runtime:
         self.last_idle_heartbeat = 0.0
 
     @property
-    def vehicle(self):
+    def vehicle(self) -> Vehicle:
         return self.core.vehicle
 
     def handle(self, msg) -> None:
@@ -220,12 +221,15 @@ class Runtime:
             self.gcs.send(msg, t)
 
     def _serve_gcs(self) -> None:
+        surface = self.surface
+        if surface is None:
+            return
         wall = time.monotonic()
         t = self.last_tick_s or 0.0
         for msg in self.gcs.read():
-            for reply in self.surface.handle(msg, wall, t):
+            for reply in surface.handle(msg, wall, t):
                 self.gcs.send(reply, t)
-        for reply in self.surface.poll(wall):
+        for reply in surface.poll(wall):
             self.gcs.send(reply, t)
 
     def run(self, reconnect_s: float = 5.0, spin_s: float = 0.0) -> None:
@@ -268,11 +272,12 @@ class Runtime:
         HEARTBEAT going on the wall clock, so the ground station still sees the vehicle."""
         wall = time.monotonic()
         ticking = self.last_tick_wall is not None and wall - self.last_tick_wall < SENSOR_SILENT_S
-        if ticking or wall - self.last_idle_heartbeat < 1.0:
+        surface = self.surface
+        if ticking or wall - self.last_idle_heartbeat < 1.0 or surface is None:
             return
         self.last_idle_heartbeat = wall
         t = self.last_tick_s or 0.0
-        for msg in self.surface.idle_status(t):
+        for msg in surface.idle_status(t):
             self.gcs.send(msg, t)
 
     def _watch_sensors(self) -> None:

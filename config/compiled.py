@@ -22,6 +22,9 @@ from pathlib import Path
 
 COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/battery.py",
             "sitl/power.py", "sitl/world.py", "sitl/sensors.py",
+            "autopilot/thruster_curve.py", "autopilot/allocation.py",
+            "autopilot/guidance/modes.py", "autopilot/guidance/trajectory.py",
+            "autopilot/runtime.py", "autopilot/outputs/hil.py",
             "autopilot/estimation/ekf.py", "autopilot/estimation/sensor_health.py",
             "autopilot/control/dsmc.py", "autopilot/control/observer.py",
             "autopilot/core/nav_failsafes.py", "autopilot/protocol/frames.py",

@@ -12,8 +12,6 @@ import math
 
 from autopilot.model import Vec4, VehicleParams
 
-_cos = math.cos
-_sin = math.sin
 
 State8 = tuple[float, float, float, float, float, float, float, float]
 
@@ -37,7 +35,7 @@ def _rk4(p: VehicleParams):
         x0, x1, x2, x3, x4, x5, x6, x7 = x
         # k1 = f(x); x, y, z do not enter the dynamics
         u, v, w, r = x4, x5, x6, x7
-        c, s = _cos(x3), _sin(x3)
+        c, s = math.cos(x3), math.sin(x3)
         a0, a1, a2, a3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
         a4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
         a5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
@@ -45,7 +43,7 @@ def _rk4(p: VehicleParams):
         a7 = (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44
         # k2 = f(x + h/2 k1)
         u, v, w, r = x4 + h2 * a4, x5 + h2 * a5, x6 + h2 * a6, x7 + h2 * a7
-        c, s = _cos(x3 + h2 * a3), _sin(x3 + h2 * a3)
+        c, s = math.cos(x3 + h2 * a3), math.sin(x3 + h2 * a3)
         b0, b1, b2, b3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
         b4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
         b5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
@@ -53,7 +51,7 @@ def _rk4(p: VehicleParams):
         b7 = (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44
         # k3 = f(x + h/2 k2)
         u, v, w, r = x4 + h2 * b4, x5 + h2 * b5, x6 + h2 * b6, x7 + h2 * b7
-        c, s = _cos(x3 + h2 * b3), _sin(x3 + h2 * b3)
+        c, s = math.cos(x3 + h2 * b3), math.sin(x3 + h2 * b3)
         c0, c1, c2, c3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
         c4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
         c5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
@@ -61,7 +59,7 @@ def _rk4(p: VehicleParams):
         c7 = (F3 - (dm * u * v - (Nr + Nrr * abs(r)) * r)) * i44
         # k4 = f(x + h k3)
         u, v, w, r = x4 + h * c4, x5 + h * c5, x6 + h * c6, x7 + h * c7
-        c, s = _cos(x3 + h * c3), _sin(x3 + h * c3)
+        c, s = math.cos(x3 + h * c3), math.sin(x3 + h * c3)
         d0, d1, d2, d3 = c * u - s * v + cx, s * u + c * v + cy, w + cz, r
         d4 = (F0 - (-m22 * v * r - (Xu + Xuu * abs(u)) * u)) * i11
         d5 = (F1 - (m11 * u * r - (Yv + Yvv * abs(v)) * v)) * i22
@@ -108,7 +106,7 @@ class Plant:
     def nu(self, v_c_ned: tuple[float, float, float]) -> Vec4:
         """Body velocity over ground nu = nu_r + J^T v_c (Eq. 13)."""
         x = self.x
-        c, s = _cos(x[3]), _sin(x[3])
+        c, s = math.cos(x[3]), math.sin(x[3])
         return (x[4] + c * v_c_ned[0] + s * v_c_ned[1], x[5] - s * v_c_ned[0] + c * v_c_ned[1],
                 x[6] + v_c_ned[2], x[7])
 

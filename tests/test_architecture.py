@@ -12,8 +12,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PRODUCT = ("autopilot", "sitl", "gcs_scripts", "benchmarks", "config", "campaign")
 
-SHARED_MODEL = ("autopilot.messages", "autopilot.model", "autopilot.geodesy",
-                "autopilot.hydrostatics")
+SHARED_MODEL = ("autopilot.messages", "autopilot.model", "autopilot.thruster_curve",
+                "autopilot.geodesy", "autopilot.hydrostatics")
 STAGES = ("autopilot/estimation", "autopilot/guidance", "autopilot/control",
           "autopilot/allocation.py", "autopilot/thruster_health.py")
 IO_LIBRARIES = ("pymavlink", "dronecan", "can", "serial", "socket", "select")

@@ -7,7 +7,8 @@ import pytest
 
 from autopilot.protocol import row_log
 from autopilot.protocol.row_log import RowWriter, assemble, npz_chunks, stream_rows
-from autopilot.runtime import RunLog
+from autopilot.runtime import Pipeline, RunLog
+from autopilot.settings import settings_from_scenario
 from sitl.main import TickLog
 from sitl.metrics import RecentSamples
 
@@ -71,8 +72,9 @@ def test_a_killed_writer_leaves_a_readable_stream(tmp_path):
 def test_without_a_folder_the_logs_keep_no_row():
     """Not logging: the per-tick logs count, and hold nothing."""
     log = RunLog(6)
+    pipeline = Pipeline(settings_from_scenario("helix"))   # before its first tick: no estimate
     for _ in range(10_000):
-        log.add(0.0, None, 1.0)                   # never looked at without a writer
+        log.add(0.0, pipeline, 1.0)               # never looked at without a writer
     assert log.count == 10_000 and log.writer is None
     tick = TickLog(6)
     for _ in range(10_000):

@@ -23,8 +23,6 @@ from autopilot.messages import ZERO4, Reference, Vec4, VehicleState
 from autopilot.model import VehicleParams, n_function, ssa
 
 _tanh = math.tanh
-_cos = math.cos
-_sin = math.sin
 
 
 class DSMC:
@@ -70,7 +68,7 @@ class DSMC:
         inv_sigma, inv_theta = 1.0 / g.sigma, 1.0 / g.theta
         eta, nu, nu_r = state.eta, state.nu, state.nu_r
         ed, ded, dded = ref.eta_d, ref.deta_d, ref.ddeta_d
-        c, s = _cos(eta[3]), _sin(eta[3])
+        c, s = math.cos(eta[3]), math.sin(eta[3])
         u, v, w_, r = nu
         ur, vr, wr, rr = nu_r
 

@@ -77,9 +77,6 @@ IX, IY, IZ, IPSI, IU, IV, IW, IR, IVCN, IVCE, IBG, IBAX, IBAY, IBAZ = range(N_ST
 # round them by an ulp, and on the hot path no call is made); only the others go through ssa.
 _PI = math.pi
 _isfinite = math.isfinite
-_cos = math.cos
-_sin = math.sin
-_sqrt = math.sqrt
 
 
 def _variance(sigma: float, floor: float) -> float:
@@ -229,8 +226,8 @@ class Estimator:
             if not -_PI <= psi1 < _PI:
                 psi1 = ssa(psi1)
             pm = psi + 0.5 * dt * r1
-            c = _cos(pm)
-            s = _sin(pm)
+            c = math.cos(pm)
+            s = math.sin(pm)
             ax = fx - bax + r1 * v
             ay = fy - bay - r1 * u
             x[:] = (px + dt * (c * u - s * v), py + dt * (s * u + c * v), pz + dt * w,
@@ -287,7 +284,7 @@ class Estimator:
             self.rejected += 1
             return
         if mag is not None:
-            mh = _sqrt(mx * mx + my * my)
+            mh = math.sqrt(mx * mx + my * my)
             if not mh > 1e-9:
                 self.rejected += 1
                 return
@@ -304,10 +301,10 @@ class Estimator:
                 self._init_states((IPSI,), (psi_m,), sig * sig)
                 self._heading_init = True
             else:
-                innov = psi_m - self._x[IPSI]
+                innov = psi_m - self._x.item(IPSI)
                 if not -_PI <= innov < _PI:
                     innov = ssa(innov)
-                ratio = abs(innov) / (self._hdg_gate * _sqrt(self._P[IPSI, IPSI] + sig * sig))
+                ratio = abs(innov) / (self._hdg_gate * math.sqrt(self._P.item(IPSI, IPSI) + sig * sig))
                 self.compass_ratio = ratio
                 if ratio > 1.0:
                     self.gated += 1
@@ -425,16 +422,16 @@ class Estimator:
             return
         h = self._h
         _, _, _, psi, u, _, _, _, vcn, vce = x[:10].tolist()
-        c = _cos(psi)
-        s_ = _sin(psi)
+        c = math.cos(psi)
+        s_ = math.sin(psi)
         h[IU] = 1.0
         h[IPSI] = s_ * vcn - c * vce
         h[IVCN] = -c
         h[IVCE] = -s_
         self._update_row(v0 - (u - c * vcn - s_ * vce), var)
         _, _, _, psi, _, v, _, _, vcn, vce = x[:10].tolist()
-        c = _cos(psi)
-        s_ = _sin(psi)
+        c = math.cos(psi)
+        s_ = math.sin(psi)
         h[IV] = 1.0
         h[IPSI] = c * vcn + s_ * vce
         h[IVCN] = s_
@@ -454,12 +451,12 @@ class Estimator:
             innov = (v0 - x[IU], v1 - x[IV], v2 - x[IW])
             pvar = (P[IU, IU], P[IV, IV], P[IW, IW])
         else:
-            c, s_ = _cos(x[IPSI]), _sin(x[IPSI])
+            c, s_ = math.cos(x[IPSI]), math.sin(x[IPSI])
             innov = (v0 - (x[IU] - c * x[IVCN] - s_ * x[IVCE]),
                      v1 - (x[IV] + s_ * x[IVCN] - c * x[IVCE]), v2 - x[IW])
             pvar = (P[IU, IU] + c * c * P[IVCN, IVCN] + s_ * s_ * P[IVCE, IVCE],
                     P[IV, IV] + s_ * s_ * P[IVCN, IVCN] + c * c * P[IVCE, IVCE], P[IW, IW])
-        ratio = max(abs(i) / _sqrt(max(p, 0.0) + var) for i, p in zip(innov, pvar))
+        ratio = max(abs(i) / math.sqrt(max(p, 0.0) + var) for i, p in zip(innov, pvar))
         self.velocity_ratio = ratio / self._vel_gate
         return self.velocity_ratio <= 1.0
 
@@ -468,11 +465,11 @@ class Estimator:
     def _position_sigma(self) -> float:
         """Semi-major axis of the horizontal 1-sigma ellipse (m)."""
         P = self._P
-        a = P[IX, IX]
-        b = P[IX, IY]
-        d = P[IY, IY]
+        a = P.item(IX, IX)      # floats, not numpy scalars: native arithmetic when compiled
+        b = P.item(IX, IY)
+        d = P.item(IY, IY)
         q = 0.5 * (a - d)
-        return _sqrt(max(0.5 * (a + d) + _sqrt(q * q + b * b), 0.0))
+        return math.sqrt(max(0.5 * (a + d) + math.sqrt(q * q + b * b), 0.0))
 
     def estimate(self) -> Estimate:
         """The state, the current and their uncertainty at the filter time. ``position_valid``
@@ -480,11 +477,11 @@ class Estimator:
         horizontal 1-sigma ellipse) passes ``position_valid_sigma_m`` and stays False (no
         flicker as DVL updates nudge the sigma about the limit) until a fix is accepted."""
         px, py, pz, psi, u, v, w, r, vcn, vce = self._x[:10].tolist()
-        c = _cos(psi)
-        s = _sin(psi)
+        c = math.cos(psi)
+        s = math.sin(psi)
         P = self._P
         pos_sigma = self._position_sigma()
-        hdg_sigma = _sqrt(max(P[IPSI, IPSI], 0.0))
+        hdg_sigma = math.sqrt(max(P.item(IPSI, IPSI), 0.0))
         nu_r = (u - (c * vcn + s * vce), v - (-s * vcn + c * vce), w, r)
         return Estimate(
             time_s=self._t if self._t is not None else 0.0,

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable, Sequence
 
 from autopilot.guidance.dubins_legs import DubinsLegs
+from autopilot.guidance.mission import MissionPlan
 from autopilot.messages import Reference, Vec4
 from autopilot.messages import Mode
 from autopilot.model import ssa
@@ -64,25 +66,26 @@ class Guidance:
 
 
 class ModeGuidance:
-    def __init__(self, settings: GuidanceSettings, scenario_reference=None):
+    def __init__(self, settings: GuidanceSettings,
+                 scenario_reference: Callable[[float], Reference] | None = None):
         self.s = settings
         self.scenario_reference = scenario_reference
-        self.mission = None              # a MissionPlan, built by the runtime from the items
+        self.mission: MissionPlan | None = None   # built by the runtime from the items
         self.mission_t0: float | None = None
         self.hold: Vec4 | None = None    # the pose a holding mode keeps
         self.target: DubinsLegs | None = None
         self.target_t0 = 0.0
         self.target_fresh = False        # set since the last mode entry (DO_REPOSITION's)
-        self.yaw_goal: tuple | None = None   # CONDITION_YAW: (t0, psi0, turn, rate)
-        self.mode = None
+        self.yaw_goal: Vec4 | None = None   # CONDITION_YAW: (t0, psi0, turn, rate)
+        self.mode: int | None = None
         self.mode_t0 = 0.0
-        self.last_t = None
+        self.last_t: float | None = None
 
     def enter(self, mode: int, t: float, eta: Vec4) -> None:
         """A mode starts (or restarts): capture what it holds."""
         self.mode = mode
         self.mode_t0 = t
-        self.hold = tuple(eta)
+        self.hold = _vec4(eta)
         self.yaw_goal = None
         if mode == GUIDED and not self.target_fresh:
             self.target = None           # ArduSub: GUIDED starts holding where it is
@@ -95,7 +98,7 @@ class ModeGuidance:
         """GUIDED: a one-leg Dubins path from here to the target pose, then hold it."""
         s = self.s
         psi = None if not math.isfinite(target[3]) else target[3]
-        self.target = DubinsLegs([tuple(eta), (target[0], target[1], target[2], psi)],
+        self.target = DubinsLegs([_vec4(eta), (target[0], target[1], target[2], psi)],
                                  s.turn_radius_m, s.speed_mps, s.climb_mps, s.accel_mps2)
         self.target_t0 = t
         self.target_fresh = True
@@ -113,8 +116,8 @@ class ModeGuidance:
             turn = ssa(goal - psi_now)
         self.yaw_goal = (t, psi_now, turn, rate)
 
-    def _yawed(self, t: float, ref: Reference) -> Reference:
-        t0, psi0, turn, rate = self.yaw_goal
+    def _yawed(self, t: float, ref: Reference, yaw_goal: Vec4) -> Reference:
+        t0, psi0, turn, rate = yaw_goal
         done = min(abs(turn), rate * max(0.0, t - t0))
         r = math.copysign(rate, turn) if done < abs(turn) else 0.0
         (x, y, z, _), (vx, vy, vz, _), (ax, ay, az, _) = ref.eta_d, ref.deta_d, ref.ddeta_d
@@ -128,7 +131,7 @@ class ModeGuidance:
         """Sticks move the held target at pilot speed (body-frame x, y; z; yaw)."""
         dt = 0.0 if self.last_t is None else max(0.0, t - self.last_t)
         self.last_t = t
-        x, y, z, psi = self.hold
+        x, y, z, psi = self._held()
         v, w = self.s.pilot_speed_mps * dt, self.s.pilot_yaw_rate_radps * dt
         if "xy" in axes:
             c, s_ = math.cos(psi), math.sin(psi)
@@ -149,30 +152,39 @@ class ModeGuidance:
             return Guidance(None, (True, True, True, True), stick)
         if mode == STABILIZE:
             self._move_hold(t, pilot, "r")
-            return Guidance(_hold_ref((eta[0], eta[1], eta[2], self.hold[3])),
+            return Guidance(_hold_ref((eta[0], eta[1], eta[2], self._held()[3])),
                             (True, True, True, False), stick)
         if mode == ALT_HOLD:
             self._move_hold(t, pilot, "zr")
-            return Guidance(_hold_ref((eta[0], eta[1], self.hold[2], self.hold[3])),
+            held = self._held()
+            return Guidance(_hold_ref((eta[0], eta[1], held[2], held[3])),
                             (True, True, False, False), stick)
         if mode == POSHOLD:
             self._move_hold(t, pilot, "xyzr")
-            return Guidance(_hold_ref(self.hold))
+            return Guidance(_hold_ref(self._held()))
         if mode == SURFACE:
             return Guidance(self._surface(t))
         if mode == GUIDED:
-            ref = _hold_ref(self.hold) if self.target is None else self.target(t - self.target_t0)
-            return Guidance(ref if self.yaw_goal is None else self._yawed(t, ref))
+            ref = (_hold_ref(self._held()) if self.target is None
+                   else self.target(t - self.target_t0))
+            yaw_goal = self.yaw_goal
+            return Guidance(ref if yaw_goal is None else self._yawed(t, ref, yaw_goal))
         if mode == AUTO:
-            if self.mission is not None:
-                return Guidance(self.mission(t - self.mission_t0))
+            mission, t0 = self.mission, self.mission_t0
+            if mission is not None and t0 is not None:
+                return Guidance(mission(t - t0))
             if self.scenario_reference is not None:
                 return Guidance(self.scenario_reference(t))
-            return Guidance(_hold_ref(self.hold))
-        return Guidance(_hold_ref(self.hold))
+        return Guidance(_hold_ref(self._held()))
+
+    def _held(self) -> Vec4:
+        """The held pose; before any mode was entered (no pose captured yet), a ValueError."""
+        if self.hold is None:
+            raise ValueError("guidance before any mode was entered: no pose is held")
+        return self.hold
 
     def _surface(self, t: float) -> Reference:
-        x, y, z, psi = self.hold
+        x, y, z, psi = self._held()
         climbed = self.s.climb_mps * max(0.0, t - self.mode_t0)
         if z - climbed <= 0.0:
             return _hold_ref((x, y, 0.0, psi))
@@ -182,5 +194,9 @@ class ModeGuidance:
         return None if self.mission_t0 is None else t - self.mission_t0
 
 
+def _vec4(eta: Sequence[float]) -> Vec4:
+    return (eta[0], eta[1], eta[2], eta[3])
+
+
 def _hold_ref(eta: Vec4) -> Reference:
-    return Reference(tuple(eta), ZERO4, ZERO4)
+    return Reference(eta, ZERO4, ZERO4)

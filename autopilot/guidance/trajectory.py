@@ -7,12 +7,11 @@ callables t -> Reference (eta_d, eta_d', eta_d'').
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 from autopilot.messages import Reference
 
 _PI = math.pi
-_sin = math.sin
-_cos = math.cos
 
 
 class Helix:
@@ -24,7 +23,7 @@ class Helix:
 
     def __call__(self, t: float) -> Reference:
         w = self.w
-        s, c = _sin(w * t), _cos(w * t)
+        s, c = math.sin(w * t), math.cos(w * t)
         return Reference((s, c, self.climb * t, w * t),
                          (w * c, -w * s, self.climb, w),
                          (-w * w * s, -w * w * c, 0.0, 0.0))
@@ -38,7 +37,7 @@ class Comb:
     CLIMB_MPS = 0.35          # final ascent rate
 
     def __init__(self) -> None:
-        self.z_offset = 6.0 - 4.0 * _cos(self.K)   # z_d continuous at 30 s
+        self.z_offset = 6.0 - 4.0 * math.cos(self.K)   # z_d continuous at 30 s
         self.z_end = self._terrain_depth(4.0, 5.0)   # 6.951 m at t = 130 s
         self.surface_time_s = 130.0 + self.z_end / self.CLIMB_MPS   # about 149.9 s
 
@@ -50,12 +49,12 @@ class Comb:
             return 0.2 * (t - 30.0), 0.2, 0.0
         if t < 70.0:
             a = w * (t - 50.0)
-            return 4.0 + _sin(a), w * _cos(a), -w * w * _sin(a)
+            return 4.0 + math.sin(a), w * math.cos(a), -w * w * math.sin(a)
         if t < 90.0:
             return 4.0 - 0.2 * (t - 70.0), -0.2, 0.0
         if t < 110.0:
             a = w * (t - 90.0)
-            return -_sin(a), -w * _cos(a), w * w * _sin(a)
+            return -math.sin(a), -w * math.cos(a), w * w * math.sin(a)
         if t < 130.0:
             return 0.2 * (t - 110.0), 0.2, 0.0
         return 4.0, 0.0, 0.0
@@ -68,12 +67,12 @@ class Comb:
             return 1.0, 0.0, 0.0
         if t < 70.0:
             a = w * (t - 50.0)
-            return 2.0 - _cos(a), w * _sin(a), w * w * _cos(a)
+            return 2.0 - math.cos(a), w * math.sin(a), w * w * math.cos(a)
         if t < 90.0:
             return 3.0, 0.0, 0.0
         if t < 110.0:
             a = w * (t - 90.0)
-            return 4.0 - _cos(a), w * _sin(a), w * w * _cos(a)
+            return 4.0 - math.cos(a), w * math.sin(a), w * w * math.cos(a)
         return 5.0, 0.0, 0.0
 
     def _psi(self, t: float) -> tuple[float, float, float]:
@@ -89,7 +88,7 @@ class Comb:
         return 0.0, 0.0, 0.0
 
     def _terrain_depth(self, x: float, y: float) -> float:
-        return self.z_offset + 5.0 * _sin(self.K * x) + 4.0 * _cos(self.K * y)
+        return self.z_offset + 5.0 * math.sin(self.K * x) + 4.0 * math.cos(self.K * y)
 
     def _z(self, t: float, x, y) -> tuple[float, float, float]:
         if t < 30.0:
@@ -97,7 +96,7 @@ class Comb:
         if t < 130.0:
             k = self.K
             (xd, dx, ddx), (yd, dy, ddy) = x, y
-            sx, cx, sy, cy = _sin(k * xd), _cos(k * xd), _sin(k * yd), _cos(k * yd)
+            sx, cx, sy, cy = math.sin(k * xd), math.cos(k * xd), math.sin(k * yd), math.cos(k * yd)
             z = self.z_offset + 5.0 * sx + 4.0 * cy
             dz = 5.0 * k * cx * dx - 4.0 * k * sy * dy
             ddz = 5.0 * k * (cx * ddx - k * sx * dx * dx) - 4.0 * k * (sy * ddy + k * cy * dy * dy)
@@ -118,8 +117,9 @@ class Comb:
 class Hold:
     """Hold a fixed pose (station keeping)."""
 
-    def __init__(self, eta_d: tuple[float, float, float, float]):
-        self.ref = Reference(tuple(eta_d), (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+    def __init__(self, eta_d: Sequence[float]):
+        self.ref = Reference((eta_d[0], eta_d[1], eta_d[2], eta_d[3]), (0.0, 0.0, 0.0, 0.0),
+                             (0.0, 0.0, 0.0, 0.0))
 
     def __call__(self, t: float) -> Reference:
         return self.ref
