@@ -27,7 +27,9 @@ COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/b
             "autopilot/runtime.py", "autopilot/outputs/hil.py",
             "autopilot/estimation/ekf.py", "autopilot/estimation/sensor_health.py",
             "autopilot/control/dsmc.py", "autopilot/control/observer.py",
-            "autopilot/core/nav_failsafes.py", "autopilot/protocol/frames.py",
+            "autopilot/core/nav_failsafes.py", "autopilot/core/vehicle.py",
+            "autopilot/core/vehicle_core.py", "autopilot/core/ground_commands.py",
+            "autopilot/protocol/frames.py",
             "autopilot/protocol/sitl_link.py")
 PURE_ENV = "OSMC_ROV_PURE_PYTHON"
 _ROOT = Path(__file__).resolve().parents[1]      # the folder holding autopilot/ and sitl/

@@ -24,21 +24,42 @@ ArduSub's behaviour (ArduSub/GCS_MAVLink_Sub.cpp, ArduPilot master):
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from autopilot.core.events import NamedValue, Text
-from autopilot.core.joystick import Arm, Disarm, GainChanged, Notice
-from autopilot.core.vehicle import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING
-from autopilot.guidance.mission import MissionPlan
-from autopilot.guidance.modes import PilotInput
-from autopilot.messages import Mode
+from autopilot.core.joystick import Arm, Disarm, GainChanged, Joystick, Notice
+from autopilot.core.mission_items import MissionStore
+from autopilot.core.parameters import ParameterStore
+from autopilot.core.rc_override import RcOverride
+from autopilot.core.vehicle import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, Vehicle
+from autopilot.geodesy import HomeFrame
+from autopilot.guidance.mission import MissionPlan, PlanSettings
+from autopilot.guidance.modes import ModeGuidance, PilotInput
+from autopilot.messages import Estimate, Mode
 
 AUTO_YAW_SLEW_RATE_DPS = 60.0      # ArduSub/config.h
 POS_IGNORE, Z_IGNORE, YAW_IGNORE = 0x7, 0x4, 0x400
 
 
 class GroundCommands:
-    tick_t = 0.0                   # the vehicle time of the last tick (the core sets it)
-    _replan = False
+    # the state these calls use, set by VehicleCore.__init__ (declared here for mypyc)
+    pipeline: Any                  # autopilot/runtime.py's Pipeline (the core does not import it)
+    vehicle: Vehicle
+    guidance: ModeGuidance
+    missions: MissionStore
+    home: HomeFrame
+    joystick: Joystick
+    rc: RcOverride
+    params: ParameterStore
+    speed_override: float | None
+    _pending: list
+    _gain_reported: bool
+    _mission_prev_t: float
+    tick_t: float = 0.0            # the vehicle time of the last tick (the core sets it)
+    _replan: bool = False
+
+    def _plan_settings(self) -> PlanSettings:
+        raise NotImplementedError          # VehicleCore's: the speeds and radii of a plan
 
     # ------------------------------------------------------------------ speed
     def change_speed(self, speed) -> bool:
@@ -47,7 +68,7 @@ class GroundCommands:
             self._replan = True
         return True
 
-    def _replan_if_due(self, t: float, est) -> None:
+    def _replan_if_due(self, t: float, est: Estimate) -> None:
         """DO_CHANGE_SPEED in AUTO: the rest of the mission from here at the new speed."""
         if not self._replan:
             return

@@ -7,7 +7,7 @@ its current seq. Guidance (autopilot/guidance/mission.py) flies what the store h
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Callable, Iterable
 
 from autopilot.geodesy import HomeFrame
 
@@ -101,7 +101,7 @@ class MissionStore:
         self.current = self._first_current()
         self.state: int | None = None
         self.mission_mode = 0
-        self.on_save = None        # callable(items): persists them, OSError if it cannot
+        self.on_save: Callable[..., None] | None = None   # persists items, OSError if not
 
     @property
     def count(self) -> int:

@@ -49,44 +49,13 @@ from autopilot.core.vehicle_settings import (  # noqa: F401  (re-exported: the F
     MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_MODE_FLAG_STABILIZE_ENABLED, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_STANDBY,
     SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_NOTICE, SEVERITY_WARNING, VehicleSettings)
+from autopilot.core.events import Event, Outcome  # noqa: F401  (re-exported)
 from autopilot.messages import EnclosureSample, Estimate, Mode, PowerSample
 
 
 NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
 POSITION_CONTROL = NEEDS_POSITION
 DEPTH_CONTROL = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO, Mode.GUIDED))
-
-class Event(str):
-    """A failsafe or state event for the operator (a STATUSTEXT): a string with a severity."""
-
-    severity: int
-
-    def __new__(cls, text: str, severity: int = SEVERITY_WARNING):
-        obj = super().__new__(cls, text)
-        obj.severity = severity
-        return obj
-
-
-class Outcome(tuple):
-    """``(ok, reason)`` that also says what kind of refusal it is, for the MAV_RESULT:
-    ``kind`` is "ok", "temporary" (retrying later can work: no estimate yet, no position fix),
-    "failed" (the operator must change something: no mission, not armed) or "invalid"
-    (the request itself is not supported, e.g. an unknown mode number)."""
-
-    kind: str
-
-    def __new__(cls, ok: bool, reason: str = "", kind: str | None = None):
-        obj = super().__new__(cls, (bool(ok), reason))
-        obj.kind = kind if kind is not None else ("ok" if ok else "failed")
-        return obj
-
-    @property
-    def ok(self) -> bool:
-        return self[0]
-
-    @property
-    def reason(self) -> str:
-        return self[1]
 
 
 class Vehicle:
@@ -124,7 +93,7 @@ class Vehicle:
         return s if isinstance(s, VehicleSettings) else s()
 
     @settings.setter
-    def settings(self, value) -> None:
+    def settings(self, value: VehicleSettings | Callable[[], VehicleSettings]) -> None:
         self._settings = value
 
     @property

@@ -34,7 +34,7 @@ from autopilot.geodesy import HomeFrame
 from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
 from autopilot.messages import (DepthSample, EnclosureSample, Estimate, LeakSample, Mode,
-                                PowerSample, RangeSample, ThrusterReport)
+                                PowerSample, RangeSample, Reference, ThrusterReport, Vec4)
 from autopilot.model import ssa
 from autopilot.thruster_health import ThrusterHealth
 
@@ -154,7 +154,7 @@ class VehicleCore(GroundCommands):
         hold is cleared (ArduSub init_disarm_motors)."""
         for tx in self.motor_test.tick(wall_s, self.vehicle.armed):
             events.append(Text(tx.text, tx.severity))
-            self.vehicle.disarm(wall_s)
+            self.vehicle.disarm(wall_s if wall_s is not None else self.tick_t)   # times out on wall_s
         if not self.vehicle.armed:
             self.joystick.clear_hold()
 
@@ -171,20 +171,22 @@ class VehicleCore(GroundCommands):
         ignores a MISSION_CURRENT naming the item last reached, so its progress stays whole)."""
         plan = self.guidance.mission
         mt = self.guidance.mission_time(t)
-        flying = self.vehicle.mode == Mode.AUTO and plan is not None and mt is not None
-        ended = flying and plan.ended(mt)
-        if flying:
-            reached = plan.reached(self._mission_prev_t, mt)    # before the end switches mode
-            for seq in reached:
-                if 0 <= seq < self.missions.count:
-                    events.append(ItemReached(seq))
-            self._mission_prev_t = mt
-            if ended and self.missions.state != MISSION_STATE_COMPLETE:
-                self.missions.state = MISSION_STATE_COMPLETE
-                self._set_current(self.missions.count - 1, events)
-            elif reached and not ended:
-                self._set_current(self.missions.nav_seq(plan.item_at(mt)), events)
-        return ended, (plan.ends_at_surface if plan is not None else False)
+        if plan is None:
+            return False, False
+        if self.vehicle.mode != Mode.AUTO or mt is None:
+            return False, plan.ends_at_surface
+        ended = plan.ended(mt)
+        reached = plan.reached(self._mission_prev_t, mt)    # before the end switches mode
+        for seq in reached:
+            if 0 <= seq < self.missions.count:
+                events.append(ItemReached(seq))
+        self._mission_prev_t = mt
+        if ended and self.missions.state != MISSION_STATE_COMPLETE:
+            self.missions.state = MISSION_STATE_COMPLETE
+            self._set_current(self.missions.count - 1, events)
+        elif reached and not ended:
+            self._set_current(self.missions.nav_seq(plan.item_at(mt)), events)
+        return ended, plan.ends_at_surface
 
     def _set_current(self, seq: int, events: list) -> bool:
         if not self.missions.set_current(seq):
@@ -307,7 +309,8 @@ class VehicleCore(GroundCommands):
 
     def _save_mission(self, items, home_lat_lon=None) -> None:
         """OSError propagates: the caller refuses what could not be kept."""
-        self.mission_file.save(items, home_lat_lon or self.home_lat_lon)
+        if self.mission_file is not None:          # on_save is set only with a mission file
+            self.mission_file.save(items, home_lat_lon or self.home_lat_lon)
 
     def mission_start(self) -> bool:
         self._restart_mission = True
@@ -348,11 +351,11 @@ class VehicleCore(GroundCommands):
         return self.pipeline.estimate
 
     @property
-    def reference(self):
+    def reference(self) -> Reference | None:
         return self.pipeline.ref
 
     @property
-    def current_estimate(self):
+    def current_estimate(self) -> Vec4 | None:
         """The observer's current estimate (NED m/s), None for controllers without one."""
         return getattr(self.pipeline.controller, "current_estimate", None)
 

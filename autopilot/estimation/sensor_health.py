@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
-from statistics import median
 
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix, RangeSample
 
@@ -35,6 +34,14 @@ FREEZE_SAMPLES = 10
 FREEZE_S = 0.5
 NOISY_AFTER = 10
 _INTERVALS = 8
+
+
+def _median(values: deque) -> float:
+    """statistics.median's value (the mean of the middle two for an even count), in a form
+    mypyc compiles to native code: it runs for every sample of every sensor."""
+    ordered = sorted(values)
+    mid = len(ordered) // 2
+    return ordered[mid] if len(ordered) % 2 else (ordered[mid - 1] + ordered[mid]) / 2
 
 
 class _Track:
@@ -53,7 +60,7 @@ class _Track:
     def seen(self, t: float, values: tuple) -> None:
         if self.last_s is not None and t > self.last_s:
             self.intervals.append(t - self.last_s)
-            self.lost_after_s = max(LOST_MIN_S, LOST_PERIODS * median(self.intervals))
+            self.lost_after_s = max(LOST_MIN_S, LOST_PERIODS * _median(self.intervals))
         self.last_s = t
         if values == self.values:
             if self.repeats == 0:
