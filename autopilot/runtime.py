@@ -257,12 +257,12 @@ class Runtime:
             fds = [self.link] + ([self.gcs] if self.gcs is not None else [])
             queued = self.gcs is not None and self.gcs.pending()   # datagrams left to serve
             ready = wait_readable(fds, 0.0 if queued else 0.2, spin_s)
-            if self.gcs is not None:
-                self._serve_gcs()
-            if self.link in ready:
+            if self.link in ready:             # the tick first: the SITL waits for its answer
                 msgs = self.link.read()
                 for m in msgs or []:
                     self.handle(m)
+            if self.gcs is not None:           # while the SITL steps its world
+                self._serve_gcs()
             self._watch_sensors()
             if self.gcs is not None:
                 self._idle_heartbeat()

@@ -151,9 +151,20 @@ class GcsSurface:
         if notice is not None:
             out += self.encode_events([Text("Thrust saturated: demand beyond thruster limits"
                                             if notice else "Thrust back within limits")])
+
+        def snapshot() -> Snapshot:             # built only when telemetry reads it
+            return self._snapshot(t, commands, saturated, escs, esc_timeout_s)
+
+        if self.telemetry.quiet(t, snapshot):
+            return out
+        return out + self.telemetry.due(t, snapshot())
+
+    def _snapshot(self, t: float, commands, saturated: bool, escs,
+                  esc_timeout_s: float) -> Snapshot:
+        """What the telemetry of tick ``t`` reads."""
         core = self.core
         lat, lon = core.home_lat_lon
-        snap = Snapshot(time_s=t, estimate=core.estimate, vehicle=core.vehicle,
+        return Snapshot(time_s=t, estimate=core.estimate, vehicle=core.vehicle,
                         commands=commands, home_lat_deg=lat, home_lon_deg=lon,
                         current_ned=core.current_estimate, nav=self._nav(),
                         mission_current=self.mission.mission_current,
@@ -164,7 +175,6 @@ class GcsSurface:
                         depth_sensor=core.depth_sensor, rangefinder=_range(core),
                         rc_channels=lambda: core.rc.pwm(t),
                         **_power_fields(core, escs))
-        return out + self.telemetry.due(t, snap)
 
     def idle_status(self, t: float) -> list:
         """HEARTBEAT and SYS_STATUS outside the ticks: the ground station sees which sensors

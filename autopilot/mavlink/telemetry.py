@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from typing import Callable
 
 from autopilot.mavlink.gcs_link import addressed_to
 from autopilot.mavlink.telemetry_messages import (  # noqa: F401  (re-exported for the surface)
@@ -135,7 +136,8 @@ class Telemetry:
         self._earliest = -math.inf
         self._last_now = -math.inf
         self._oneshot: list[int] = []
-        self.last_snapshot: Snapshot | None = None
+        self._snapshot: Snapshot | None = None
+        self._snapshot_of: Callable[[], Snapshot] | None = None   # a quiet tick's, unbuilt
         self._statustext_id = 0
         self.messages = MessageBuilder(mav)
     # ------------------------------------------------------------------ rates
@@ -204,9 +206,25 @@ class Telemetry:
             self.set_stream_rate(msg.req_stream_id, msg.req_message_rate)
         return []
 
+    @property
+    def last_snapshot(self) -> Snapshot | None:
+        """The last tick's snapshot (a quiet tick's is built here, when first asked for)."""
+        if self._snapshot_of is not None:
+            self._snapshot, self._snapshot_of = self._snapshot_of(), None
+        return self._snapshot
+
+    def quiet(self, now_s: float, snapshot_of: Callable[[], Snapshot]) -> bool:
+        """True when nothing is due at ``now_s`` (what ``due`` would find): the tick's snapshot
+        is then built only if asked for. Most ticks are quiet: the streams run at a few Hz."""
+        if self._oneshot or not self._last_now - _EPS <= now_s < self._earliest - _EPS:
+            return False
+        self._last_now = now_s
+        self._snapshot_of = snapshot_of
+        return True
+
     def due(self, now_s: float, snapshot: Snapshot) -> list:
         """The messages due at ``now_s`` (each stream on its own interval, one time base)."""
-        self.last_snapshot = snapshot
+        self._snapshot, self._snapshot_of = snapshot, None
         if now_s < self._last_now - _EPS:        # the clock restarted (a new SITL run)
             self._next = dict.fromkeys(STREAMS)
             self._earliest = -math.inf
