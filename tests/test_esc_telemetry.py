@@ -179,3 +179,37 @@ def test_sys_status_motor_outputs_health(ends):
     assert not bad.onboard_control_sensors_health & MOTORS
     assert bad.onboard_control_sensors_present & MOTORS
     assert not sys_status(ends, motors_healthy=False).onboard_control_sensors_health & MOTORS
+
+
+def test_quiet_ticks_send_what_due_sends_and_defer_their_snapshot(ends):
+    """``quiet`` is ``due``'s "nothing now" without the tick's snapshot: 5 s at 200 Hz (a rate
+    change and a one-shot request on the way) send the same messages as ``due`` on every tick,
+    and a quiet tick's snapshot is built once, when something reads it."""
+    lazy, eager = Telemetry(ends[0]), Telemetry(mavlink.MAVLink(None, 1, 1))
+    built: list[float] = []
+    sent_lazy: list[str] = []
+    sent_eager: list[str] = []
+    for k in range(1000):
+        t = k * 0.005
+        if k == 300:
+            for tel in (lazy, eager):
+                tel.set_stream_rate(mavlink.MAV_DATA_STREAM_EXTRA1, 25)
+        if k == 600:
+            for tel in (lazy, eager):
+                tel.request(tm.ESC_INFO)
+
+        def make(t=t):
+            built.append(t)
+            return snap(t, escs=escs(t))
+
+        if not lazy.quiet(t, make):
+            sent_lazy += [m.get_type() for m in lazy.due(t, make())]
+        sent_eager += [m.get_type() for m in eager.due(t, snap(t, escs=escs(t)))]
+    assert sent_lazy == sent_eager and "ESC_INFO" in sent_eager and len(sent_eager) > 100
+    assert len(built) < 500                                  # most ticks are quiet
+    tel = Telemetry(ends[0])
+    tel.due(0.0, snap(0.0))
+    calls: list[float] = []
+    assert tel.quiet(0.001, lambda: calls.append(0.001) or snap(0.001))
+    assert calls == [] and tel.last_snapshot.time_s == 0.001 and calls == [0.001]
+    assert tel.last_snapshot.time_s == 0.001 and calls == [0.001]     # built once
