@@ -15,7 +15,8 @@ import yaml
 
 from autopilot import main as autopilot_main
 from autopilot.protocol.mavlink_dialect import mavlink
-from autopilot.protocol.sitl_link import SensorEncoder
+from autopilot.messages import ImuSample, PositionFix
+from autopilot.protocol.sitl_link import FLT_MAX, SensorEncoder
 from config import CONFIG_DIR
 from config.loader import ConfigError
 from gcs_scripts import mission_transfer
@@ -116,6 +117,17 @@ def test_the_wire_clips_what_its_fields_cannot_hold_and_counts_it():
     enc.truth(1.0, (0.0, 0.0, 2.0, 0.0), (1e6, 0.0, -1e9, math.nan))
     enc.truth(1.0, (0.0, 0.0, math.nan, 0.0), (0.0, 0.0, 0.0, 0.0))
     assert enc.clipped == 3
+    # float fields: a finite value beyond float32 (a runaway world, a start at 3e36 m) is
+    # clipped to the largest float32 and counted; NaN and infinities pass as they are
+    imu = ImuSample(1.0, (math.nan, 0.0, 0.0), (1e39, 0.0, math.inf), None)
+    frame = enc.hil_sensor(imu, 1e41, 1e39, 15.0)
+    odometry = enc.position(PositionFix(1.0, -1e39, 1.0, 1e20, "usbl"), 0.0)
+    assert enc.clipped == 3 + 3 + 2
+    mav = mavlink.MAVLink(None, 255, 190)
+    sensor, odo = (mav.parse_buffer(b)[0] for b in (frame, odometry))
+    assert (sensor.xacc, sensor.zacc, sensor.abs_pressure, sensor.pressure_alt) == (
+        FLT_MAX, math.inf, FLT_MAX, -FLT_MAX) and math.isnan(sensor.xgyro)
+    assert (odo.x, odo.y, odo.pose_covariance[0]) == (-FLT_MAX, 1.0, FLT_MAX)
 
 
 # ------------------------------------------------------------------ command lines

@@ -140,3 +140,17 @@ def test_learned_peers_expire_when_silent_garbage_senders_are_never_learned():
         assert gcs.read() == [] and len(gcs.peers) == 0
     finally:
         jam.close(), gcs.close()
+
+
+def test_a_message_its_fields_cannot_hold_is_counted_not_raised():
+    gcs = GcsLink(peers=[])
+    listener = _sock()
+    gcs.peers = PeerTable([listener.getsockname()])
+    try:
+        gcs.send(gcs.mav.attitude_encode(0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e39))  # beyond float32
+        gcs.send(gcs.mav.attitude_encode(0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.1))
+        listener.settimeout(2.0)
+        got = mavlink.MAVLink(None, 255, 190).parse_buffer(listener.recv(65536))
+        assert gcs.unpackable == 1 and [m.yaw for m in got] == [0.5]
+    finally:
+        listener.close(), gcs.close()

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 import yaml
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from autopilot.protocol.mavlink_dialect import mavlink
@@ -70,6 +70,7 @@ def _run(scenario) -> None:
 @settings(max_examples=120, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(changes=st.lists(st.tuples(st.sampled_from(KEYS), VALUES), min_size=1, max_size=3))
+@example(changes=[("initial.eta", 3.384126270154732e+36)])   # floats beyond float32 on the wire
 def test_any_scenario_value_ends_in_a_result_or_a_config_error(tmp_path, changes):
     data = dict(HELIX)
     for key, value in changes:

@@ -154,7 +154,7 @@ class VehicleCore(GroundCommands):
         hold is cleared (ArduSub init_disarm_motors)."""
         for tx in self.motor_test.tick(wall_s, self.vehicle.armed):
             events.append(Text(tx.text, tx.severity))
-            self.vehicle.disarm(wall_s if wall_s is not None else self.tick_t)   # times out on wall_s
+            self.vehicle.disarm(wall_s if wall_s is not None else self.tick_t)
         if not self.vehicle.armed:
             self.joystick.clear_hold()
 

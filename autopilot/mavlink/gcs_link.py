@@ -73,6 +73,7 @@ class GcsLink:
         self.tlog = TlogWriter(tlog) if tlog is not None else None
         self.wall0_us = int(time.time() * 1e6)
         self.sim_time_s = 0.0
+        self.unpackable = 0        # messages not sent: a field beyond its wire type
 
     @property
     def dropped(self) -> int:
@@ -93,7 +94,11 @@ class GcsLink:
         """Send one message to every peer (and the tlog); ``time_s`` stamps the tlog record."""
         if time_s is not None:
             self.sim_time_s = time_s
-        packet = msg.pack(self.mav)
+        try:
+            packet = msg.pack(self.mav)
+        except (OverflowError, struct.error):
+            self.unpackable += 1   # a runaway estimate (a float beyond float32): not this one
+            return
         for peer in self.peers:
             try:
                 self.sock.sendto(packet, peer)

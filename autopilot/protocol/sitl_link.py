@@ -38,6 +38,7 @@ NAN = float("nan")
 NAN4 = [NAN] * 4
 NAN21 = [NAN] + [0.0] * 20
 ZERO3 = (0.0, 0.0, 0.0)
+FLT_MAX = 3.4028234663852886e38        # the largest float32: MAVLink's float fields
 
 # HIL_SENSOR.fields_updated
 IMU_BITS = 0x7 | 0x38                  # accel, gyro
@@ -90,10 +91,10 @@ def echo_sequence(flags: int) -> int | None:
     return (int(flags) >> 8) & 0xFF if int(flags) & FLAG_EXTERNAL else None
 
 
-def _cov21(sigma: float) -> list[float]:
-    """Upper-triangular 6x6 covariance with sigma^2 on x, y, z (indices 0, 6, 11)."""
+def _cov21(variance: float) -> list[float]:
+    """Upper-triangular 6x6 covariance with ``variance`` on x, y, z (indices 0, 6, 11)."""
     cov = [0.0] * 21
-    cov[0] = cov[6] = cov[11] = sigma * sigma
+    cov[0] = cov[6] = cov[11] = variance
     return cov
 
 
@@ -103,7 +104,7 @@ class SensorEncoder:
     def __init__(self, mav: mavlink.MAVLink, home_lat_deg: float, home_lon_deg: float):
         self.mav = mav
         self.home = HomeFrame(home_lat_deg, home_lon_deg)
-        self.clipped = 0           # integer fields clipped to their wire range (counted)
+        self.clipped = 0           # fields clipped to their wire range (counted)
 
     def _int(self, value: float, bits: int = 32) -> int:
         """``value`` rounded into a signed ``bits``-bit field; counted when it had to be clipped
@@ -113,6 +114,16 @@ class SensorEncoder:
             self.clipped += 1
             return 0 if math.isnan(value) else int(math.copysign(hi, value))
         return int(round(value))
+
+    def _f32(self, values: tuple[float, ...]) -> tuple[float, ...]:
+        """``values`` for float fields: a finite value beyond float32's range is clipped to it
+        and counted (struct would raise OverflowError); NaN and infinities pass as they are."""
+        if all(abs(v) <= FLT_MAX or not math.isfinite(v) for v in values):
+            return values
+        out = tuple(math.copysign(FLT_MAX, v) if abs(v) > FLT_MAX and math.isfinite(v) else v
+                    for v in values)
+        self.clipped += sum(1 for v in values if abs(v) > FLT_MAX and math.isfinite(v))
+        return out
 
     def hil_sensor(self, imu: ImuSample, pressure_pa: float | None, depth_m: float,
                    temperature_c: float) -> bytes:
@@ -129,8 +140,9 @@ class SensorEncoder:
             abs_hpa = pressure_pa / 100.0
         accel, gyro = (imu.accel_mps2, imu.gyro_radps) if imu.fresh else (ZERO3, ZERO3)
         (ax, ay, az), (gx, gy, gz) = accel, gyro
-        return encode(self.mav, HIL_SENSOR, int(round(imu.time_s * 1e6)), ax, ay, az, gx, gy, gz,
-                      mx, my, mz, abs_hpa, 0.0, -depth_m, temperature_c, bits, 0)
+        return encode(self.mav, HIL_SENSOR, int(round(imu.time_s * 1e6)),
+                      *self._f32((ax, ay, az, gx, gy, gz, mx, my, mz, abs_hpa, 0.0, -depth_m,
+                                  temperature_c)), bits, 0)
 
     def power(self, sample: PowerSample) -> bytes:
         """The power module as BATTERY_STATUS: voltages[0] mV, current cA, consumed mAh."""
@@ -152,7 +164,8 @@ class SensorEncoder:
     def enclosure(self, sample: EnclosureSample, time_s: float) -> bytes:
         """The housing's barometer as SCALED_PRESSURE (hPa, cdegC)."""
         msg = self.mav.scaled_pressure_encode(
-            int(round(time_s * 1e3)) & 0xFFFFFFFF, sample.pressure_pa / 100.0, 0.0,
+            int(round(time_s * 1e3)) & 0xFFFFFFFF, self._f32((sample.pressure_pa / 100.0,))[0],
+            0.0,
             int(min(32767, max(-32767, round(sample.temperature_c * 100.0)))))
         return msg.pack(self.mav)
 
@@ -165,15 +178,16 @@ class SensorEncoder:
             return encode(self.mav, HIL_GPS, t_us, 3, self._int(lat * 1e7),
                           self._int(lon * 1e7), self._int(-depth_m * 1000), eph_cm, 65535,
                           65535, 0, 0, 0, 65535, 10, 0, 0)
+        north, east, var = self._f32((fix.north_m, fix.east_m, fix.sigma_m * fix.sigma_m))
         return encode(self.mav, ODOMETRY, t_us, MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_FRD,
-                      fix.north_m, fix.east_m, NAN, NAN4, NAN, NAN, NAN, NAN, NAN, NAN,
-                      _cov21(fix.sigma_m), NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
+                      north, east, NAN, NAN4, NAN, NAN, NAN, NAN, NAN, NAN,
+                      _cov21(var), NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
 
     def dvl(self, s: DvlVelocity) -> bytes:
         frame = MAV_FRAME_LOCAL_FRD if s.bottom_track else MAV_FRAME_BODY_FRD
-        vx, vy, vz = s.velocity_mps
+        vx, vy, vz, var = self._f32((*s.velocity_mps, s.sigma_mps * s.sigma_mps))
         return encode(self.mav, ODOMETRY, int(round(s.time_s * 1e6)), frame, MAV_FRAME_BODY_FRD,
-                      NAN, NAN, NAN, NAN4, vx, vy, vz, NAN, NAN, NAN, NAN21, _cov21(s.sigma_mps),
+                      NAN, NAN, NAN, NAN4, vx, vy, vz, NAN, NAN, NAN, NAN21, _cov21(var),
                       0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
 
     def distance(self, s: RangeSample) -> bytes:
@@ -189,7 +203,7 @@ class SensorEncoder:
         vn, ve = c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]
         q = [math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)]
         msg = self.mav.hil_state_quaternion_encode(
-            int(round(time_s * 1e6)), q, 0.0, 0.0, nu[3], self._int(lat * 1e7),
+            int(round(time_s * 1e6)), q, 0.0, 0.0, self._f32((nu[3],))[0], self._int(lat * 1e7),
             self._int(lon * 1e7), self._int(-z * 1000), self._int(vn * 100, 16),
             self._int(ve * 100, 16), self._int(nu[2] * 100, 16), 0, 0, 0, 0, 0)
         return msg.pack(self.mav)
