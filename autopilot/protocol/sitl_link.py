@@ -115,15 +115,19 @@ class SensorEncoder:
             return 0 if math.isnan(value) else int(math.copysign(hi, value))
         return int(round(value))
 
-    def _f32(self, values: tuple[float, ...]) -> tuple[float, ...]:
-        """``values`` for float fields: a finite value beyond float32's range is clipped to it
+    def _float(self, value: float) -> float:
+        """``value`` for a float field: a finite value beyond float32's range is clipped to it
         and counted (struct would raise OverflowError); NaN and infinities pass as they are."""
+        if abs(value) > FLT_MAX and math.isfinite(value):
+            self.clipped += 1
+            return math.copysign(FLT_MAX, value)
+        return value
+
+    def _floats(self, values: tuple[float, ...]) -> tuple[float, ...]:
+        """``_float`` of each; the common case (all in range) passes without a copy."""
         if all(abs(v) <= FLT_MAX or not math.isfinite(v) for v in values):
             return values
-        out = tuple(math.copysign(FLT_MAX, v) if abs(v) > FLT_MAX and math.isfinite(v) else v
-                    for v in values)
-        self.clipped += sum(1 for v in values if abs(v) > FLT_MAX and math.isfinite(v))
-        return out
+        return tuple(self._float(v) for v in values)
 
     def hil_sensor(self, imu: ImuSample, pressure_pa: float | None, depth_m: float,
                    temperature_c: float) -> bytes:
@@ -141,7 +145,7 @@ class SensorEncoder:
         accel, gyro = (imu.accel_mps2, imu.gyro_radps) if imu.fresh else (ZERO3, ZERO3)
         (ax, ay, az), (gx, gy, gz) = accel, gyro
         return encode(self.mav, HIL_SENSOR, int(round(imu.time_s * 1e6)),
-                      *self._f32((ax, ay, az, gx, gy, gz, mx, my, mz, abs_hpa, 0.0, -depth_m,
+                      *self._floats((ax, ay, az, gx, gy, gz, mx, my, mz, abs_hpa, 0.0, -depth_m,
                                   temperature_c)), bits, 0)
 
     def power(self, sample: PowerSample) -> bytes:
@@ -164,8 +168,7 @@ class SensorEncoder:
     def enclosure(self, sample: EnclosureSample, time_s: float) -> bytes:
         """The housing's barometer as SCALED_PRESSURE (hPa, cdegC)."""
         msg = self.mav.scaled_pressure_encode(
-            int(round(time_s * 1e3)) & 0xFFFFFFFF, self._f32((sample.pressure_pa / 100.0,))[0],
-            0.0,
+            int(round(time_s * 1e3)) & 0xFFFFFFFF, self._float(sample.pressure_pa / 100.0), 0.0,
             int(min(32767, max(-32767, round(sample.temperature_c * 100.0)))))
         return msg.pack(self.mav)
 
@@ -178,14 +181,14 @@ class SensorEncoder:
             return encode(self.mav, HIL_GPS, t_us, 3, self._int(lat * 1e7),
                           self._int(lon * 1e7), self._int(-depth_m * 1000), eph_cm, 65535,
                           65535, 0, 0, 0, 65535, 10, 0, 0)
-        north, east, var = self._f32((fix.north_m, fix.east_m, fix.sigma_m * fix.sigma_m))
+        north, east, var = self._floats((fix.north_m, fix.east_m, fix.sigma_m * fix.sigma_m))
         return encode(self.mav, ODOMETRY, t_us, MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_FRD,
                       north, east, NAN, NAN4, NAN, NAN, NAN, NAN, NAN, NAN,
                       _cov21(var), NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
 
     def dvl(self, s: DvlVelocity) -> bytes:
         frame = MAV_FRAME_LOCAL_FRD if s.bottom_track else MAV_FRAME_BODY_FRD
-        vx, vy, vz, var = self._f32((*s.velocity_mps, s.sigma_mps * s.sigma_mps))
+        vx, vy, vz, var = self._floats((*s.velocity_mps, s.sigma_mps * s.sigma_mps))
         return encode(self.mav, ODOMETRY, int(round(s.time_s * 1e6)), frame, MAV_FRAME_BODY_FRD,
                       NAN, NAN, NAN, NAN4, vx, vy, vz, NAN, NAN, NAN, NAN21, _cov21(var),
                       0, mavlink.MAV_ESTIMATOR_TYPE_UNKNOWN, 100)
@@ -203,7 +206,7 @@ class SensorEncoder:
         vn, ve = c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]
         q = [math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)]
         msg = self.mav.hil_state_quaternion_encode(
-            int(round(time_s * 1e6)), q, 0.0, 0.0, self._f32((nu[3],))[0], self._int(lat * 1e7),
+            int(round(time_s * 1e6)), q, 0.0, 0.0, self._float(nu[3]), self._int(lat * 1e7),
             self._int(lon * 1e7), self._int(-z * 1000), self._int(vn * 100, 16),
             self._int(ve * 100, 16), self._int(nu[2] * 100, 16), 0, 0, 0, 0, 0)
         return msg.pack(self.mav)
