@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from autopilot.scalars import NTerms, finite, ssa  # noqa: F401 (part of the model)
 from autopilot.thruster_curve import ThrusterCurve  # noqa: F401 (part of the model)
 from config.loader import ConfigError, open_config
 
@@ -119,20 +120,6 @@ def load_vehicle(name: str = "lingrui") -> VehicleParams:
 
 # ---------------------------------------------------------------- kinematics (Eq. 4)
 
-def ssa(angle_rad: float) -> float:
-    """Smallest signed angle: wrap to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def finite(*values) -> bool:
-    """True when every value is a finite number: False for NaN, inf, None or a non-number (the
-    check at every input, where a decoded field may be any of those)."""
-    try:
-        return all(math.isfinite(v) for v in values)
-    except TypeError:
-        return False
-
-
 def J(psi: float) -> np.ndarray:
     """J(psi): body -> NED for the 4-DOF model (Eq. 4)."""
     c, s = math.cos(psi), math.sin(psi)
@@ -185,19 +172,9 @@ def g(p: VehicleParams) -> np.ndarray:
 
 def n_function(p: VehicleParams) -> Callable[[float, float, float, float], Vec4]:
     """n(u, v, w, r) = C(nu) nu + D(nu) nu + g in scalar form, what the matrices above multiply
-    out to. A closure over plain floats: the plant calls it four times per 1 ms step."""
-    m11, m22, dm = p.m11, p.m22, p.m22 - p.m11
-    Xu, Yv, Zw, Nr = p.X_u, p.Y_v, p.Z_w, p.N_r
-    Xuu, Yvv, Zww, Nrr = p.X_uu, p.Y_vv, p.Z_ww, p.N_rr
-    gz = p.g_z
-
-    def n(u: float, v: float, w: float, r: float) -> Vec4:
-        return (-m22 * v * r - (Xu + Xuu * abs(u)) * u,
-                m11 * u * r - (Yv + Yvv * abs(v)) * v,
-                -(Zw + Zww * abs(w)) * w + gz,
-                dm * u * v - (Nr + Nrr * abs(r)) * r)
-
-    return n
+    out to (``autopilot.scalars.NTerms``: compiled, its ``n`` a native call for the
+    controllers)."""
+    return NTerms(p)
 
 
 # ---------------------------------------------------------------- thrusters and frame

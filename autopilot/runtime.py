@@ -10,6 +10,7 @@ went silent or faulted.
 """
 from __future__ import annotations
 
+from typing import Final
 import math
 import select
 import sys
@@ -33,8 +34,8 @@ from autopilot.protocol.row_log import RowWriter, stream_path
 from autopilot.protocol.sitl_link import SensorDecoder
 
 
-SENSOR_SILENT_S = 1.0     # wall time without a tick before the sensor link is called silent
-NO_GROUND = GroundInput()  # no ground station: no sticks, no GCS heartbeat (frozen: shared)
+SENSOR_SILENT_S: Final = 1.0     # wall time without a tick before the sensor link is called silent
+NO_GROUND: Final = GroundInput()  # no ground station: no sticks, no GCS heartbeat (frozen: shared)
 
 
 def _nothing() -> None:

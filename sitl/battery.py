@@ -7,15 +7,16 @@ caller passes each step's current and duration.
 """
 from __future__ import annotations
 
+from typing import Final
 from dataclasses import dataclass
 
 from config.loader import Section
 
 # T200-class thruster at 16 V: about 24 A at full forward thrust, 0.1 A idle (the ESC's own draw).
-T200_FULL_CURRENT_A = 24.0
-T200_IDLE_CURRENT_A = 0.1
-T200_NOMINAL_V = 16.0
-_MIN_VOLTAGE_V = 1.0          # keeps the constant-power scaling finite on a flat pack
+T200_FULL_CURRENT_A: Final = 24.0
+T200_IDLE_CURRENT_A: Final = 0.1
+T200_NOMINAL_V: Final = 16.0
+_MIN_VOLTAGE_V: Final = 1.0          # keeps the constant-power scaling finite on a flat pack
 
 
 @dataclass(frozen=True)

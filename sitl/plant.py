@@ -16,19 +16,28 @@ from autopilot.model import Vec4, VehicleParams
 State8 = tuple[float, float, float, float, float, float, float, float]
 
 
-def _rk4(p: VehicleParams):
+class RK4:
     """One classical RK4 step of x' = f(x, F, v_c) (Eq. 11-12 in scalars, F = tau + tau_d held
     over the step): ``step(x, F, v_c, h) -> (x_next, mean nu_r')``. The four stages are written
     out, and n(nu_r) = C nu_r + D nu_r + g inside them term for term as in ``n_function``: this
-    runs at 1 kHz and the calls would cost more than the arithmetic."""
-    m11, m22, dm = p.m11, p.m22, p.m22 - p.m11
-    Xu, Yv, Zw, Nr = p.X_u, p.Y_v, p.Z_w, p.N_r
-    Xuu, Yvv, Zww, Nrr = p.X_uu, p.Y_vv, p.Z_ww, p.N_rr
-    gz = p.g_z
-    i11, i22, i33, i44 = 1.0 / p.m11, 1.0 / p.m22, 1.0 / p.m33, 1.0 / p.m44
+    runs at 1 kHz and the calls would cost more than the arithmetic. A class, not a closure: a
+    compiled method call passes its floats natively."""
 
-    def step(x: State8, F: Vec4, v_c: tuple[float, float, float], h: float
+    def __init__(self, p: VehicleParams):
+        self.m11, self.m22, self.dm = p.m11, p.m22, p.m22 - p.m11
+        self.Xu, self.Yv, self.Zw, self.Nr = p.X_u, p.Y_v, p.Z_w, p.N_r
+        self.Xuu, self.Yvv, self.Zww, self.Nrr = p.X_uu, p.Y_vv, p.Z_ww, p.N_rr
+        self.gz = p.g_z
+        self.i11, self.i22 = 1.0 / p.m11, 1.0 / p.m22
+        self.i33, self.i44 = 1.0 / p.m33, 1.0 / p.m44
+
+    def step(self, x: State8, F: Vec4, v_c: tuple[float, float, float], h: float
              ) -> tuple[State8, Vec4]:
+        m11, m22, dm = self.m11, self.m22, self.dm
+        Xu, Yv, Zw, Nr = self.Xu, self.Yv, self.Zw, self.Nr
+        Xuu, Yvv, Zww, Nrr = self.Xuu, self.Yvv, self.Zww, self.Nrr
+        gz = self.gz
+        i11, i22, i33, i44 = self.i11, self.i22, self.i33, self.i44
         F0, F1, F2, F3 = F
         cx, cy, cz = v_c
         h2 = 0.5 * h
@@ -73,8 +82,6 @@ def _rk4(p: VehicleParams):
                  x4 + h6 * s4, x5 + h6 * s5, x6 + h6 * s6, x7 + h6 * s7),
                 (s4 / 6.0, s5 / 6.0, s6 / 6.0, s7 / 6.0))
 
-    return step
-
 
 class Plant:
     def __init__(self, params: VehicleParams, dt_s: float = 0.001,
@@ -89,7 +96,7 @@ class Plant:
         self.t = 0.0
         self.tau_applied: Vec4 = (0.0, 0.0, 0.0, 0.0)
         self.saturated = False
-        self._rk4 = _rk4(params)
+        self._rk4 = RK4(params)
         # The water surface: buoyancy falls with the part of the hull out of the water, so a
         # positively buoyant vehicle floats with a small freeboard instead of rising forever.
         self.hull_height_m = params.dimensions_m[2] if surface else None
@@ -132,6 +139,6 @@ class Plant:
         lost = 0.0 if h is None else self._lost_buoyancy_n(h)
         F = (tau[0] + tau_d[0], tau[1] + tau_d[1], tau[2] + tau_d[2] + lost, tau[3] + tau_d[3])
         # nu_r_dot: the mean acceleration through the water over the step (the accelerometer's)
-        self.x, self.nu_r_dot = self._rk4(self.x, F, v_c_ned, self.dt)
+        self.x, self.nu_r_dot = self._rk4.step(self.x, F, v_c_ned, self.dt)
         self.t += self.dt
         return self.x

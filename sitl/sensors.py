@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Union
+from typing import Final, Union
 
 import numpy as np
 
@@ -42,23 +42,25 @@ from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix
                                 RangeSample, Vec3, Vec4)
 from config.loader import ConfigError, Section, open_config
 
-SETTING = "a sensor setting"     # what an unknown key in a sensor file is not
-TICK_EPS_S = 1e-6          # a tick counts as reached this early: absorbs float drift in time_s
+SETTING: Final = "a sensor setting"     # what an unknown key in a sensor file is not
+TICK_EPS_S: Final = 1e-6  # a tick counts as reached this early: absorbs float drift in time_s
 
 
 
 # ---------------------------------------------------------------- data in and out
 
-@dataclass(slots=True)
 class Truth:
-    """The true state at one physics step (SI units)."""
+    """The true state at one physics step (SI units). A plain class: built at every sample,
+    and a compiled ``__init__`` is native where a dataclass's is generated Python."""
 
-    time_s: float               # simulation (lockstep) time
-    eta: Vec4                   # x, y, z (m, NED; z = depth), psi (rad)
-    nu: Vec4                    # body velocity over ground u, v, w (m/s), r (rad/s)
-    nu_r: Vec4                  # body velocity through the water (same units)
-    accel_ned: Vec3             # vehicle acceleration over ground, NED (m/s^2), gravity NOT in it
-    current_ned: Vec3           # water velocity, NED (m/s): for logs; the models use nu and nu_r
+    def __init__(self, time_s: float, eta: Vec4, nu: Vec4, nu_r: Vec4, accel_ned: Vec3,
+                 current_ned: Vec3):
+        self.time_s = time_s              # simulation (lockstep) time
+        self.eta = eta                    # x, y, z (m, NED; z = depth), psi (rad)
+        self.nu = nu                      # body velocity over ground u, v, w (m/s), r (rad/s)
+        self.nu_r = nu_r                  # body velocity through the water (same units)
+        self.accel_ned = accel_ned        # acceleration over ground, NED (m/s^2), no gravity
+        self.current_ned = current_ned    # water velocity, NED (m/s): for logs; models use nu
 
 
 Sample = Union[ImuSample, PressureSample, DepthSample, PositionFix, DvlVelocity, RangeSample]
@@ -415,8 +417,8 @@ class _DvlRange(_Sensor):
 # ---------------------------------------------------------------- the suite
 
 # Fixed noise stream per sensor: stable when other sensors are switched on or off.
-_STREAMS = {"imu": 1, "mag": 2, "depth": 3, "gps": 4, "usbl": 5, "dvl_bottom": 6, "dvl_water": 7,
-            "dvl_range": 8}
+_STREAMS: Final = {"imu": 1, "mag": 2, "depth": 3, "gps": 4, "usbl": 5, "dvl_bottom": 6,
+                   "dvl_water": 7, "dvl_range": 8}
 
 
 class SensorSuite:

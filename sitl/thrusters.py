@@ -15,38 +15,52 @@ command whatever it is sent.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Final, Sequence
 
 from autopilot.model import Frame, Vec4
 
 # RPM estimate: T200-class thrust grows ~ rpm^2, about 3800 rpm at full thrust.
-RPM_AT_FULL_THRUST = 3800.0
+RPM_AT_FULL_THRUST: Final = 3800.0
 
 
-def _lag_function(columns: tuple[Vec4, ...]):
-    """``lag(f_ss, f, decay) -> (f_next, tau)`` for these B columns. Each axis is summed from
+class _Column:
+    """One thruster's column of B as native floats (X, Y, Z, N per newton)."""
+
+    def __init__(self, column: Vec4):
+        self.x, self.y, self.z, self.n = (float(column[0]), float(column[1]), float(column[2]),
+                                          float(column[3]))
+
+
+class Lag:
+    """``step(f_ss, f, decay) -> (f_next, tau)`` for these B columns. Each axis is summed from
     0.0 in thruster order, as ``tau += b_i f_i`` would, over the nonzero entries of B only:
     leaving a zero out changes no bit (a sum that starts at +0.0 is never -0.0, and x + 0.0 is
     x for every other x) and saves most of the products (a vectored frame's Z row is zero for
-    its horizontal thrusters)."""
-    rows = tuple([(i, float(col[axis])) for i, col in enumerate(columns) if col[axis] != 0.0]
-                 for axis in range(4))
+    its horizontal thrusters). A class of native floats, not a closure over lists: compiled,
+    its call and its reads of B are native."""
 
-    def lag(s: tuple[float, ...], f: tuple[float, ...], d: tuple[float, ...]
-            ) -> tuple[tuple[float, ...], Vec4]:
+    def __init__(self, columns: tuple[Vec4, ...]):
+        self.columns = [_Column(c) for c in columns]
+
+    def step(self, s: tuple[float, ...], f: tuple[float, ...], d: tuple[float, ...]
+             ) -> tuple[tuple[float, ...], Vec4]:
         t: list[float] = []
+        tx = ty = tz = tn = 0.0
+        columns = self.columns
         for i in range(len(s)):
             si = s[i]
-            t.append(si + d[i] * (f[i] - si))
-        tau = [0.0, 0.0, 0.0, 0.0]
-        for axis in range(4):
-            acc = 0.0
-            for j, b in rows[axis]:
-                acc += b * t[j]
-            tau[axis] = acc
-        return tuple(t), (tau[0], tau[1], tau[2], tau[3])
-
-    return lag
+            ti = si + d[i] * (f[i] - si)
+            t.append(ti)
+            b = columns[i]
+            if b.x != 0.0:
+                tx += b.x * ti
+            if b.y != 0.0:
+                ty += b.y * ti
+            if b.z != 0.0:
+                tz += b.z * ti
+            if b.n != 0.0:
+                tn += b.n * ti
+        return tuple(t), (tx, ty, tz, tn)
 
 
 class ThrusterArray:
@@ -60,7 +74,7 @@ class ThrusterArray:
         self._forward_n = tuple(t.curve.max_forward_n for t in frame.thrusters)
         self._reverse_n = tuple(t.curve.max_reverse_n for t in frame.thrusters)
         # Columns of B, (X, Y, Z, N) per newton of each thruster: tau = sum_i f_i column_i.
-        self._lag = _lag_function(tuple(t.column for t in frame.thrusters))
+        self._lag = Lag(tuple(t.column for t in frame.thrusters))
         self._dt_cached_s = -1.0
         self._decay: tuple[float, ...] = ()
         self.stuck: dict[int, float] = {}      # thruster -> the command it drives (a fault)
@@ -111,7 +125,7 @@ class ThrusterArray:
         if raw != self._raw:        # commands are held between control updates: skip the curves
             self._set_commands(raw)
         decay = self._decay if dt_s == self._dt_cached_s else self._decays(dt_s)
-        self.thrust_n, self.tau = self._lag(self._steady_n, self.thrust_n, decay)
+        self.thrust_n, self.tau = self._lag.step(self._steady_n, self.thrust_n, decay)
         return self.tau
 
     @property

@@ -11,6 +11,7 @@ I/O and no clock here: a fault that needs the wall clock (``sensor_link_silent``
 """
 from __future__ import annotations
 
+from typing import Final
 import math
 import sys
 
@@ -27,8 +28,8 @@ from sitl.sensors import SensorSuite, Truth
 from sitl.thrusters import ThrusterArray
 from sitl.world_faults import WORLD_FAULT_KINDS, describe, environment_with_faults
 
-POWER_RATE_HZ = 10.0          # BATTERY_STATUS: the power module (sitl/power.py)
-TRUTH_RATE_HZ = 10.0          # HIL_STATE_QUATERNION for ground stations and the tlog (pymap3d: ~0.2 ms each)
+POWER_RATE_HZ: Final = 10.0          # BATTERY_STATUS: the power module (sitl/power.py)
+TRUTH_RATE_HZ: Final = 10.0   # HIL_STATE_QUATERNION for GCS and the tlog (pymap3d: ~0.2 ms each)
 
 
 def log(msg: str) -> None:

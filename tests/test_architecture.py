@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PRODUCT = ("autopilot", "sitl", "gcs_scripts", "benchmarks", "config", "campaign")
 
 SHARED_MODEL = ("autopilot.messages", "autopilot.model", "autopilot.thruster_curve",
-                "autopilot.geodesy", "autopilot.hydrostatics")
+                "autopilot.scalars", "autopilot.geodesy", "autopilot.hydrostatics")
 STAGES = ("autopilot/estimation", "autopilot/guidance", "autopilot/control",
           "autopilot/allocation.py", "autopilot/thruster_health.py")
 IO_LIBRARIES = ("pymavlink", "dronecan", "can", "serial", "socket", "select")

@@ -151,3 +151,16 @@ def test_a_build_without_its_shared_library_runs_from_source(fake_install, tmp_p
     next(tmp_path.glob("*__mypyc.*")).unlink()         # a partial build: the stubs alone
     assert compiled._use_sources() is True
     assert "shared library is missing" in capsys.readouterr().err
+
+
+def test_no_compiled_module_declares_a_final_tuple_of_floats():
+    """mypyc (2.5 here) never sets a module-level ``Final`` whose value is a tuple of floats:
+    the first use raises NameError ("value for final name ... was not set"). Such constants
+    stay plain names in the compiled modules (checked on a scratch build)."""
+    import re
+    offending = []
+    for path in compiled.COMPILED:
+        for n, line in enumerate((ROOT / path).read_text().splitlines(), 1):
+            if re.match(r"[A-Za-z_]\w*\s*:\s*Final\b[^=]*=\s*\(.*\d\.\d", line):
+                offending.append(f"{path}:{n}: {line.strip()}")
+    assert offending == []

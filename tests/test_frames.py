@@ -23,11 +23,11 @@ def _frames(rng: random.Random) -> bytes:
 
 
 def _signature(m) -> tuple:
-    h = m.get_header()
-    fields = (bytes(m.data), m.reason) if m.get_type() == "BAD_DATA" else repr(m.to_dict())
-    return (m.get_type(), fields, bytes(m.get_msgbuf()), m.get_payload(), m.get_crc(),
-            (h.msgId, h.incompat_flags, h.compat_flags, h.mlen, h.seq, h.srcSystem,
-             h.srcComponent), m._signed)
+    """Everything of a message: its class, every attribute in the order it was set (the header
+    as its attributes), the buffers as bytes."""
+    attributes = [(k, vars(v) if k == "_header" else bytes(v) if k == "_msgbuf" else v)
+                  for k, v in vars(m).items()]
+    return (type(m), list(vars(m.get_header())), attributes)
 
 
 def _state(mav) -> tuple:

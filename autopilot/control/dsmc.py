@@ -14,15 +14,17 @@ Integrators are explicit Euler on the sample interval.
 """
 from __future__ import annotations
 
+from typing import Final
 import math
 
 from autopilot.control.base import StepClock, short_axes
 from autopilot.control.gains import DSMCGains
 from autopilot.control.observer import CurrentObserver
 from autopilot.messages import ZERO4, Reference, Vec4, VehicleState
-from autopilot.model import VehicleParams, n_function, ssa
+from autopilot.model import VehicleParams
+from autopilot.scalars import NTerms, ssa
 
-_tanh = math.tanh
+_tanh: Final = math.tanh
 
 
 class DSMC:
@@ -32,7 +34,7 @@ class DSMC:
                  observer: CurrentObserver | None = None):
         self.name = "OSMC" if observer is not None else "DSMC"
         self.p = vehicle
-        self._n = n_function(vehicle)
+        self._n = NTerms(vehicle)
         self.gains = gains
         self.observer = observer
         self.reset()
@@ -117,7 +119,7 @@ class DSMC:
 
         # Inner loop, Eq. 26-31, on nu_r.
         p = self.p
-        n0, n1, n2, n3 = self._n(ur, vr, wr, rr)
+        n0, n1, n2, n3 = self._n.n(ur, vr, wr, rr)
         Kv0, Kv1, Kv2, Kv3 = g.K_v
         P0, P1, P2, P3 = g.Psi
         G0, G1, G2, G3 = g.Gamma

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from autopilot.messages import Vec4, ZERO4
-from autopilot.model import ssa
+from autopilot.scalars import ssa
 
 
 class CurrentObserver:

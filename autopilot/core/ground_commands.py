@@ -24,7 +24,7 @@ ArduSub's behaviour (ArduSub/GCS_MAVLink_Sub.cpp, ArduPilot master):
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Final
 
 from autopilot.core.events import NamedValue, Text
 from autopilot.core.joystick import Arm, Disarm, GainChanged, Joystick, Notice
@@ -37,7 +37,7 @@ from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import ModeGuidance, PilotInput
 from autopilot.messages import Estimate, Mode
 
-AUTO_YAW_SLEW_RATE_DPS = 60.0      # ArduSub/config.h
+AUTO_YAW_SLEW_RATE_DPS: Final = 60.0      # ArduSub/config.h
 POS_IGNORE, Z_IGNORE, YAW_IGNORE = 0x7, 0x4, 0x400
 
 

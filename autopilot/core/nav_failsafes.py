@@ -20,25 +20,26 @@ the action for the vehicle (autopilot/core/vehicle.py) to take.
 """
 from __future__ import annotations
 
+from typing import Final
 import math
 
 from autopilot.core.vehicle_settings import (FS_CRASH_DISABLED, FS_CRASH_DISARM, FS_EKF_DISABLED,
                                              FS_EKF_DISARM, SEVERITY_CRITICAL, SEVERITY_INFO,
                                              SEVERITY_NOTICE, SEVERITY_WARNING)
 
-TRIGGER_S = 2.0                    # ArduSub: 2 s bad EKF, 2 s over the crash angle
-WARN_PERIOD_S = 20.0
-CRASH_ANGLE_DEG = 30.0             # CRASH_CHECK_ANGLE_DEVIATION_DEG
-DISARM = "disarm"
-MANUAL = "manual"
+TRIGGER_S: Final = 2.0                    # ArduSub: 2 s bad EKF, 2 s over the crash angle
+WARN_PERIOD_S: Final = 20.0
+CRASH_ANGLE_DEG: Final = 30.0             # CRASH_CHECK_ANGLE_DEVIATION_DEG
+DISARM: Final = "disarm"
+MANUAL: Final = "manual"
 
 # name: (what the operator reads, severity when it goes, action when it goes)
-SENSOR_TEXTS = {"imu": ("IMU", SEVERITY_CRITICAL, DISARM),
-                "depth": ("Depth sensor", SEVERITY_CRITICAL, MANUAL),
-                "compass": ("Compass", SEVERITY_WARNING, None),
-                "dvl_bottom": ("DVL bottom track", SEVERITY_WARNING, None),
-                "dvl_water": ("DVL water track", SEVERITY_WARNING, None),
-                "usbl": ("USBL", SEVERITY_WARNING, None)}
+SENSOR_TEXTS: Final = {"imu": ("IMU", SEVERITY_CRITICAL, DISARM),
+                       "depth": ("Depth sensor", SEVERITY_CRITICAL, MANUAL),
+                       "compass": ("Compass", SEVERITY_WARNING, None),
+                       "dvl_bottom": ("DVL bottom track", SEVERITY_WARNING, None),
+                       "dvl_water": ("DVL water track", SEVERITY_WARNING, None),
+                       "usbl": ("USBL", SEVERITY_WARNING, None)}
 
 
 class SensorFailsafes:

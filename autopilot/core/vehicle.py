@@ -35,7 +35,7 @@ False.
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Final
 
 from autopilot.core.battery import FS_BATT_DISARM, FS_BATT_SURFACE, BatteryMonitor
 from autopilot.core.battery import text as battery_text
@@ -53,9 +53,10 @@ from autopilot.core.events import Event, Outcome  # noqa: F401  (re-exported)
 from autopilot.messages import EnclosureSample, Estimate, Mode, PowerSample
 
 
-NEEDS_POSITION = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
-POSITION_CONTROL = NEEDS_POSITION
-DEPTH_CONTROL = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO, Mode.GUIDED))
+NEEDS_POSITION: Final = frozenset((Mode.AUTO, Mode.GUIDED, Mode.POSHOLD))
+POSITION_CONTROL: Final = NEEDS_POSITION
+DEPTH_CONTROL: Final = frozenset((Mode.ALT_HOLD, Mode.SURFACE, Mode.POSHOLD, Mode.AUTO,
+                                   Mode.GUIDED))
 
 
 class Vehicle:

@@ -11,8 +11,9 @@ the only object that changes the pipeline (controller, gains, healthy thrusters)
 """
 from __future__ import annotations
 
+from typing import Final
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.control import load_gains, make_controller
@@ -35,11 +36,11 @@ from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
 from autopilot.messages import (DepthSample, EnclosureSample, Estimate, LeakSample, Mode,
                                 PowerSample, RangeSample, Reference, ThrusterReport, Vec4)
-from autopilot.model import ssa
+from autopilot.scalars import ssa
 from autopilot.thruster_health import ThrusterHealth
 
-CTRL_TYPE_VALUES = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
-FRAME_CONFIGS = {"vectored6": 1, "direct4": 7}
+CTRL_TYPE_VALUES: Final = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
+FRAME_CONFIGS: Final = {"vectored6": 1, "direct4": 7}
 
 
 # ---------------------------------------------------------------- what goes in and out
@@ -54,15 +55,18 @@ class GroundInput:
     wall_s: float | None = None
 
 
-@dataclass(frozen=True)
 class Setpoint:
-    """What the pipeline flies this tick."""
+    """What the pipeline flies this tick. (Built every tick: plain classes here and in
+    ``CoreStep``, whose compiled ``__init__`` is native; a dataclass's is generated Python.)"""
 
-    guidance: Guidance
-    thrust_allowed: bool
-    motor_direction: tuple[float, ...]          # MOT_n_DIRECTION, applied at the output
-    reset_faults: bool = False                  # disarmed: the output takes faulted ESCs back
-    motor_test: tuple[float, ...] | None = None   # DO_MOTOR_TEST: these commands, as they are
+    def __init__(self, guidance: Guidance, thrust_allowed: bool,
+                 motor_direction: tuple[float, ...], reset_faults: bool = False,
+                 motor_test: tuple[float, ...] | None = None):
+        self.guidance = guidance
+        self.thrust_allowed = thrust_allowed
+        self.motor_direction = motor_direction      # MOT_n_DIRECTION, applied at the output
+        self.reset_faults = reset_faults            # disarmed: the output takes faulted ESCs back
+        self.motor_test = motor_test                # DO_MOTOR_TEST: these commands, as they are
 
     def directed(self, commands) -> tuple[float, ...]:
         return tuple(d * c for d, c in zip(self.motor_direction, commands))
@@ -73,10 +77,10 @@ class Setpoint:
         return self.motor_test if self.motor_test is not None else self.directed(commands)
 
 
-@dataclass
 class CoreStep:
-    setpoint: Setpoint
-    events: list = field(default_factory=list)    # Text | ItemReached | CurrentItem
+    def __init__(self, setpoint: Setpoint, events: list | None = None):
+        self.setpoint = setpoint
+        self.events: list = [] if events is None else events    # Text | ItemReached | CurrentItem
 
 
 # ---------------------------------------------------------------- the core

@@ -1,15 +1,8 @@
 """Extended Kalman filter for the 4-DOF vehicle (DESIGN 4.2): IMU-driven prediction, depth,
 magnetometer heading, position fixes and the DVL's bottom and water tracks.
 
-State (14), in this order (``STATE_NAMES``)::
-
-    x, y, z, psi          eta in NED (m, rad)
-    u, v, w, r            nu: body (FRD) velocity over ground (m/s, rad/s)
-    vc_n, vc_e            horizontal current in NED (m/s); its vertical part is taken as 0
-    b_gz                  gyro-z bias (rad/s)
-    b_ax, b_ay, b_az      accelerometer biases, body FRD (m/s^2)
-
-and nu_r = nu - J(psi)^T v_c (the velocity through the water) is derived, not a state. r is
+State (14): ``autopilot/estimation/state.py`` (eta, nu over ground, the horizontal current,
+the gyro-z and accelerometer biases), and nu_r = nu - J(psi)^T v_c (the velocity through the water) is derived, not a state. r is
 the bias-corrected gyro of the last IMU sample (its row of the Jacobian holds only -1 on b_gz),
 so its covariance is the gyro noise plus the bias uncertainty.
 
@@ -60,30 +53,21 @@ is rejected whole, counted in ``rejected``, and leaves the state untouched.
 from __future__ import annotations
 
 import math
+from typing import Final
 
 import numpy as np
 
 from autopilot.estimation.config import EstimatorConfig, load_estimator_config
+from autopilot.estimation.state import IBAX, IBAY, IBAZ, IBG, IPSI, IR, IU, IV, IVCE, IVCN, \
+    IW, IX, IY, IZ, N_STATES, STATE_NAMES, at, flat_view, variance  # noqa: F401 (re-exported)
 from autopilot.messages import DepthSample, DvlVelocity, Estimate, ImuSample, PositionFix, \
     VehicleState
-from autopilot.model import ssa
-
-STATE_NAMES = ("x", "y", "z", "psi", "u", "v", "w", "r", "vc_n", "vc_e",
-               "b_gz", "b_ax", "b_ay", "b_az")
-N_STATES = len(STATE_NAMES)
-IX, IY, IZ, IPSI, IU, IV, IW, IR, IVCN, IVCE, IBG, IBAX, IBAY, IBAZ = range(N_STATES)
+from autopilot.scalars import ssa
 
 # Headings already in [-pi, pi) are kept as they are (bit for bit: model.ssa's formula could
 # round them by an ulp, and on the hot path no call is made); only the others go through ssa.
-_PI = math.pi
-_isfinite = math.isfinite
-
-
-def _variance(sigma: float, floor: float) -> float:
-    """sigma squared, sigma raised to ``floor`` first."""
-    if sigma < floor:
-        sigma = floor
-    return sigma * sigma
+_PI: Final = math.pi
+_isfinite: Final = math.isfinite
 
 
 class Estimator:
@@ -125,6 +109,12 @@ class Estimator:
         self._dx = np.empty(N_STATES)   # gain * innovation
         self._q_dt = -1.0
         self._phi = 1.0
+        # Flat memoryviews of P, F, x and P h: their scalars read and written as Python floats
+        # (the same doubles) for a fraction of numpy's indexing cost.
+        self._Pv = flat_view(self._P)
+        self._Fv = flat_view(self._F)
+        self._xv = flat_view(self._x)
+        self._phv = flat_view(self._ph)
         self.reset()
 
     @classmethod
@@ -215,6 +205,7 @@ class Estimator:
             self._set_step(dt)
         x = self._x
         F = self._F
+        Fv = self._Fv
         P = self._P
         T = self._T
         g = self._g
@@ -234,16 +225,16 @@ class Estimator:
                     psi1, u + dt * ax, v + dt * ay, w + dt * (fz - baz + g), r1,
                     phi * vcn, phi * vce, bg, bax, bay, baz)
             # Jacobian of the step with respect to the state before it (in place).
-            F[IX, IPSI] = -dt * (s * u + c * v)
-            F[IX, IU] = dt * c
-            F[IX, IV] = -dt * s
-            F[IY, IPSI] = dt * (c * u - s * v)
-            F[IY, IU] = dt * s
-            F[IY, IV] = dt * c
-            F[IU, IV] = dt * r1
-            F[IU, IBG] = -dt * v
-            F[IV, IU] = -dt * r1
-            F[IV, IBG] = dt * u
+            Fv[at(IX, IPSI)] = -dt * (s * u + c * v)
+            Fv[at(IX, IU)] = dt * c
+            Fv[at(IX, IV)] = -dt * s
+            Fv[at(IY, IPSI)] = dt * (c * u - s * v)
+            Fv[at(IY, IU)] = dt * s
+            Fv[at(IY, IV)] = dt * c
+            Fv[at(IU, IV)] = dt * r1
+            Fv[at(IU, IBG)] = -dt * v
+            Fv[at(IV, IU)] = -dt * r1
+            Fv[at(IV, IBG)] = dt * u
             np.dot(F, P, out=T)
             np.dot(T, self._FT, out=P)
             P += self._Q
@@ -301,10 +292,12 @@ class Estimator:
                 self._init_states((IPSI,), (psi_m,), sig * sig)
                 self._heading_init = True
             else:
-                innov = psi_m - self._x.item(IPSI)
+                psi: float = self._xv[IPSI]
+                innov = psi_m - psi
                 if not -_PI <= innov < _PI:
                     innov = ssa(innov)
-                ratio = abs(innov) / (self._hdg_gate * math.sqrt(self._P.item(IPSI, IPSI) + sig * sig))
+                p_psi: float = self._Pv[at(IPSI, IPSI)]
+                ratio = abs(innov) / (self._hdg_gate * math.sqrt(p_psi + sig * sig))
                 self.compass_ratio = ratio
                 if ratio > 1.0:
                     self.gated += 1
@@ -328,14 +321,16 @@ class Estimator:
         k = self._k
         T = self._T
         ph[:] = P[i]
-        np.multiply(ph, 1.0 / (ph.item(i) + var), out=k)
+        p_ii: float = self._phv[i]
+        np.multiply(ph, 1.0 / (p_ii + var), out=k)
         np.multiply(k, innov, out=self._dx)
         x = self._x
         x += self._dx
         np.multiply(k[:, None], ph, out=T)
         P -= T
-        if not -_PI <= x.item(IPSI) < _PI:
-            x[IPSI] = ssa(x[IPSI])
+        psi: float = self._xv[IPSI]
+        if not -_PI <= psi < _PI:
+            self._xv[IPSI] = ssa(psi)
 
     def _update_row(self, innov: float, var: float) -> None:
         """Scalar update with the measurement row in ``self._h`` (cleared afterwards)."""
@@ -352,8 +347,9 @@ class Estimator:
         np.multiply(k[:, None], ph, out=T)
         P -= T
         h[:] = 0.0
-        if not -_PI <= x.item(IPSI) < _PI:
-            x[IPSI] = ssa(x[IPSI])
+        psi: float = self._xv[IPSI]
+        if not -_PI <= psi < _PI:
+            self._xv[IPSI] = ssa(psi)
 
     def _admit(self, time_s: float, total: float) -> bool:
         """False (counted in ``rejected``) for a sample with a NaN or inf, ``total`` being the
@@ -372,13 +368,14 @@ class Estimator:
             self._init_states((IZ,), (d,), self._depth_var)
             self._depth_init = True
         else:
-            self._update_index(IZ, d - self._x[IZ], self._depth_var)
+            z: float = self._xv[IZ]
+            self._update_index(IZ, d - z, self._depth_var)
 
     def update_position(self, s: PositionFix) -> None:
         n, e, sig = s.north_m, s.east_m, s.sigma_m
         if not self._admit(s.time_s, s.time_s + n + e + sig):
             return
-        var = _variance(sig, self._pos_min)
+        var = variance(sig, self._pos_min)
         if not self._position_init:
             self._init_states((IX, IY), (n, e), var)
             self._position_init = True
@@ -410,7 +407,7 @@ class Estimator:
         sig = s.sigma_mps
         if not self._admit(s.time_s, s.time_s + v0 + v1 + v2 + sig):
             return
-        var = _variance(sig, self._dvl_min)
+        var = variance(sig, self._dvl_min)
         x = self._x
         if not self._velocity_gate(s, var):
             self.gated += 1
@@ -465,9 +462,10 @@ class Estimator:
     def _position_sigma(self) -> float:
         """Semi-major axis of the horizontal 1-sigma ellipse (m)."""
         P = self._P
-        a = P.item(IX, IX)      # floats, not numpy scalars: native arithmetic when compiled
-        b = P.item(IX, IY)
-        d = P.item(IY, IY)
+        Pv = self._Pv           # floats, not numpy scalars: native arithmetic when compiled
+        a: float = Pv[at(IX, IX)]
+        b: float = Pv[at(IX, IY)]
+        d: float = Pv[at(IY, IY)]
         q = 0.5 * (a - d)
         return math.sqrt(max(0.5 * (a + d) + math.sqrt(q * q + b * b), 0.0))
 
@@ -479,9 +477,9 @@ class Estimator:
         px, py, pz, psi, u, v, w, r, vcn, vce = self._x[:10].tolist()
         c = math.cos(psi)
         s = math.sin(psi)
-        P = self._P
         pos_sigma = self._position_sigma()
-        hdg_sigma = math.sqrt(max(P.item(IPSI, IPSI), 0.0))
+        p_psi: float = self._Pv[at(IPSI, IPSI)]
+        hdg_sigma = math.sqrt(max(p_psi, 0.0))
         nu_r = (u - (c * vcn + s * vce), v - (-s * vcn + c * vce), w, r)
         return Estimate(
             time_s=self._t if self._t is not None else 0.0,

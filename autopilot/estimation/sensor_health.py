@@ -22,18 +22,19 @@ sample; the other sensors' samples are dropped while lost or frozen.
 """
 from __future__ import annotations
 
+from typing import Final
 import dataclasses
 from collections import deque
 
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix, RangeSample
 
 SENSORS = ("imu", "compass", "depth", "dvl_bottom", "dvl_water", "gps", "usbl", "rangefinder")
-LOST_MIN_S = 0.5
-LOST_PERIODS = 5.0
-FREEZE_SAMPLES = 10
-FREEZE_S = 0.5
-NOISY_AFTER = 10
-_INTERVALS = 8
+LOST_MIN_S: Final = 0.5
+LOST_PERIODS: Final = 5.0
+FREEZE_SAMPLES: Final = 10
+FREEZE_S: Final = 0.5
+NOISY_AFTER: Final = 10
+_INTERVALS: Final = 8
 
 
 def _median(values: deque) -> float:

@@ -16,7 +16,7 @@ from autopilot.guidance.dubins_legs import DubinsLegs
 from autopilot.guidance.mission import MissionPlan
 from autopilot.messages import Reference, Vec4
 from autopilot.messages import Mode
-from autopilot.model import ssa
+from autopilot.scalars import ssa
 
 MANUAL, STABILIZE, ALT_HOLD, AUTO, GUIDED, SURFACE, POSHOLD = (
     Mode.MANUAL, Mode.STABILIZE, Mode.ALT_HOLD, Mode.AUTO, Mode.GUIDED, Mode.SURFACE, Mode.POSHOLD)
@@ -43,6 +43,9 @@ class PilotInput:
                    time_s)
 
 
+NO_PILOT = PilotInput()        # centred sticks (frozen: one shared, not one built a tick)
+
+
 @dataclass(frozen=True)
 class GuidanceSettings:
     speed_mps: float = 0.5             # WPNAV_SPEED
@@ -55,14 +58,17 @@ class GuidanceSettings:
     tau_max: Vec4 = (100.0, 100.0, 80.0, 20.0)   # MANUAL full scale (N, N m)
 
 
-@dataclass
 class Guidance:
     """What the controller tracks (None: no controller, MANUAL) and which tau axes the pilot
-    sets directly (their values in ``pilot_tau``)."""
+    sets directly (their values in ``pilot_tau``). A plain class: built every tick, and a
+    compiled ``__init__`` is native where a dataclass's is generated Python."""
 
-    reference: Reference | None
-    pilot_axes: tuple[bool, bool, bool, bool] = (False, False, False, False)
-    pilot_tau: Vec4 = ZERO4
+    def __init__(self, reference: Reference | None,
+                 pilot_axes: tuple[bool, bool, bool, bool] = (False, False, False, False),
+                 pilot_tau: Vec4 = ZERO4):
+        self.reference = reference
+        self.pilot_axes = pilot_axes
+        self.pilot_tau = pilot_tau
 
 
 class ModeGuidance:
@@ -125,7 +131,7 @@ class ModeGuidance:
                          (ax, ay, az, 0.0))
 
     def _pilot(self, pilot: PilotInput, t: float) -> PilotInput:
-        return pilot if t - pilot.time_s <= self.s.pilot_timeout_s else PilotInput()
+        return pilot if t - pilot.time_s <= self.s.pilot_timeout_s else NO_PILOT
 
     def _move_hold(self, t: float, pilot: PilotInput, axes: str) -> None:
         """Sticks move the held target at pilot speed (body-frame x, y; z; yaw)."""

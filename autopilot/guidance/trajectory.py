@@ -7,11 +7,11 @@ callables t -> Reference (eta_d, eta_d', eta_d'').
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Final, Sequence
 
 from autopilot.messages import Reference
 
-_PI = math.pi
+_PI: Final = math.pi
 
 
 class Helix:

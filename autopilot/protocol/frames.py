@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import re
 import struct
+from typing import Final
 
 from autopilot.protocol.mavlink_dialect import mavlink
 
-_HEADER = 10          # MAVLink 2 header: magic, len, incompat, compat, seq, sys, comp, id (3)
-_CRC = 2
-_crc16 = mavlink.mcrf4xx
-_plans: dict = {}
+_HEADER: Final = 10   # MAVLink 2 header: magic, len, incompat, compat, seq, sys, comp, id (3)
+_CRC: Final = 2
+_crc16: Final = mavlink.mcrf4xx
+_plans: Final[dict] = {}
 
 
 def _codes(fmt: str) -> list[str]:
@@ -117,8 +118,8 @@ def _wire_plan(msgtype) -> tuple:
                  for name, length in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
 
 
-_wire: dict = {}
-_frame_header = struct.Struct("<BBBBBBBHB")
+_wire: Final[dict] = {}
+_frame_header: Final = struct.Struct("<BBBBBBBHB")
 
 
 def encode(mav: mavlink.MAVLink, msgtype, *values) -> bytes:

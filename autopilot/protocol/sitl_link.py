@@ -22,6 +22,7 @@ Message choices:
 """
 from __future__ import annotations
 
+from typing import Final
 import math
 
 from autopilot.geodesy import HomeFrame
@@ -29,46 +30,47 @@ from autopilot.hydrostatics import depth_from_pressure
 from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix,
                                 EnclosureSample, LeakSample, PowerSample, PressureSample,
                                 RangeSample)
-from autopilot.model import finite
+from autopilot.scalars import finite
 from autopilot.protocol.frames import encode
 from autopilot.protocol.mavlink_dialect import mavlink
 
 SITL_SYSID, SITL_COMPID = 1, 200
-NAN = float("nan")
+NAN: Final = float("nan")
 NAN4 = [NAN] * 4
 NAN21 = [NAN] + [0.0] * 20
 ZERO3 = (0.0, 0.0, 0.0)
-FLT_MAX = 3.4028234663852886e38        # the largest float32: MAVLink's float fields
+FLT_MAX: Final = 3.4028234663852886e38        # the largest float32: MAVLink's float fields
 
 # HIL_SENSOR.fields_updated
-IMU_BITS = 0x7 | 0x38                  # accel, gyro
-MAG_BITS = 0x1C0
-ABS_PRESSURE_BIT = 0x200
-TEMPERATURE_BIT = 0x1000
-BARO_BITS = ABS_PRESSURE_BIT | 0x800 | TEMPERATURE_BIT     # abs_pressure, pressure_alt, temperature
+IMU_BITS: Final = 0x7 | 0x38                  # accel, gyro
+MAG_BITS: Final = 0x1C0
+ABS_PRESSURE_BIT: Final = 0x200
+TEMPERATURE_BIT: Final = 0x1000
+# abs_pressure, pressure_alt, temperature
+BARO_BITS: Final = ABS_PRESSURE_BIT | 0x800 | TEMPERATURE_BIT
 
 # ODOMETRY frames: a position fix, DVL bottom track, water track (child frame BODY_FRD)
-MAV_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED        # 1
-MAV_FRAME_BODY_FRD = mavlink.MAV_FRAME_BODY_FRD          # 12
-MAV_FRAME_LOCAL_FRD = mavlink.MAV_FRAME_LOCAL_FRD        # 20
+MAV_FRAME_LOCAL_NED: Final = mavlink.MAV_FRAME_LOCAL_NED        # 1
+MAV_FRAME_BODY_FRD: Final = mavlink.MAV_FRAME_BODY_FRD          # 12
+MAV_FRAME_LOCAL_FRD: Final = mavlink.MAV_FRAME_LOCAL_FRD        # 20
 
 # DISTANCE_SENSOR: the DVL's range, facing down
-MAV_SENSOR_ROTATION_PITCH_270 = mavlink.MAV_SENSOR_ROTATION_PITCH_270     # 25
-MAV_DISTANCE_SENSOR_ULTRASOUND = mavlink.MAV_DISTANCE_SENSOR_ULTRASOUND   # acoustic, as a DVL
-COVARIANCE_UNKNOWN = 255
+MAV_SENSOR_ROTATION_PITCH_270: Final = mavlink.MAV_SENSOR_ROTATION_PITCH_270     # 25
+MAV_DISTANCE_SENSOR_ULTRASOUND: Final = mavlink.MAV_DISTANCE_SENSOR_ULTRASOUND  # acoustic, as a DVL
+COVARIANCE_UNKNOWN: Final = 255
 
 # HIL_ACTUATOR_CONTROLS
-MODE_ARMED = 128          # MAV_MODE_FLAG_SAFETY_ARMED, as PX4 sets it
-FLAG_LOCKSTEP = 1         # HIL_ACTUATOR_CONTROLS.flags bit 0: the simulation runs in lockstep
-FLAG_EXTERNAL = 2         # bit 1 (ours, docs/sitl_protocol.md): the commands are on the bus,
-                          # bits 8-15 the bus sequence number of this tick's command
+MODE_ARMED: Final = 128     # MAV_MODE_FLAG_SAFETY_ARMED, as PX4 sets it
+FLAG_LOCKSTEP: Final = 1    # HIL_ACTUATOR_CONTROLS.flags bit 0: the simulation runs in lockstep
+FLAG_EXTERNAL: Final = 2    # bit 1 (ours, docs/sitl_protocol.md): the commands are on the bus,
+                            # bits 8-15 the bus sequence number of this tick's command
 NAN16 = [math.nan] * 16
 
 # The tick's sensor messages, packed by frames.encode (the same bytes as pymavlink's pack)
-HIL_SENSOR = mavlink.MAVLink_hil_sensor_message
-HIL_GPS = mavlink.MAVLink_hil_gps_message
-ODOMETRY = mavlink.MAVLink_odometry_message
-DISTANCE_SENSOR = mavlink.MAVLink_distance_sensor_message
+HIL_SENSOR: Final = mavlink.MAVLink_hil_sensor_message
+HIL_GPS: Final = mavlink.MAVLink_hil_gps_message
+ODOMETRY: Final = mavlink.MAVLink_odometry_message
+DISTANCE_SENSOR: Final = mavlink.MAVLink_distance_sensor_message
 
 
 def encode_actuators(mav, time_usec: int, controls, mode: int, flags: int) -> bytes:
