@@ -240,7 +240,7 @@ class Allocator:
         self._lower = tuple(-float(t.curve.max_reverse_n) for t in frame.thrusters)
         self._upper = tuple(float(t.curve.max_forward_n) for t in frame.thrusters)
         self._cols = tuple(tuple(float(c) for c in t.column) for t in frame.thrusters)
-        self._cmd = tuple(t.curve.command for t in frame.thrusters)
+        self._curves = [t.curve for t in frame.thrusters]
         self._zero = (0.0,) * n
         self.set_healthy(healthy)
 
@@ -338,7 +338,7 @@ class Allocator:
         big = max(abs(X), abs(Y), abs(Z), abs(N))
         residual = max(abs(X - ax), abs(Y - ay), abs(Z - az), abs(N - an))
         saturated = scaled or residual > tol * (1.0 + big)
-        commands = tuple([c(x) for c, x in zip(self._cmd, f)])
+        commands = tuple([c.command(x) for c, x in zip(self._curves, f)])
         return Allocation(tuple(f), commands, (ax, ay, az, an), saturated)
 
     def _pinv(self, X: float, Y: float, Z: float, N: float) -> tuple[list[float], bool]:

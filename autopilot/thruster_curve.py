@@ -4,6 +4,7 @@ that it is compiled with them (config/compiled.py). Part of the shared model (au
 re-exports it)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -24,7 +25,8 @@ class ThrusterCurve:
         mag = abs(command)
         if mag <= self.deadband:
             return 0.0
-        x = min(1.0, (mag - self.deadband) / (1.0 - self.deadband)) ** self.exponent
+        # math.pow: native when compiled; the bases are in [0, 1], where it is float ** exactly
+        x = math.pow(min(1.0, (mag - self.deadband) / (1.0 - self.deadband)), self.exponent)
         return x * self.max_forward_n if command > 0.0 else -x * self.max_reverse_n
 
     def command(self, thrust_n: float) -> float:
@@ -32,6 +34,6 @@ class ThrusterCurve:
         if thrust_n == 0.0:
             return 0.0
         limit = self.max_forward_n if thrust_n > 0.0 else self.max_reverse_n
-        x = min(1.0, abs(thrust_n) / limit) ** (1.0 / self.exponent)
+        x = math.pow(min(1.0, abs(thrust_n) / limit), 1.0 / self.exponent)
         mag = self.deadband + (1.0 - self.deadband) * x
         return mag if thrust_n > 0.0 else -mag

@@ -29,6 +29,7 @@ COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/b
             "autopilot/estimation/sensor_health.py",
             "autopilot/control/base.py", "autopilot/control/dsmc.py",
             "autopilot/control/observer.py",
+            "autopilot/core/battery.py", "autopilot/core/enclosure.py",
             "autopilot/core/nav_failsafes.py", "autopilot/core/vehicle.py",
             "autopilot/core/vehicle_core.py", "autopilot/core/ground_commands.py",
             "autopilot/protocol/frames.py",

@@ -8,6 +8,7 @@ caller passes each step's current and duration.
 from __future__ import annotations
 
 from typing import Final
+import math
 from dataclasses import dataclass
 
 from config.loader import Section
@@ -84,5 +85,6 @@ def thruster_current_a(thrust_n: float, max_forward_n: float, max_reverse_n: flo
     """
     limit = max_forward_n if thrust_n >= 0.0 else max_reverse_n
     fraction = min(1.0, abs(thrust_n) / limit)
-    load_a = (T200_FULL_CURRENT_A - T200_IDLE_CURRENT_A) * fraction ** 1.5
+    # math.pow: native when compiled, and float ** exactly for a fraction in [0, 1]
+    load_a = (T200_FULL_CURRENT_A - T200_IDLE_CURRENT_A) * math.pow(fraction, 1.5)
     return T200_IDLE_CURRENT_A + load_a * T200_NOMINAL_V / max(_MIN_VOLTAGE_V, voltage_v)

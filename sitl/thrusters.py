@@ -69,7 +69,7 @@ class ThrusterArray:
     def __init__(self, frame: Frame):
         self.frame = frame
         self.count = len(frame.thrusters)
-        self._curves = tuple(t.curve.thrust_n for t in frame.thrusters)
+        self._curves = [t.curve for t in frame.thrusters]
         self._time_constants_s = tuple(t.curve.time_constant_s for t in frame.thrusters)
         self._forward_n = tuple(t.curve.max_forward_n for t in frame.thrusters)
         self._reverse_n = tuple(t.curve.max_reverse_n for t in frame.thrusters)
@@ -113,7 +113,7 @@ class ThrusterArray:
         clipped = tuple([0.0 if c != c else (1.0 if c > 1.0 else (-1.0 if c < -1.0 else float(c)))
                          for c in raw])                     # c != c: NaN means neutral
         self.commands = clipped
-        self._steady_n = tuple([curve(c) for curve, c in zip(self._curves, clipped)])
+        self._steady_n = tuple([curve.thrust_n(c) for curve, c in zip(self._curves, clipped)])
         self._raw = raw
 
     def step(self, commands: Sequence[float], dt_s: float) -> Vec4:

@@ -46,7 +46,7 @@ class BatteryMonitor:
     """``update(now_s, sample, armed, settings)`` -> the new level (1 low, 2 critical) when it
     rises, else None. ``level`` is latched."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.level = 0
         self._below_since: list[float | None] = [None, None, None]   # by level
 
@@ -62,7 +62,8 @@ class BatteryMonitor:
         self.level = level
         return level
 
-    def _level(self, level, now_s, sample, volt, mah, s) -> int:
+    def _level(self, level: int, now_s: float, sample: PowerSample, volt: float, mah: float,
+               s: BatterySettings) -> int:
         remaining = s.capacity_mah - sample.consumed_mah
         if mah > 0.0 and remaining < mah:
             return level

@@ -10,8 +10,10 @@ while good), this sends the first when the failsafe sets, so that it is seen at 
 """
 from __future__ import annotations
 
-TRIGGER_S = 2.0
-WARN_PERIOD_S = 30.0
+from typing import Final
+
+TRIGGER_S: Final = 2.0
+WARN_PERIOD_S: Final = 30.0
 
 
 class OverLimit:

@@ -114,7 +114,8 @@ class Estimator:
         self._Pv = flat_view(self._P)
         self._Fv = flat_view(self._F)
         self._xv = flat_view(self._x)
-        self._phv = flat_view(self._ph)
+        self._rows = [self._P[i] for i in range(N_STATES)]   # views: P is updated in place
+        self._k_column = self._k[:, None]
         self.reset()
 
     @classmethod
@@ -315,19 +316,18 @@ class Estimator:
             P[i, i] = var
 
     def _update_index(self, i: int, innov: float, var: float) -> None:
-        """Scalar update of a measurement of state i (H = e_i). P is symmetric: row = column."""
+        """Scalar update of a measurement of state i (H = e_i). P is symmetric: row = column,
+        so P h is P's row i, read in place (P changes only once k ph^T is formed)."""
         P = self._P
-        ph = self._ph
+        ph = self._rows[i]
         k = self._k
-        T = self._T
-        ph[:] = P[i]
-        p_ii: float = self._phv[i]
+        p_ii: float = self._Pv[at(i, i)]
         np.multiply(ph, 1.0 / (p_ii + var), out=k)
         np.multiply(k, innov, out=self._dx)
         x = self._x
         x += self._dx
-        np.multiply(k[:, None], ph, out=T)
-        P -= T
+        np.multiply(self._k_column, ph, out=self._T)
+        P -= self._T
         psi: float = self._xv[IPSI]
         if not -_PI <= psi < _PI:
             self._xv[IPSI] = ssa(psi)
@@ -474,7 +474,7 @@ class Estimator:
         needs a position fix; it turns False when position_sigma_m (the semi-major axis of the
         horizontal 1-sigma ellipse) passes ``position_valid_sigma_m`` and stays False (no
         flicker as DVL updates nudge the sigma about the limit) until a fix is accepted."""
-        px, py, pz, psi, u, v, w, r, vcn, vce = self._x[:10].tolist()
+        px, py, pz, psi, u, v, w, r, vcn, vce = self._x.tolist()[:10]
         c = math.cos(psi)
         s = math.sin(psi)
         pos_sigma = self._position_sigma()

@@ -111,11 +111,18 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
     return out, off
 
 
-def _wire_plan(msgtype) -> tuple:
-    """(constructor index, array length or 0) per wire-order field of ``msgtype``."""
+def _wire_plan(msgtype):
+    """``values -> wire-order items`` for ``msgtype``'s constructor values (arrays spread, fields
+    in wire order), compiled to one expression as the decode's; None when the values already
+    are the wire items (no arrays, the same order)."""
     names = msgtype.fieldnames
-    return tuple((names.index(name), length)
-                 for name, length in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
+    terms = []
+    same = True
+    for k, (name, length) in enumerate(zip(msgtype.ordered_fieldnames, msgtype.array_lengths)):
+        i = names.index(name)
+        terms.append(f"*v[{i}][:{length}]" if length else f"v[{i}]")
+        same = same and not length and i == k
+    return None if same else eval(f"lambda v: ({', '.join(terms)},)")
 
 
 _wire: Final[dict] = {}
@@ -129,16 +136,11 @@ def encode(mav: mavlink.MAVLink, msgtype, *values) -> bytes:
     path."""
     if mav.signing.sign_outgoing or _crc16 is None:
         return msgtype(*values).pack(mav)
-    plan = _wire.get(msgtype)
-    if plan is None:
+    if msgtype in _wire:
+        plan = _wire[msgtype]
+    else:
         plan = _wire[msgtype] = _wire_plan(msgtype)
-    wire = []
-    for i, length in plan:
-        if length:
-            wire.extend(values[i][:length])
-        else:
-            wire.append(values[i])
-    payload = msgtype.unpacker.pack(*wire)
+    payload = msgtype.unpacker.pack(*(values if plan is None else plan(values)))
     payload = payload.rstrip(b"\x00") or payload[:1]
     msg_id = msgtype.id
     frame = _frame_header.pack(mavlink.PROTOCOL_MARKER_V2, len(payload), 0, 0, mav.seq,
