@@ -126,10 +126,9 @@ class RunLog:
         e, a = p.estimate, p.allocation
         st = e.state
         eta_d = p.ref.eta_d if p.ref is not None else (math.nan,) * 4   # no reference: MANUAL
-        self.writer.add((t,) + tuple(st.eta) + tuple(st.nu) + tuple(st.nu_r)
-                        + tuple(eta_d) + tuple(p.tau) + tuple(a.tau_achieved)
-                        + tuple(e.current_ned) + (e.position_sigma_m, float(a.saturated),
-                                                  cost_us) + tuple(a.thrust_n))
+        self.writer.add((t, *st.eta, *st.nu, *st.nu_r, *eta_d, *p.tau, *a.tau_achieved,
+                         *e.current_ned, e.position_sigma_m, float(a.saturated), cost_us,
+                         *a.thrust_n))
 
     def finish(self, path: Path | None, keep: bool = True) -> None:
         """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""

@@ -65,8 +65,9 @@ class TickLog:
             return
         p = world.plant
         vc = world.current.velocity_ned
-        self.writer.add((world.time_s,) + p.x[0:4] + p.nu(vc) + p.x[4:8] + vc + world.tau
-                        + tuple(world.thrusters.thrust_n) + tuple(commands))
+        x = p.x
+        self.writer.add((world.time_s, *x[0:4], *p.nu(vc), *x[4:8], *vc, *world.tau,
+                         *world.thrusters.thrust_n, *commands))
 
     def finish(self, path: Path | None, keep: bool = True) -> None:
         """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""

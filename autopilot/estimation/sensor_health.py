@@ -51,7 +51,8 @@ class _Track:
     def __init__(self) -> None:
         self.last_s: float | None = None
         self.intervals: deque = deque(maxlen=_INTERVALS)
-        self.lost_after_s = LOST_MIN_S
+        self._lost_after_s = LOST_MIN_S
+        self._stale = False            # intervals changed since _lost_after_s was computed
         self.values: tuple | None = None
         self.repeats = 0
         self.repeat_since_s = 0.0
@@ -61,7 +62,7 @@ class _Track:
     def seen(self, t: float, values: tuple) -> None:
         if self.last_s is not None and t > self.last_s:
             self.intervals.append(t - self.last_s)
-            self.lost_after_s = max(LOST_MIN_S, LOST_PERIODS * _median(self.intervals))
+            self._stale = True
         self.last_s = t
         if values == self.values:
             if self.repeats == 0:
@@ -75,10 +76,19 @@ class _Track:
                 self.noisy = self.noisy or self.distinct >= NOISY_AFTER
         self.values = values
 
+    def lost_after_s(self) -> float:
+        """Silence that makes the sensor lost: LOST_PERIODS of its median interval, at least
+        LOST_MIN_S (computed when asked: most ticks' gaps are below LOST_MIN_S)."""
+        if self._stale:
+            self._lost_after_s = max(LOST_MIN_S, LOST_PERIODS * _median(self.intervals))
+            self._stale = False
+        return self._lost_after_s
+
     def state(self, t: float) -> str:
         if self.last_s is None:
             return "absent"
-        if t - self.last_s > self.lost_after_s:
+        gap = t - self.last_s
+        if gap > LOST_MIN_S and gap > self.lost_after_s():
             return "lost"
         if (self.noisy and self.repeats >= FREEZE_SAMPLES
                 and self.last_s - self.repeat_since_s >= FREEZE_S):
