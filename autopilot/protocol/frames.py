@@ -111,10 +111,11 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
     return out, off
 
 
-def _wire_plan(msgtype):
-    """``values -> wire-order items`` for ``msgtype``'s constructor values (arrays spread, fields
-    in wire order), compiled to one expression as the decode's; None when the values already
-    are the wire items (no arrays, the same order)."""
+def _wire_plan(msgtype) -> tuple:
+    """(``values -> wire-order items`` for ``msgtype``'s constructor values (arrays spread,
+    fields in wire order) compiled to one expression as the decode's, None when the values
+    already are the wire items (no arrays, the same order); its struct, id and CRC extra byte),
+    read off the class once: a class attribute costs a walk of its MRO at every read."""
     names = msgtype.fieldnames
     terms = []
     same = True
@@ -122,10 +123,13 @@ def _wire_plan(msgtype):
         i = names.index(name)
         terms.append(f"*v[{i}][:{length}]" if length else f"v[{i}]")
         same = same and not length and i == k
-    return None if same else eval(f"lambda v: ({', '.join(terms)},)")
+    order = None if same else eval(f"lambda v: ({', '.join(terms)},)")
+    return order, msgtype.unpacker, msgtype.id, bytes((msgtype.crc_extra,))
 
 
 _wire: Final[dict] = {}
+_MARKER_V2: Final = 253       # mavlink.PROTOCOL_MARKER_V2
+assert _MARKER_V2 == mavlink.PROTOCOL_MARKER_V2
 _frame_header: Final = struct.Struct("<BBBBBBBHB")
 
 
@@ -137,14 +141,12 @@ def encode(mav: mavlink.MAVLink, msgtype, *values) -> bytes:
     if mav.signing.sign_outgoing or _crc16 is None:
         return msgtype(*values).pack(mav)
     if msgtype in _wire:
-        plan = _wire[msgtype]
+        order, unpacker, msg_id, crc_extra = _wire[msgtype]
     else:
-        plan = _wire[msgtype] = _wire_plan(msgtype)
-    payload = msgtype.unpacker.pack(*(values if plan is None else plan(values)))
+        order, unpacker, msg_id, crc_extra = _wire[msgtype] = _wire_plan(msgtype)
+    payload = unpacker.pack(*(values if order is None else order(values)))
     payload = payload.rstrip(b"\x00") or payload[:1]
-    msg_id = msgtype.id
-    frame = _frame_header.pack(mavlink.PROTOCOL_MARKER_V2, len(payload), 0, 0, mav.seq,
-                               mav.srcSystem, mav.srcComponent, msg_id & 0xFFFF,
-                               msg_id >> 16) + payload
-    crc = _crc16(frame[1:] + bytes((msgtype.crc_extra,)), 0xFFFF)
+    frame = _frame_header.pack(_MARKER_V2, len(payload), 0, 0, mav.seq, mav.srcSystem,
+                               mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16) + payload
+    crc = _crc16(frame[1:] + crc_extra, 0xFFFF)
     return frame + bytes((crc & 0xFF, crc >> 8))
