@@ -21,6 +21,9 @@ from autopilot.protocol.mavlink_dialect import mavlink
 
 _HEADER: Final = 10   # MAVLink 2 header: magic, len, incompat, compat, seq, sys, comp, id (3)
 _CRC: Final = 2
+_MARKER_V2: Final = 253       # mavlink.PROTOCOL_MARKER_V2
+assert _MARKER_V2 == mavlink.PROTOCOL_MARKER_V2
+_Header: Final = mavlink.MAVLink_header
 _crc16: Final = mavlink.mcrf4xx
 _plans: Final[dict] = {}
 
@@ -34,7 +37,7 @@ def _codes(fmt: str) -> list[str]:
 
 
 def _plan(msgtype) -> tuple:
-    """Per message class: (struct, CRC extra, the constructor's values from the unpacked
+    """Per message class: (struct, CRC extra byte, the constructor's values from the unpacked
     wire-order items ``t``), as pymavlink's decode maps them: fields reordered, arrays as lists,
     strings stripped of their trailing NULs. The mapping is compiled to one expression (as
     ``collections.namedtuple`` does): a loop over the fields costs more than the decode."""
@@ -50,7 +53,7 @@ def _plan(msgtype) -> tuple:
         else:
             terms.append(f"list(t[{tip}:{tip + lengths[order]}])")
     values = eval(f"lambda t: ({', '.join(terms)},)", {"NUL": b"\x00"})
-    return msgtype.unpacker, msgtype.crc_extra, values
+    return msgtype.unpacker, bytes((msgtype.crc_extra,)), values
 
 
 def _plan_of(msgtype) -> tuple:
@@ -72,7 +75,7 @@ def _message(msgtype, msgbuf: bytearray, mlen: int):
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-_CRC]                # pymavlink's slice, as it is
     m._crc = msgbuf[-2] | msgbuf[-1] << 8
-    m._header = mavlink.MAVLink_header(msgbuf[7] | msgbuf[8] << 8 | msgbuf[9] << 16, 0,
+    m._header = _Header(msgbuf[7] | msgbuf[8] << 8 | msgbuf[9] << 16, 0,
                                        msgbuf[3], mlen, msgbuf[4], msgbuf[5], msgbuf[6])
     return m
 
@@ -87,16 +90,14 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
     off = 0
     end = len(data)
     known = mavlink.mavlink_map
-    while off + _HEADER + _CRC <= end and data[off] == mavlink.PROTOCOL_MARKER_V2 \
-            and data[off + 2] == 0:
+    while off + _HEADER + _CRC <= end and data[off] == _MARKER_V2 and data[off + 2] == 0:
         mlen = data[off + 1]
         stop = off + _HEADER + mlen + _CRC
         msgtype = known.get(data[off + 7] | data[off + 8] << 8 | data[off + 9] << 16)
         if stop > end or msgtype is None:
             break
         crc = data[stop - 2] | data[stop - 1] << 8
-        if _crc16(bytes(data[off + 1:stop - 2]) + bytes((_plan_of(msgtype)[1],)),
-                  0xFFFF) != crc:
+        if _crc16(bytes(data[off + 1:stop - 2]) + _plan_of(msgtype)[1], 0xFFFF) != crc:
             break
         try:
             m = _message(msgtype, bytearray(data[off:stop]), mlen)
@@ -128,8 +129,6 @@ def _wire_plan(msgtype) -> tuple:
 
 
 _wire: Final[dict] = {}
-_MARKER_V2: Final = 253       # mavlink.PROTOCOL_MARKER_V2
-assert _MARKER_V2 == mavlink.PROTOCOL_MARKER_V2
 _frame_header: Final = struct.Struct("<BBBBBBBHB")
 
 
