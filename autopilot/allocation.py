@@ -91,10 +91,10 @@ DESATURATIONS = ("priority", "uniform")
 PRIORITY_LEVELS: tuple[tuple[int, ...], ...] = ((2,), (3,), (0, 1))
 UNIFORM_LEVELS: tuple[tuple[int, ...], ...] = ((0, 1, 2, 3),)
 
-LSQ_REGULARISATION: Final = 1e-6  # weight of the |f| block under B: tie-break toward small thrust
-_ZERO_COEFF: Final = 1e-12           # pseudo-inverse entries below this (relative) are exact zeros
-_RESIDUAL_TOL: Final = 1e-9  # |tau - B f|_inf above this * (1 + |tau|_inf): not achieved (pinv)
-_LSQ_RESIDUAL_TOL: Final = 1e-7      # the same for lsq (BVLS + the regularisation bias)
+LSQ_REGULARISATION: Final = 1e-6    # weight of the |f| block under B: toward small thrust
+_ZERO_COEFF: Final = 1e-12          # pseudo-inverse entries below this (relative) are exact zeros
+_RESIDUAL_TOL: Final = 1e-9         # pinv: |tau - B f|_inf above this * (1 + |tau|_inf): missed
+_LSQ_RESIDUAL_TOL: Final = 1e-7     # the same for lsq (BVLS + the regularisation bias)
 
 
 @dataclass(slots=True)

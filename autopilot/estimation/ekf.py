@@ -2,9 +2,10 @@
 magnetometer heading, position fixes and the DVL's bottom and water tracks.
 
 State (14): ``autopilot/estimation/state.py`` (eta, nu over ground, the horizontal current,
-the gyro-z and accelerometer biases), and nu_r = nu - J(psi)^T v_c (the velocity through the water) is derived, not a state. r is
-the bias-corrected gyro of the last IMU sample (its row of the Jacobian holds only -1 on b_gz),
-so its covariance is the gyro noise plus the bias uncertainty.
+the gyro-z and accelerometer biases); nu_r = nu - J(psi)^T v_c (the velocity through the
+water) is derived, not a state. r is the bias-corrected gyro of the last IMU sample (its row of
+the Jacobian holds only -1 on b_gz), so its covariance is the gyro noise plus the bias
+uncertainty.
 
 Intervals longer than ``max_step_s`` are split into sub-steps (at most ``max_substeps``).
 ``position_valid`` is latched False when the position sigma passes its limit during
@@ -109,7 +110,7 @@ class Estimator:
         self._dx = np.empty(N_STATES)   # gain * innovation
         self._q_dt = -1.0
         self._phi = 1.0
-        # Flat memoryviews of P, F, x and P h: their scalars read and written as Python floats
+        # Flat memoryviews of P, F and x: their scalars read and written as Python floats
         # (the same doubles) for a fraction of numpy's indexing cost.
         self._Pv = flat_view(self._P)
         self._Fv = flat_view(self._F)
@@ -461,7 +462,6 @@ class Estimator:
 
     def _position_sigma(self) -> float:
         """Semi-major axis of the horizontal 1-sigma ellipse (m)."""
-        P = self._P
         Pv = self._Pv           # floats, not numpy scalars: native arithmetic when compiled
         a: float = Pv[at(IX, IX)]
         b: float = Pv[at(IX, IY)]
