@@ -167,6 +167,10 @@ class SocketcandHub:
                     self.malformed += 1
                     client.buffer = b""
                 return
+            cut = client.buffer.rfind(b"<", start + 1, end)
+            if cut >= 0:    # no message holds a '<': what precedes it is a message cut short
+                self.malformed += 1     # (a client interrupted mid-write), the rest is whole
+                start = cut
             text = client.buffer[start:end + 1].decode("ascii", "replace")
             client.buffer = client.buffer[end + 1:]
             self._command(client, text)

@@ -89,3 +89,28 @@ def test_frames_cross_between_a_socketcand_client_and_the_nodes(hub):
         assert (back.arbitration_id, bytes(back.data)) == (0x42, b"\x05")
     finally:
         client.shutdown()
+
+
+def test_a_message_cut_short_costs_only_itself(hub):
+    """A client interrupted mid-write (the autopilot's SIGINT inside python-can's sendall)
+    leaves half a message on the stream: the whole one after it still gets through (a RawCommand
+    of zeros on the way out was lost with it)."""
+    import socket
+    node = hub.attach()
+    sock = socket.create_connection(("127.0.0.1", hub.port), timeout=2.0)
+    try:
+        for line in (b"< open can0 >", b"< rawmode >"):
+            sock.sendall(line)
+            for _ in range(20):
+                hub.service(0.01)
+        time.sleep(RAW_GRACE_S * 2)
+        sock.sendall(b"< send 1ABCDE 3 09 08< send 00000042 1 05 >")
+        got = None
+        deadline = time.monotonic() + 5.0
+        while got is None and time.monotonic() < deadline:
+            hub.service(0.01)
+            got = node.recv(timeout=0)
+        assert got is not None and (got.arbitration_id, bytes(got.data)) == (0x42, b"\x05")
+        assert hub.malformed == 1
+    finally:
+        sock.close()
