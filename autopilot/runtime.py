@@ -10,12 +10,12 @@ went silent or faulted.
 """
 from __future__ import annotations
 
-from typing import Final
 import math
 import select
 import sys
 import time
 from pathlib import Path
+from typing import Final
 
 from autopilot.allocation import Allocator
 from autopilot.control import load_gains, make_controller

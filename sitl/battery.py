@@ -7,9 +7,9 @@ caller passes each step's current and duration.
 """
 from __future__ import annotations
 
-from typing import Final
 import math
 from dataclasses import dataclass
+from typing import Final
 
 from config.loader import Section
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from autopilot.model import Vec4, VehicleParams
+from autopilot.scalars import NTerms
 
 
 State8 = tuple[float, float, float, float, float, float, float, float]
@@ -24,19 +25,17 @@ class RK4:
     compiled method call passes its floats natively."""
 
     def __init__(self, p: VehicleParams):
-        self.m11, self.m22, self.dm = p.m11, p.m22, p.m22 - p.m11
-        self.Xu, self.Yv, self.Zw, self.Nr = p.X_u, p.Y_v, p.Z_w, p.N_r
-        self.Xuu, self.Yvv, self.Zww, self.Nrr = p.X_uu, p.Y_vv, p.Z_ww, p.N_rr
-        self.gz = p.g_z
+        self.terms = NTerms(p)                    # n(nu)'s coefficients, as plain floats
         self.i11, self.i22 = 1.0 / p.m11, 1.0 / p.m22
         self.i33, self.i44 = 1.0 / p.m33, 1.0 / p.m44
 
     def step(self, x: State8, F: Vec4, v_c: tuple[float, float, float], h: float
              ) -> tuple[State8, Vec4]:
-        m11, m22, dm = self.m11, self.m22, self.dm
-        Xu, Yv, Zw, Nr = self.Xu, self.Yv, self.Zw, self.Nr
-        Xuu, Yvv, Zww, Nrr = self.Xuu, self.Yvv, self.Zww, self.Nrr
-        gz = self.gz
+        n = self.terms
+        m11, m22, dm = n.m11, n.m22, n.dm
+        Xu, Yv, Zw, Nr = n.Xu, n.Yv, n.Zw, n.Nr
+        Xuu, Yvv, Zww, Nrr = n.Xuu, n.Yvv, n.Zww, n.Nrr
+        gz = n.gz
         i11, i22, i33, i44 = self.i11, self.i22, self.i33, self.i44
         F0, F1, F2, F3 = F
         cx, cy, cz = v_c

@@ -11,9 +11,9 @@ I/O and no clock here: a fault that needs the wall clock (``sensor_link_silent``
 """
 from __future__ import annotations
 
-from typing import Final
 import math
 import sys
+from typing import Final
 
 from autopilot.messages import EnclosureSample
 from autopilot.model import load_frame, load_vehicle

@@ -14,8 +14,8 @@ Integrators are explicit Euler on the sample interval.
 """
 from __future__ import annotations
 
-from typing import Final
 import math
+from typing import Final
 
 from autopilot.control.base import StepClock, short_axes
 from autopilot.control.gains import DSMCGains

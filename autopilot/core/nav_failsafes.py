@@ -20,8 +20,8 @@ the action for the vehicle (autopilot/core/vehicle.py) to take.
 """
 from __future__ import annotations
 
-from typing import Final
 import math
+from typing import Final
 
 from autopilot.core.vehicle_settings import (FS_CRASH_DISABLED, FS_CRASH_DISARM, FS_EKF_DISABLED,
                                              FS_EKF_DISARM, SEVERITY_CRITICAL, SEVERITY_INFO,

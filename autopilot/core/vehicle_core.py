@@ -11,10 +11,10 @@ the only object that changes the pipeline (controller, gains, healthy thrusters)
 """
 from __future__ import annotations
 
-from typing import Final
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Final
 
 from autopilot.control import load_gains, make_controller
 from autopilot.control.parameters import (CTRL_TYPES, apply_gains, controller_name,

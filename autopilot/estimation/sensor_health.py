@@ -22,9 +22,9 @@ sample; the other sensors' samples are dropped while lost or frozen.
 """
 from __future__ import annotations
 
-from typing import Final
 import dataclasses
 from collections import deque
+from typing import Final
 
 from autopilot.messages import DepthSample, DvlVelocity, ImuSample, PositionFix, RangeSample
 

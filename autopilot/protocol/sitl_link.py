@@ -22,8 +22,8 @@ Message choices:
 """
 from __future__ import annotations
 
-from typing import Final
 import math
+from typing import Final
 
 from autopilot.geodesy import HomeFrame
 from autopilot.hydrostatics import depth_from_pressure
