@@ -77,6 +77,7 @@ from typing import Final, Sequence
 import numpy as np
 
 from autopilot.model import Frame
+from autopilot.scalars import isfinite
 
 Vec4 = tuple[float, float, float, float]
 Row = tuple[int, float, float, float, float]           # thruster i and its row of B+
@@ -317,7 +318,6 @@ class Allocator:
         """Allocate tau = [X, Y, Z, N]. Non-finite tau: all-zero commands, saturated (never
         raises); a tau that is not four numbers is a ValueError."""
         X, Y, Z, N = tau
-        isfinite = math.isfinite
         if not (isfinite(X) and isfinite(Y) and isfinite(Z) and isfinite(N)):
             zeros = self._zero
             return Allocation(zeros, zeros, (0.0, 0.0, 0.0, 0.0), True)

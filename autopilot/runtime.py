@@ -15,7 +15,7 @@ import select
 import sys
 import time
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 from autopilot.allocation import Allocator
 from autopilot.control import load_gains, make_controller
@@ -32,6 +32,7 @@ from autopilot.model import load_frame, load_vehicle
 from autopilot.protocol.lifeline import write_line
 from autopilot.protocol.row_log import RowWriter, stream_path
 from autopilot.protocol.sitl_link import SensorDecoder
+from autopilot.settings import Settings
 
 
 SENSOR_SILENT_S: Final = 1.0     # wall time without a tick before the sensor link is called silent
@@ -49,7 +50,7 @@ def log(msg: str) -> None:
 class Pipeline:
     """The pure stages wired together: estimate, then control on a reference, then allocate."""
 
-    def __init__(self, settings):
+    def __init__(self, settings: Settings) -> None:
         self.vehicle_params = load_vehicle(settings.vehicle)
         self.frame = load_frame(settings.frame)
         self.estimator = make_estimator(settings.estimator)
@@ -59,10 +60,10 @@ class Pipeline:
         self.reference = (make_reference(settings.reference, settings.hold_eta)
                           if settings.reference else None)
         self.allocator = Allocator(self.frame)
-        self.estimate = None
-        self.ref = None
-        self.tau = (0.0, 0.0, 0.0, 0.0)
-        self.allocation = None
+        self.estimate: Any = None          # the last Estimate (None before the first tick)
+        self.ref: Any = None               # the last Reference (None in MANUAL)
+        self.tau: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+        self.allocation: Any = None        # the last Allocation
 
     def measure(self, sample) -> None:
         est = self.estimator
@@ -87,6 +88,7 @@ class Pipeline:
         """tau from the controller (and the pilot's axes), then thruster commands."""
         guidance = setpoint.guidance
         ref = guidance.reference
+        tau: tuple[float, ...]
         if ref is not None:
             tau = self.controller.step(t, ref, self.estimate.state)
         else:

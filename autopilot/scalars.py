@@ -1,5 +1,5 @@
 """The model's scalar helpers that run on every tick (compiled with mypyc, config/compiled.py):
-the heading wrap ``ssa``, the input check ``finite`` and n(nu) = C(nu) nu + D(nu) nu + g in
+the heading wrap ``ssa``, the input checks ``isfinite`` and ``finite`` and n(nu) = C(nu) nu + D(nu) nu + g in
 scalar form (Eq. 7-9). ``autopilot.model`` re-exports them with its matrices; the compiled
 modules call these directly, as native calls.
 """
@@ -17,12 +17,21 @@ def ssa(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def isfinite(x: float) -> bool:
+    """``math.isfinite(x)`` as native code: mypyc has no primitive for it (a call through the
+    math module costs ~100x this); x - x is 0.0 for every finite x and NaN for inf and NaN."""
+    return x - x == 0.0
+
+
 def finite(*values: object) -> bool:
     """True when every value is a finite number: False for NaN, inf, None or a non-number (the
     check at every input, where a decoded field may be any of those)."""
     try:
         for v in values:
-            if not math.isfinite(v):        # type: ignore[arg-type]
+            if isinstance(v, float):
+                if not v - v == 0.0:        # isfinite(v)
+                    return False
+            elif not math.isfinite(v):      # type: ignore[arg-type]
                 return False
     except TypeError:
         return False

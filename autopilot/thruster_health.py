@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from autopilot.messages import ThrusterReport
+from autopilot.scalars import isfinite
 
 OK, SILENT, FAULTED = "ok", "silent", "faulted"
 
@@ -76,7 +77,7 @@ class ThrusterHealth:
     """
 
     def __init__(self, n_thrusters: int, timeout_s: float = 0.5,
-                 names: Sequence[str] | None = None):
+                 names: Sequence[str] | None = None) -> None:
         if n_thrusters < 1:
             raise ValueError(f"n_thrusters must be >= 1, got {n_thrusters}")
         if not (math.isfinite(timeout_s) and timeout_s > 0.0):
@@ -108,7 +109,7 @@ class ThrusterHealth:
     def update(self, now_s: float, reports: Sequence[ThrusterReport] | None) -> list[HealthEvent]:
         """New states from the latest reports at ``now_s`` (s); the transitions, as events."""
         self.changed = False
-        if reports is None or not math.isfinite(now_s):
+        if reports is None or not isfinite(now_s):
             return []
         if self._t0 is None:
             self._t0 = now_s
@@ -138,6 +139,7 @@ class ThrusterHealth:
 
     def _silent(self, now_s: float, report: ThrusterReport | None) -> bool:
         last = report.last_seen_s if report is not None else None
-        if last is None or not math.isfinite(last):
-            last = self._t0                 # never heard: counted from the first update
+        if last is None or not isfinite(last):
+            # never heard: counted from the first update (which set _t0)
+            last = self._t0 if self._t0 is not None else now_s
         return now_s - last > self.timeout_s

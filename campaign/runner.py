@@ -18,26 +18,23 @@ from __future__ import annotations
 
 import argparse
 import json
-import operator
 import sys
 import time
-
-import numpy as np
 
 from autopilot.links.sim_link import AUTOPILOT_COMPID, AUTOPILOT_SYSID
 from autopilot.model import load_frame
 from autopilot.outputs.hil import HilOutput
-from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID, encode_actuators
+from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID
 from autopilot.protocol.thruster_bus import load_output_config
-from autopilot.protocol.transport import new_parser, parse
-from autopilot.runtime import RunLog, Runtime
+from autopilot.protocol.transport import new_parser
+from autopilot.runtime import Runtime
 from autopilot.settings import settings_from_scenario
+from campaign.lockstep import FigureRows, MemoryLink, MemoryLockstep, SimClock, TruthRows
 from config import arguments
 from config.loader import ConfigError
-from sitl.launcher import AP_COLUMNS, TRUTH_COLUMNS, joined_figures, run_times
-from sitl.main import TickLog
+from sitl.hil_port import HilPort
+from sitl.launcher import joined_figures, run_times
 from sitl.scenario import Scenario, load_scenario
-from sitl.thruster_ports import HilPort
 from sitl.world import World, WorldTicks
 
 REFUSED_KINDS = {
@@ -48,45 +45,6 @@ REFUSED_KINDS = {
 
 class Refused(ValueError):
     """A scenario the in-process runner cannot fly (its message says why, in one line)."""
-
-
-class MemoryLink:
-    """The autopilot's end of the link, in memory: ``HilOutput`` encodes its answer here."""
-
-    connected = True
-
-    def __init__(self):
-        self.mav = new_parser(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
-        self.outbox: list[bytes] = []
-
-    def send_actuators(self, time_usec: int, controls, mode: int, flags: int) -> None:
-        self.outbox.append(encode_actuators(self.mav, time_usec, controls, mode, flags))
-
-    def take(self) -> bytes:
-        out, self.outbox = b"".join(self.outbox), []
-        return out
-
-
-class MemoryRows:
-    """A row stream kept in memory (``RowWriter``'s ``add`` / ``finish``), only ``keep``'s
-    columns: what the figures read."""
-
-    def __init__(self, names: list[str], keep):
-        self.keep = list(keep)
-        index = [names.index(n) for n in self.keep]
-        pick = operator.itemgetter(*index)
-        self.pick = pick if len(index) > 1 else (lambda row: (pick(row),))
-        self.rows: list[tuple] = []
-
-    def add(self, row) -> None:
-        self.rows.append(self.pick(row))
-
-    def finish(self, path=None, keep: bool = True) -> None:
-        pass
-
-    def columns(self) -> dict[str, np.ndarray]:
-        table = np.array(self.rows, dtype=np.float64).reshape(len(self.rows), len(self.keep))
-        return {n: table[:, i].copy() for i, n in enumerate(self.keep)}
 
 
 def check_scenario(scenario: Scenario) -> None:
@@ -109,48 +67,41 @@ class InProcessRun:
         rate = self.scenario.control_rate_hz
         self.world = World(self.scenario, rate)
         self.port = HilPort(self.world.thrusters, self.scenario.battery)
-        self.truth_log = TickLog(self.world.thrusters.count)
-        self.truth_log.writer = MemoryRows(self.truth_log.names(), TRUTH_COLUMNS)
+        self.truth_log = TruthRows(self.world.thrusters.count)
         self.sitl_mav = new_parser(SITL_SYSID, SITL_COMPID)
         self.ticker = WorldTicks(self.world, self.sitl_mav, self.port, self.truth_log)
         self.settings = settings_from_scenario(name, controller, overrides)
         n = len(load_frame(self.settings.frame).thrusters)
         out_cfg = load_output_config("hil", n)
-        self.link = MemoryLink()
-        self.ap_log = RunLog(n)
-        self.ap_log.writer = MemoryRows(self.ap_log.names(), AP_COLUMNS)
+        self.link = MemoryLink(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
+        self.ap_log = FigureRows(n)
         self.runtime = Runtime(self.settings, self.link, HilOutput(self.link, n), None, None,
                                out_cfg.status_timeout_s, out_cfg.esc_bus, log=self.ap_log)
-        self.runtime.clock = lambda: self.world.time_s    # no wall clock in the stepping
-        self.ap_mav = new_parser(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
-        self.ticks = 0
-        self.bad_bytes = 0
+        self.runtime.clock = SimClock(self.world)      # no wall clock in the stepping
+        self.lockstep = MemoryLockstep(self.ticker, self.runtime, self.port, self.link,
+                                       new_parser(AUTOPILOT_SYSID, AUTOPILOT_COMPID),
+                                       self.sitl_mav)
+
+    @property
+    def ticks(self) -> int:
+        return self.lockstep.ticks
+
+    @property
+    def bad_bytes(self) -> int:
+        return self.lockstep.bad_bytes
 
     def tick(self) -> None:
-        """One lockstep tick: the bundle through the parser into the Runtime, its answer
-        through the parser into the thrusters, the world advanced."""
-        bundle, t_us = self.ticker.bundle()
-        msgs, bad = parse(self.ap_mav, bundle)
-        for m in msgs:
-            self.runtime.handle(m)
-        replies, bad_back = parse(self.sitl_mav, self.link.take())
-        self.bad_bytes += bad + bad_back
-        reply = next((m for m in replies if m.get_type() == "HIL_ACTUATOR_CONTROLS"
-                      and m.time_usec == t_us), None)
-        if reply is None:
-            raise RuntimeError(f"the autopilot did not answer the tick at {t_us} us")
-        self.ticker.advance(self.port.commands(reply.controls[:self.world.thrusters.count]))
-        self.ticks += 1
+        """One lockstep tick (campaign/lockstep.py)."""
+        self.lockstep.tick()
 
     def run(self) -> dict:
         """Fly to the end; the run's figures (``rov-sitl --json``'s keys)."""
         start = time.perf_counter()
-        while self.world.time_s < self.duration_s - 1e-9:
-            self.tick()
+        self.lockstep.run_until(self.duration_s)
         wall = time.perf_counter() - start
         self.runtime.shutdown()
-        truth = self.truth_log.writer.columns()
-        ap = self.ap_log.writer.columns()
+        truth = self.truth_log.columns()
+        ap = self.ap_log.columns()
         out = {"scenario": self.name, "thrusters": "hil", "runner": "in-process",
                "controller": self.settings.controller,
                "control_rate_hz": self.scenario.control_rate_hz,

@@ -4,6 +4,7 @@ text, so one bad point never loses a campaign. It writes nothing but temporary f
 client stores the row."""
 from __future__ import annotations
 
+import gc
 import json
 import os
 import socket
@@ -46,7 +47,22 @@ def worker_name() -> str:
 # ---------------------------------------------------------------------- the runners
 def run_inprocess(run: RunSpec) -> dict:
     from campaign.runner import run as fly
+    _freeze_heap()
     return fly(run.scenario, run.duration_s, None, run.overrides)
+
+
+_heap_frozen = False
+
+
+def _freeze_heap() -> None:
+    """Once per worker process, its modules imported: what the heap holds (~10^5 objects of
+    the interpreter, Dask, numpy) put out of the cyclic collector's reach (``gc.freeze``).
+    Else a full collection walks all of it (~60 ms) about every other run; the runs' own
+    objects are collected as before."""
+    global _heap_frozen
+    if not _heap_frozen:
+        gc.freeze()
+        _heap_frozen = True
 
 
 def run_closed_loop(run: RunSpec) -> dict:

@@ -21,8 +21,9 @@ import sys
 from pathlib import Path
 
 COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/battery.py",
-            "sitl/power.py", "sitl/world.py", "sitl/sensors.py",
+            "sitl/power.py", "sitl/world.py", "sitl/sensors.py", "sitl/hil_port.py",
             "autopilot/scalars.py", "autopilot/thruster_curve.py", "autopilot/allocation.py",
+            "autopilot/thruster_health.py", "autopilot/core/motor_test.py",
             "autopilot/guidance/modes.py", "autopilot/guidance/trajectory.py",
             "autopilot/runtime.py", "autopilot/outputs/hil.py",
             "autopilot/estimation/state.py", "autopilot/estimation/ekf.py",
@@ -33,7 +34,7 @@ COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/b
             "autopilot/core/nav_failsafes.py", "autopilot/core/vehicle.py",
             "autopilot/core/vehicle_core.py", "autopilot/core/ground_commands.py",
             "autopilot/protocol/frames.py",
-            "autopilot/protocol/sitl_link.py")
+            "autopilot/protocol/sitl_link.py", "campaign/lockstep.py")
 PURE_ENV = "OSMC_ROV_PURE_PYTHON"
 _ROOT = Path(__file__).resolve().parents[1]      # the folder holding autopilot/ and sitl/
 _SOURCES = {path[:-3].replace("/", "."): _ROOT / path for path in COMPILED}

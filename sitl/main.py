@@ -31,9 +31,8 @@ from sitl.link import LockstepServer
 from sitl.metrics import RecentSamples
 from sitl.scenario import load_scenario
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
-from sitl.world import World, WorldTicks, log
+from sitl.world import TickLog, World, WorldTicks, log
 from autopilot.protocol.lifeline import Lifeline, ignore_interrupts, run_child, write_line
-from autopilot.protocol.row_log import RowWriter, stream_path
 from autopilot.protocol.sitl_link import echo_sequence
 from config import arguments
 from config.loader import ConfigError
@@ -42,37 +41,6 @@ GIVE_UP_EXIT = 3
 RESEND_S = 0.5               # re-send a tick's bundle after this long without its reply
 SPIN_S = 0.005                # --speedup max: poll for the reply this long before sleeping
 OWN_FILES = ("sitl.rows", "sitl.npz", "sitl.npz.part")   # what this process writes in --log
-
-
-class TickLog:
-    """Per-tick truth and actuation, streamed to ``DIR/sitl.rows`` while the run goes and
-    assembled into ``sitl.npz`` at the end (autopilot/protocol/row_log.py); with no folder
-    nothing is kept (memory stays flat either way)."""
-
-    def __init__(self, n_thrusters: int, path: Path | None = None):
-        self.n = n_thrusters
-        self.count = 0
-        self.writer = RowWriter(stream_path(path), self.names()) if path is not None else None
-
-    def names(self) -> list[str]:
-        return (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
-                 "vc_n", "vc_e", "vc_d", "X", "Y", "Z", "N"]
-                + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
-
-    def add(self, world: World, commands) -> None:
-        self.count += 1
-        if self.writer is None:
-            return
-        p = world.plant
-        vc = world.current.velocity_ned
-        x = p.x
-        self.writer.add((world.time_s, *x[0:4], *p.nu(vc), *x[4:8], *vc, *world.tau,
-                         *world.thrusters.thrust_n, *commands))
-
-    def finish(self, path: Path | None, keep: bool = True) -> None:
-        """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""
-        if self.writer is not None:
-            self.writer.finish(path, keep)
 
 
 class Lockstep:

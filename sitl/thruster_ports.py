@@ -16,7 +16,6 @@ and their 250 ms watchdog, on simulated time, zeroes the thrusters if the bus st
 """
 from __future__ import annotations
 
-import math
 import select
 import time
 from typing import Sequence
@@ -26,41 +25,12 @@ from config.loader import ConfigError
 from sitl.battery import BatteryConfig
 from sitl.can_hub import SocketcandHub
 from sitl.esc_nodes import EscBus
+from sitl.hil_port import HilPort
 from sitl.metrics import RecentSamples
 from sitl.power import PowerModule
 from sitl.thruster_board import SimThrusterBoard, open_pty
 
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
-
-
-class HilPort:
-    """Commands in the echo itself: nothing to wait for, no feedback. A failed thruster just
-    stops (the autopilot cannot tell: there is no ESC status on this path)."""
-
-    external = False
-
-    def __init__(self, thrusters=None, battery: BatteryConfig | None = None):
-        self.dead: set[int] = set()
-        self.power = PowerModule(thrusters, battery) if thrusters is not None else None
-
-    def after_tick(self, now_s: float, dt_s: float) -> None:
-        if self.power is not None:
-            self.power.step(dt_s)
-
-    def fds(self) -> list:
-        return []
-
-    def commands(self, controls: Sequence[float]) -> list[float]:
-        return [0.0 if i in self.dead else c for i, c in enumerate(finite(controls))]
-
-    def fail(self, thruster: int, kind: str | None) -> None:
-        if kind is None:
-            self.dead.discard(thruster)
-        else:
-            self.dead.add(thruster)
-
-    def close(self) -> None:
-        pass
 
 
 class _BusPort:
@@ -173,10 +143,6 @@ class SerialPort(_BusPort):
 
     def close(self) -> None:
         self.board.close()
-
-
-def finite(commands) -> list[float]:
-    return [c if math.isfinite(c) else 0.0 for c in commands]
 
 
 # The registry by the outputs' type names (autopilot/outputs/__init__.py: OUTPUTS): each opener

@@ -4,20 +4,23 @@
 wrappers) stepped at the physics rate. ``WorldTicks``: what the SITL does each control tick
 around the exchange with the autopilot: the tick's bundle of sensor messages (the truth and the
 sensor board's status at 10 Hz, the scenario's faults applied at their times), then the world
-advanced under the tick's commands. ``sitl.main.Lockstep`` sends the bundle over TCP and waits
-for the answer; ``campaign.runner`` hands the same bytes to the autopilot in one process. No
-I/O and no clock here: a fault that needs the wall clock (``sensor_link_silent``) is handed to
+advanced under the tick's commands; ``TickLog`` keeps each tick's truth. ``sitl.main.Lockstep``
+sends the bundle over TCP and waits for the answer; ``campaign.runner`` hands the same bytes to
+the autopilot in one process. No clock here, and no I/O but ``TickLog``'s row file when it is
+given one: a fault that needs the wall clock (``sensor_link_silent``) is handed to
 ``on_link_silent``, the caller's.
 """
 from __future__ import annotations
 
 import math
 import sys
-from typing import Final
+from pathlib import Path
+from typing import Any, Final, Sequence
 
 from autopilot.messages import EnclosureSample
 from autopilot.model import load_frame, load_vehicle
 from autopilot.protocol.lifeline import write_line
+from autopilot.protocol.row_log import RowWriter, stream_path
 from autopilot.protocol.sitl_link import SensorEncoder, encode_bundle
 from config.loader import Section, merged, open_config
 from sitl.environment import OceanCurrent
@@ -101,13 +104,46 @@ def _refuse_link_silence(t: float, for_s: float) -> None:
     raise RuntimeError(f"sensor_link_silent at t = {t:g} s needs a link to fall silent")
 
 
+class TickLog:
+    """Per-tick truth and actuation, streamed to ``DIR/sitl.rows`` while the run goes and
+    assembled into ``sitl.npz`` at the end (autopilot/protocol/row_log.py); with no folder
+    nothing is kept (memory stays flat either way)."""
+
+    def __init__(self, n_thrusters: int, path: Path | None = None) -> None:
+        self.n = n_thrusters
+        self.count = 0
+        self.writer: Any = (RowWriter(stream_path(path), self.names()) if path is not None
+                            else None)
+
+    def names(self) -> list[str]:
+        return (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
+                 "vc_n", "vc_e", "vc_d", "X", "Y", "Z", "N"]
+                + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
+
+    def add(self, world: World, commands: Sequence[float]) -> None:
+        self.count += 1
+        if self.writer is None:
+            return
+        p = world.plant
+        vc = world.current.velocity_ned
+        x = p.x
+        self.writer.add((world.time_s, *x[0:4], *p.nu(vc), *x[4:8], *vc, *world.tau,
+                         *world.thrusters.thrust_n, *commands))
+
+    def finish(self, path: Path | None, keep: bool = True) -> None:
+        """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""
+        if self.writer is not None:
+            self.writer.finish(path, keep)
+
+
 class WorldTicks:
     """The SITL's side of each lockstep tick: ``bundle()`` (the bytes to send, the tick's time
     in us), then ``advance(commands)``. ``mav`` encodes (pymavlink's MAVLink object), ``port``
     is the thrusters' command source (sitl/thruster_ports.py), ``tick_log`` gets each tick's
     truth and commands (``add(world, commands)``)."""
 
-    def __init__(self, world: World, mav, port, tick_log, on_link_silent=_refuse_link_silence):
+    def __init__(self, world: World, mav, port, tick_log: TickLog,
+                 on_link_silent=_refuse_link_silence) -> None:
         self.world = world
         self.port = port
         self.log = tick_log

@@ -9,8 +9,9 @@ from autopilot.protocol import row_log
 from autopilot.protocol.row_log import RowWriter, assemble, npz_chunks, stream_rows
 from autopilot.runtime import Pipeline, RunLog
 from autopilot.settings import settings_from_scenario
-from sitl.main import TickLog
 from sitl.metrics import RecentSamples
+from sitl.scenario import load_scenario
+from sitl.world import TickLog, World
 
 
 def _rows(n: int, width: int, seed: int = 0) -> list[tuple]:
@@ -77,8 +78,9 @@ def test_without_a_folder_the_logs_keep_no_row():
         log.add(0.0, pipeline, 1.0)               # never looked at without a writer
     assert log.count == 10_000 and log.writer is None
     tick = TickLog(6)
+    world = World(load_scenario("helix"), 200.0)
     for _ in range(10_000):
-        tick.add(None, ())
+        tick.add(world, (0.0,) * 6)
     assert tick.count == 10_000 and tick.writer is None
 
 

@@ -48,7 +48,7 @@ def pwm_to_command(pwm: float) -> float:
 
 
 class MotorTest:
-    def __init__(self, n_thrusters: int):
+    def __init__(self, n_thrusters: int) -> None:
         self.n = n_thrusters
         self.active = False
         self.last_s: float | None = None       # last DO_MOTOR_TEST taken

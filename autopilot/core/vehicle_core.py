@@ -36,7 +36,7 @@ from autopilot.guidance.mission import MissionPlan, PlanSettings
 from autopilot.guidance.modes import Guidance, GuidanceSettings, ModeGuidance, PilotInput
 from autopilot.messages import (DepthSample, EnclosureSample, Estimate, LeakSample, Mode,
                                 PowerSample, RangeSample, Reference, ThrusterReport, Vec4)
-from autopilot.scalars import ssa
+from autopilot.scalars import isfinite, ssa
 from autopilot.thruster_health import ThrusterHealth
 
 CTRL_TYPE_VALUES: Final = {name: i for i, name in enumerate(CTRL_TYPES)}    # "OSMC" -> 2
@@ -136,7 +136,7 @@ class VehicleCore(GroundCommands):
         pilot_t = pilot.time_s
         for ev in self.vehicle.update(t, est, ground.gcs_age_s, ended, surface, self.power,
                                       self.leak, self.enclosure,
-                                      t - pilot_t if math.isfinite(pilot_t) else None,
+                                      t - pilot_t if isfinite(pilot_t) else None,
                                       sensors, self._heading_error(est)):
             events.append(Text(str(ev), getattr(ev, "severity", SEVERITY_WARNING)))
         self._sync_mode(t, est, events)
@@ -165,7 +165,7 @@ class VehicleCore(GroundCommands):
     def _heading_error(self, est: Estimate) -> float | None:
         """The last tick's reference heading less the estimate's (rad; the crash check)."""
         ref = self.pipeline.ref
-        if ref is None or not math.isfinite(ref.eta_d[3]):
+        if ref is None or not isfinite(ref.eta_d[3]):
             return None
         return ssa(ref.eta_d[3] - est.state.eta[3])
 

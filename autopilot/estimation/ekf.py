@@ -63,12 +63,11 @@ from autopilot.estimation.state import IBAX, IBAY, IBAZ, IBG, IPSI, IR, IU, IV, 
     IW, IX, IY, IZ, N_STATES, STATE_NAMES, at, flat_view, variance  # noqa: F401 (re-exported)
 from autopilot.messages import DepthSample, DvlVelocity, Estimate, ImuSample, PositionFix, \
     VehicleState
-from autopilot.scalars import ssa
+from autopilot.scalars import isfinite, ssa
 
 # Headings already in [-pi, pi) are kept as they are (bit for bit: model.ssa's formula could
 # round them by an ulp, and on the hot path no call is made); only the others go through ssa.
 _PI: Final = math.pi
-_isfinite: Final = math.isfinite
 
 
 class Estimator:
@@ -253,8 +252,9 @@ class Estimator:
         if self._t is None:
             self._t = t
         elif t > self._t:
-            if self._input is not None:
-                self._propagate(t - self._t, *self._input)
+            u = self._input
+            if u is not None:
+                self._propagate(t - self._t, u[0], u[1], u[2], u[3])
             self._t = t
         elif t < self._t:
             self.stale += 1
@@ -273,7 +273,7 @@ class Estimator:
         if mag is not None:
             mx, my, mz = mag
             total += mx + my + mz
-        if not _isfinite(total):
+        if not isfinite(total):
             self.rejected += 1
             return
         if mag is not None:
@@ -355,7 +355,7 @@ class Estimator:
     def _admit(self, time_s: float, total: float) -> bool:
         """False (counted in ``rejected``) for a sample with a NaN or inf, ``total`` being the
         sum of its numbers; else the filter is brought to its time."""
-        if not _isfinite(total):
+        if not isfinite(total):
             self.rejected += 1
             return False
         self._advance(time_s)

@@ -25,6 +25,7 @@ _MARKER_V2: Final = 253       # mavlink.PROTOCOL_MARKER_V2
 assert _MARKER_V2 == mavlink.PROTOCOL_MARKER_V2
 _Header: Final = mavlink.MAVLink_header
 _crc16: Final = mavlink.mcrf4xx
+_KNOWN: Final = mavlink.mavlink_map    # message id -> class
 _plans: Final[dict] = {}
 
 
@@ -37,23 +38,32 @@ def _codes(fmt: str) -> list[str]:
 
 
 def _plan(msgtype) -> tuple:
-    """Per message class: (struct, CRC extra byte, the constructor's values from the unpacked
-    wire-order items ``t``), as pymavlink's decode maps them: fields reordered, arrays as lists,
-    strings stripped of their trailing NULs. The mapping is compiled to one expression (as
-    ``collections.namedtuple`` does): a loop over the fields costs more than the decode."""
+    """Per message class: (struct, CRC extra byte, how pymavlink's decode maps the unpacked
+    wire-order items to the constructor's values: None when they are the values as they are,
+    else one (wire index, length, text) per field in the constructor's order: an array becomes
+    a list, a string loses its trailing NULs (``_values``))."""
     codes = _codes(msgtype.unpacker.format)
     lengths = msgtype.lengths
-    terms = []
+    if (list(msgtype.orders) == list(range(len(lengths))) and set(lengths) <= {1}
+            and not {"s", "c"} & set(codes)):
+        return msgtype.unpacker, bytes((msgtype.crc_extra,)), None
+    fields = []
     for order in msgtype.orders:
         tip = sum(lengths[:order])
-        if codes[tip] in ("s", "c"):
-            terms.append(f"t[{tip}].rstrip(NUL)")
-        elif lengths[order] == 1:
-            terms.append(f"t[{tip}]")
+        fields.append((tip, lengths[order], codes[tip] in ("s", "c")))
+    return msgtype.unpacker, bytes((msgtype.crc_extra,)), tuple(fields)
+
+
+def _values(t: tuple, fields: tuple[tuple[int, int, bool], ...]) -> list:
+    out: list = []
+    for tip, length, text in fields:
+        if text:
+            out.append(t[tip].rstrip(b"\x00"))
+        elif length == 1:
+            out.append(t[tip])
         else:
-            terms.append(f"list(t[{tip}:{tip + lengths[order]}])")
-    values = eval(f"lambda t: ({', '.join(terms)},)", {"NUL": b"\x00"})
-    return msgtype.unpacker, bytes((msgtype.crc_extra,)), values
+            out.append(list(t[tip:tip + length]))
+    return out
 
 
 def _plan_of(msgtype) -> tuple:
@@ -64,19 +74,22 @@ def _plan_of(msgtype) -> tuple:
 
 
 def _message(msgtype, msgbuf: bytearray, mlen: int):
-    unpacker, _, values = _plan_of(msgtype)
+    unpacker, _, fields = _plan_of(msgtype)
     size = unpacker.size
     if mlen >= size:
         t = unpacker.unpack_from(msgbuf, _HEADER)
     else:                                       # MAVLink 2 strips trailing zeros
         t = unpacker.unpack(msgbuf[_HEADER:_HEADER + mlen] + bytes(size - mlen))
-    m = msgtype(*values(t))
-    m._signed = False
+    m = msgtype(*t) if fields is None else msgtype(*_values(t, fields))
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-_CRC]                # pymavlink's slice, as it is
     m._crc = msgbuf[-2] | msgbuf[-1] << 8
-    m._header = _Header(msgbuf[7] | msgbuf[8] << 8 | msgbuf[9] << 16, 0,
-                                       msgbuf[3], mlen, msgbuf[4], msgbuf[5], msgbuf[6])
+    h = m._header              # the constructor's MAVLink_header(id): the rest from the wire
+    h.mlen = mlen
+    h.seq = msgbuf[4]
+    h.srcSystem = msgbuf[5]
+    h.srcComponent = msgbuf[6]
+    h.compat_flags = msgbuf[3]
     return m
 
 
@@ -89,11 +102,10 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
     out = []
     off = 0
     end = len(data)
-    known = mavlink.mavlink_map
     while off + _HEADER + _CRC <= end and data[off] == _MARKER_V2 and data[off + 2] == 0:
         mlen = data[off + 1]
         stop = off + _HEADER + mlen + _CRC
-        msgtype = known.get(data[off + 7] | data[off + 8] << 8 | data[off + 9] << 16)
+        msgtype = _KNOWN.get(data[off + 7] | data[off + 8] << 8 | data[off + 9] << 16)
         if stop > end or msgtype is None:
             break
         crc = data[stop - 2] | data[stop - 1] << 8
@@ -113,19 +125,25 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
 
 
 def _wire_plan(msgtype) -> tuple:
-    """(``values -> wire-order items`` for ``msgtype``'s constructor values (arrays spread,
-    fields in wire order) compiled to one expression as the decode's, None when the values
-    already are the wire items (no arrays, the same order); its struct, id and CRC extra byte),
-    read off the class once: a class attribute costs a walk of its MRO at every read."""
+    """(None when ``msgtype``'s constructor values already are the wire items (no arrays, the
+    same order), else one (value index, array length or 0) per wire field (``_spread``); its
+    struct, id and CRC extra byte), read off the class once: a class attribute costs a walk of
+    its MRO at every read."""
     names = msgtype.fieldnames
-    terms = []
-    same = True
-    for k, (name, length) in enumerate(zip(msgtype.ordered_fieldnames, msgtype.array_lengths)):
-        i = names.index(name)
-        terms.append(f"*v[{i}][:{length}]" if length else f"v[{i}]")
-        same = same and not length and i == k
-    order = None if same else eval(f"lambda v: ({', '.join(terms)},)")
-    return order, msgtype.unpacker, msgtype.id, bytes((msgtype.crc_extra,))
+    order = tuple((names.index(name), length) for name, length
+                  in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
+    same = all(not length and i == k for k, (i, length) in enumerate(order))
+    return None if same else order, msgtype.unpacker, msgtype.id, bytes((msgtype.crc_extra,))
+
+
+def _spread(values: tuple, order: tuple[tuple[int, int], ...]) -> list:
+    out: list = []
+    for i, length in order:
+        if length:
+            out.extend(values[i][:length])
+        else:
+            out.append(values[i])
+    return out
 
 
 _wire: Final[dict] = {}
@@ -143,7 +161,7 @@ def encode(mav: mavlink.MAVLink, msgtype, *values) -> bytes:
         order, unpacker, msg_id, crc_extra = _wire[msgtype]
     else:
         order, unpacker, msg_id, crc_extra = _wire[msgtype] = _wire_plan(msgtype)
-    payload = unpacker.pack(*(values if order is None else order(values)))
+    payload = unpacker.pack(*(values if order is None else _spread(values, order)))
     payload = payload.rstrip(b"\x00") or payload[:1]
     frame = _frame_header.pack(_MARKER_V2, len(payload), 0, 0, mav.seq, mav.srcSystem,
                                mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16) + payload
