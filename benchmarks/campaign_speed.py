@@ -7,17 +7,18 @@ run's time goes.
 Each measure is a fresh campaign (a temporary DIR) of ``--runs`` seeds of ``helix``, timed from
 its first submission to its last row stored, on a cluster started and warmed beforehand (the
 workers' imports are not the runs' cost). ``scaling`` is the 2-worker rate over the 1-worker
-rate. The profile is cProfile on one run in this process, its time per top-level part
-(``profile_parts_s``; a compiled module's functions, config/compiled.py, counted with their
-module) and the 15 functions of most own time. Figures printed, nothing asserted.
+rate. The profile is cProfile on one run, its own time per part (``profile_parts_s``, by the
+module a function lives in) and the 15 functions of most own time; with compiled modules in
+use it runs on the sources, in a child (``profile_one``). Figures printed, nothing asserted.
 """
 from __future__ import annotations
 
 import argparse
 import cProfile
-import importlib
 import json
+import os
 import pstats
+import subprocess
 import sys
 import tempfile
 import time
@@ -32,6 +33,7 @@ PARTS = (("sitl/sensor", "sensors"), ("sitl/plant", "plant"), ("sitl/thruster", 
          ("autopilot/estimation", "estimator"), ("autopilot/control", "controller"),
          ("autopilot/guidance", "guidance"), ("autopilot/allocation", "allocation"),
          ("autopilot/core", "vehicle core"), ("autopilot/protocol", "encode / decode"),
+         ("campaign/", "runner"),
          ("pymavlink", "pymavlink"), ("autopilot/", "autopilot other"),
          ("numpy", "numpy"), ("scipy", "scipy"))
 
@@ -71,29 +73,29 @@ def single_core(runs: int, duration_s: float) -> dict:
             "run_s_median": sorted(walls)[len(walls) // 2]}
 
 
-def _compiled_owners() -> dict[str, str]:
-    """cProfile's label of each compiled class's methods and module's functions -> its module's
-    path (``sitl/plant``): compiled code shows as built-ins, without a file."""
-    owners = {}
-    for name in compiled.in_use():
-        module = importlib.import_module(name)
-        path = name.replace(".", "/")
-        owners[f"built-in method {name}."] = path
-        for attr, obj in vars(module).items():
-            if isinstance(obj, type) and obj.__module__ == name:
-                owners[f" of '{attr}' objects"] = path
-    return owners
-
-
-def _where(file: str, func: str, owners: dict[str, str]) -> str:
-    if file == "~":
-        return next((path for label, path in owners.items() if label in func), file)
-    return file
-
-
 def profile_one(duration_s: float) -> dict:
+    """cProfile of one run, its own time by part. A compiled function shows only where Python
+    calls it, and the compiled tick (campaign/lockstep.py) calls the whole pipeline natively:
+    with compiled modules in use the profile runs in a child on the sources
+    (``OSMC_ROV_PURE_PYTHON=1``), the shares of the plain form, and ``wall_s_compiled`` is the
+    same run as this install runs it, unprofiled."""
+    if not compiled.in_use():
+        return _profiled(duration_s)
+    env = {**os.environ, compiled.PURE_ENV: "1"}
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.campaign_speed", "--profile",
+                           str(duration_s)], capture_output=True, text=True, env=env,
+                          timeout=1800, check=True)
+    out = json.loads(proc.stdout)
     from campaign.runner import run
-    owners = _compiled_owners()
+    start = time.perf_counter()
+    run("helix", duration_s)
+    out["wall_s_compiled"] = time.perf_counter() - start
+    out["compiled_modules"] = len(compiled.in_use())
+    return out
+
+
+def _profiled(duration_s: float) -> dict:
+    from campaign.runner import run
     prof = cProfile.Profile()
     start = time.perf_counter()
     prof.runcall(run, "helix", duration_s)
@@ -102,13 +104,11 @@ def profile_one(duration_s: float) -> dict:
     parts: dict[str, float] = {}
     rows = []
     for (file, line, func), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
-        where = _where(file, func, owners)
-        part = next((name for key, name in PARTS if key in where), "python / other")
+        part = next((name for key, name in PARTS if key in file), "python / other")
         parts[part] = parts.get(part, 0.0) + tottime
         rows.append((tottime, f"{Path(file).name}:{line}({func})"))
     top = [{"function": f, "own_s": round(t, 4)} for t, f in sorted(rows, reverse=True)[:15]]
-    return {"compiled_modules": len(compiled.in_use()), "wall_s_profiled": wall,
-            "profile_parts_s": dict(
+    return {"form": "source", "wall_s_profiled": wall, "profile_parts_s": dict(
         sorted(((k, round(v, 4)) for k, v in parts.items()), key=lambda kv: -kv[1])),
         "top_functions": top}
 
@@ -118,7 +118,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=24)
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--profile", type=float, help=argparse.SUPPRESS)   # profile_one's child
     args = ap.parse_args(argv)
+    if args.profile:
+        print(json.dumps(_profiled(args.profile)))
+        return 0
     one, two = rate(1, args.runs, args.duration), rate(2, args.runs, args.duration)
     out = {"scenario": "helix", "duration_s": args.duration, "one_worker": one,
            "two_workers": two, "scaling": two["runs_per_min"] / one["runs_per_min"],

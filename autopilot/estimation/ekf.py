@@ -96,8 +96,9 @@ class Estimator:
             c.sigma0_yaw_rate_radps, c.sigma0_current_mps, c.sigma0_current_mps,
             c.sigma0_gyro_bias_radps, c.sigma0_accel_bias_mps2, c.sigma0_accel_bias_mps2,
             c.sigma0_accel_bias_mps2]))
-        # Work buffers, allocated once.
-        self._x = np.zeros(N_STATES)
+        # The state as a list of floats (its scalars read and written natively when compiled);
+        # the covariance and the work buffers in numpy, allocated once.
+        self._x = [0.0] * N_STATES
         self._P = self._P0.copy()
         self._F = np.eye(N_STATES)
         self._FT = self._F.T            # a view: follows every in-place change of F
@@ -106,14 +107,12 @@ class Estimator:
         self._h = np.zeros(N_STATES)
         self._ph = np.empty(N_STATES)   # P h
         self._k = np.empty(N_STATES)    # gain
-        self._dx = np.empty(N_STATES)   # gain * innovation
         self._q_dt = -1.0
         self._phi = 1.0
-        # Flat memoryviews of P, F and x: their scalars read and written as Python floats
-        # (the same doubles) for a fraction of numpy's indexing cost.
+        # Flat memoryviews of P and F: their scalars read and written as Python floats (the
+        # same doubles) for a fraction of numpy's indexing cost.
         self._Pv = flat_view(self._P)
         self._Fv = flat_view(self._F)
-        self._xv = flat_view(self._x)
         self._rows = [self._P[i] for i in range(N_STATES)]   # views: P is updated in place
         self._k_column = self._k[:, None]
         self.reset()
@@ -127,7 +126,7 @@ class Estimator:
 
     def reset(self, time_s: float | None = None) -> None:
         """Back to the prior: state zero, covariance from ``initial_sigma``, counters zero."""
-        self._x[:] = 0.0
+        self._x = [0.0] * N_STATES
         self._P[:] = self._P0
         self._t = time_s
         self._input: tuple[float, float, float, float] | None = None   # last (g_z, f_x, f_y, f_z)
@@ -151,7 +150,7 @@ class Estimator:
     @property
     def state_vector(self) -> np.ndarray:
         """A copy of the 14-state vector (order ``STATE_NAMES``)."""
-        return self._x.copy()
+        return np.array(self._x)
 
     @property
     def covariance(self) -> np.ndarray:
@@ -212,7 +211,7 @@ class Estimator:
         g = self._g
         phi = self._phi
         for _ in range(n):
-            px, py, pz, psi, u, v, w, r, vcn, vce, bg, bax, bay, baz = x.tolist()
+            px, py, pz, psi, u, v, w, r, vcn, vce, bg, bax, bay, baz = x
             r1 = gz - bg
             psi1 = psi + dt * r1
             if not -_PI <= psi1 < _PI:
@@ -222,9 +221,9 @@ class Estimator:
             s = math.sin(pm)
             ax = fx - bax + r1 * v
             ay = fy - bay - r1 * u
-            x[:] = (px + dt * (c * u - s * v), py + dt * (s * u + c * v), pz + dt * w,
-                    psi1, u + dt * ax, v + dt * ay, w + dt * (fz - baz + g), r1,
-                    phi * vcn, phi * vce, bg, bax, bay, baz)
+            x = [px + dt * (c * u - s * v), py + dt * (s * u + c * v), pz + dt * w,
+                 psi1, u + dt * ax, v + dt * ay, w + dt * (fz - baz + g), r1,
+                 phi * vcn, phi * vce, bg, bax, bay, baz]
             # Jacobian of the step with respect to the state before it (in place).
             Fv[at(IX, IPSI)] = -dt * (s * u + c * v)
             Fv[at(IX, IU)] = dt * c
@@ -239,6 +238,7 @@ class Estimator:
             np.dot(F, P, out=T)
             np.dot(T, self._FT, out=P)
             P += self._Q
+        self._x = x
         if self._position_init and not self._position_lost:
             if self._position_sigma() > self._valid_sigma:
                 self._position_lost = True
@@ -294,8 +294,7 @@ class Estimator:
                 self._init_states((IPSI,), (psi_m,), sig * sig)
                 self._heading_init = True
             else:
-                psi: float = self._xv[IPSI]
-                innov = psi_m - psi
+                innov = psi_m - self._x[IPSI]
                 if not -_PI <= innov < _PI:
                     innov = ssa(innov)
                 p_psi: float = self._Pv[at(IPSI, IPSI)]
@@ -310,8 +309,9 @@ class Estimator:
 
     def _init_states(self, idx: tuple[int, ...], values: tuple[float, ...], var: float) -> None:
         P = self._P
+        x = self._x
         for i, val in zip(idx, values):
-            self._x[i] = val
+            x[i] = val
             P[i, :] = 0.0
             P[:, i] = 0.0
             P[i, i] = var
@@ -324,14 +324,9 @@ class Estimator:
         k = self._k
         p_ii: float = self._Pv[at(i, i)]
         np.multiply(ph, 1.0 / (p_ii + var), out=k)
-        np.multiply(k, innov, out=self._dx)
-        x = self._x
-        x += self._dx
+        self._correct(k, innov)
         np.multiply(self._k_column, ph, out=self._T)
         P -= self._T
-        psi: float = self._xv[IPSI]
-        if not -_PI <= psi < _PI:
-            self._xv[IPSI] = ssa(psi)
 
     def _update_row(self, innov: float, var: float) -> None:
         """Scalar update with the measurement row in ``self._h`` (cleared afterwards)."""
@@ -342,15 +337,21 @@ class Estimator:
         T = self._T
         np.dot(P, h, out=ph)
         np.multiply(ph, 1.0 / (float(np.dot(h, ph)) + var), out=k)
-        np.multiply(k, innov, out=self._dx)
-        x = self._x
-        x += self._dx
+        self._correct(k, innov)
         np.multiply(k[:, None], ph, out=T)
         P -= T
         h[:] = 0.0
-        psi: float = self._xv[IPSI]
+
+    def _correct(self, k: np.ndarray, innov: float) -> None:
+        """x += k innov (each element as numpy's k * innov then x + that would round it), the
+        heading wrapped."""
+        x = self._x
+        gain: list[float] = k.tolist()
+        for i in range(N_STATES):
+            x[i] = x[i] + gain[i] * innov
+        psi = x[IPSI]
         if not -_PI <= psi < _PI:
-            self._xv[IPSI] = ssa(psi)
+            x[IPSI] = ssa(psi)
 
     def _admit(self, time_s: float, total: float) -> bool:
         """False (counted in ``rejected``) for a sample with a NaN or inf, ``total`` being the
@@ -369,8 +370,7 @@ class Estimator:
             self._init_states((IZ,), (d,), self._depth_var)
             self._depth_init = True
         else:
-            z: float = self._xv[IZ]
-            self._update_index(IZ, d - z, self._depth_var)
+            self._update_index(IZ, d - self._x[IZ], self._depth_var)
 
     def update_position(self, s: PositionFix) -> None:
         n, e, sig = s.north_m, s.east_m, s.sigma_m
@@ -419,7 +419,7 @@ class Estimator:
             self._update_index(IW, v2 - x[IW], var)
             return
         h = self._h
-        _, _, _, psi, u, _, _, _, vcn, vce = x[:10].tolist()
+        psi, u, vcn, vce = x[IPSI], x[IU], x[IVCN], x[IVCE]
         c = math.cos(psi)
         s_ = math.sin(psi)
         h[IU] = 1.0
@@ -427,7 +427,7 @@ class Estimator:
         h[IVCN] = -c
         h[IVCE] = -s_
         self._update_row(v0 - (u - c * vcn - s_ * vce), var)
-        _, _, _, psi, _, v, _, _, vcn, vce = x[:10].tolist()
+        psi, v, vcn, vce = x[IPSI], x[IV], x[IVCN], x[IVCE]
         c = math.cos(psi)
         s_ = math.sin(psi)
         h[IV] = 1.0
@@ -442,7 +442,7 @@ class Estimator:
         predicted sigma, before any of them is fused) into ``velocity_ratio``; False beyond
         the gate. The water track is taken against u_r, v_r without the heading's share of
         the innovation variance (small next to the velocity's and the current's)."""
-        x = self._x.tolist()
+        x = self._x
         P = self._P
         v0, v1, v2 = s.velocity_mps
         if s.bottom_track:
@@ -474,7 +474,7 @@ class Estimator:
         needs a position fix; it turns False when position_sigma_m (the semi-major axis of the
         horizontal 1-sigma ellipse) passes ``position_valid_sigma_m`` and stays False (no
         flicker as DVL updates nudge the sigma about the limit) until a fix is accepted."""
-        px, py, pz, psi, u, v, w, r, vcn, vce = self._x.tolist()[:10]
+        px, py, pz, psi, u, v, w, r, vcn, vce = self._x[:10]
         c = math.cos(psi)
         s = math.sin(psi)
         pos_sigma = self._position_sigma()
