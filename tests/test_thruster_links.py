@@ -224,7 +224,7 @@ def test_autopilot_zeroes_the_escs_when_it_stops(procs, tmp_path):
         ap.popen.send_signal(signal.SIGINT)
         assert ap.wait(15) == 0
         # the SITL serves its bus between ticks and while it waits: give the last frames time
-        assert _until(lambda: drain()[-1] == [0] * 6, 10.0), commands[-3:]
+        assert _until(lambda: drain()[-1] == [0] * 6, 10.0), (commands[-3:], ap.stderr())
     finally:
         listener.shutdown()
         sim.popen.send_signal(signal.SIGINT)

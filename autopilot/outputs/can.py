@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import logging
 import math
+import select
+import socket
+import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -23,6 +26,7 @@ from autopilot.protocol import dronecan_codec as codec
 from autopilot.protocol.thruster_bus import CanConfig
 
 NODE_STATUS_PERIOD_S = 1.0      # uavcan.protocol.NodeStatus.MAX_BROADCASTING_PERIOD_MS
+CLOSE_LINGER_S = 0.5            # a socketcand server's goodbye awaited this long at most
 
 
 @dataclass
@@ -252,6 +256,25 @@ def open_bus(config: CanConfig) -> can.BusABC:
     if config.interface == "socketcan":
         return can.Bus(interface="socketcan", channel=config.channel)   # bitrate: ip link
     return can.Bus(interface=config.interface, channel=config.channel, bitrate=config.bitrate)
+
+def close_bus(bus: can.BusABC) -> None:
+    """Shut ``bus`` down after the final zero command. A socketcand connection is closed the
+    graceful way: its write side shut (a FIN behind the frames written), its input read until
+    the server closes too (``CLOSE_LINGER_S`` at most), then the socket closed. A TCP socket
+    closed with input unread (the ESCs' status frames keep coming) sends a reset instead, and
+    frames still queued on either side of it, the zero command among them, can be lost."""
+    sock = getattr(bus, "_SocketCanDaemonBus__socket", None)     # python-can keeps it private
+    if isinstance(sock, socket.socket):
+        try:
+            sock.shutdown(socket.SHUT_WR)
+            deadline = time.monotonic() + CLOSE_LINGER_S
+            while (left := deadline - time.monotonic()) > 0:
+                if select.select([sock], [], [], left)[0] and not sock.recv(65536):
+                    break                               # the server's EOF: all delivered
+        except OSError:
+            pass
+    bus.shutdown()
+
 
 def make_output(config: CanConfig, bus: can.BusABC, **kwargs) -> CanOutput:
     """The driver on ``bus`` with the config's node id, wiring and fault rule."""

@@ -23,7 +23,6 @@ _HEADER: Final = 10   # MAVLink 2 header: magic, len, incompat, compat, seq, sys
 _CRC: Final = 2
 _MARKER_V2: Final = 253       # mavlink.PROTOCOL_MARKER_V2
 assert _MARKER_V2 == mavlink.PROTOCOL_MARKER_V2
-_Header: Final = mavlink.MAVLink_header
 _crc16: Final = mavlink.mcrf4xx
 _KNOWN: Final = mavlink.mavlink_map    # message id -> class
 _plans: Final[dict] = {}
@@ -84,7 +83,8 @@ def _message(msgtype, msgbuf: bytearray, mlen: int):
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-_CRC]                # pymavlink's slice, as it is
     m._crc = msgbuf[-2] | msgbuf[-1] << 8
-    h = m._header              # the constructor's MAVLink_header(id): the rest from the wire
+    h = m._header      # the constructor's MAVLink_header(id, incompat_flags 0, as on the fast
+                       # path): the rest from the wire
     h.mlen = mlen
     h.seq = msgbuf[4]
     h.srcSystem = msgbuf[5]
@@ -133,7 +133,7 @@ def _wire_plan(msgtype) -> tuple:
     order = tuple((names.index(name), length) for name, length
                   in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
     same = all(not length and i == k for k, (i, length) in enumerate(order))
-    return None if same else order, msgtype.unpacker, msgtype.id, bytes((msgtype.crc_extra,))
+    return (None if same else order), msgtype.unpacker, msgtype.id, bytes((msgtype.crc_extra,))
 
 
 def _spread(values: tuple, order: tuple[tuple[int, int], ...]) -> list:
