@@ -11,10 +11,10 @@ from typing import Any, Final, Sequence
 
 import numpy as np
 
-from autopilot.protocol.frames import decode_frames
+from autopilot.protocol.frames import parse
 from autopilot.protocol.mavlink_dialect import mavlink
 from autopilot.protocol.sitl_link import encode_actuators
-from autopilot.protocol.transport import new_parser, parse
+from autopilot.protocol.transport import new_parser
 from autopilot.runtime import Pipeline, RunLog, Runtime
 from sitl.hil_port import HilPort
 from sitl.launcher import AP_COLUMNS, TRUTH_COLUMNS
@@ -95,15 +95,6 @@ class SimClock:
         return self.world.time_s
 
 
-def _parse(mav: Any, data: bytes) -> tuple[list, int]:
-    """``transport.parse``: whole clean frames on the fast path, the rest (if any) by pymavlink."""
-    good, off = decode_frames(mav, data)
-    if off == len(data):
-        return good, 0
-    rest, bad = parse(mav, data[off:])
-    return good + rest, bad
-
-
 class MemoryLockstep:
     """The ticks of one run: ``ticker`` (the SITL's side), ``runtime`` (the autopilot's),
     ``port`` (the hil thrusters' commands), ``link`` (the autopilot's answers), ``ap_mav`` and
@@ -125,11 +116,11 @@ class MemoryLockstep:
         """One lockstep tick: the bundle through the parser into the Runtime, its answer
         through the parser into the thrusters, the world advanced."""
         bundle, t_us = self.ticker.bundle()
-        msgs, bad = _parse(self.ap_mav, bundle)
+        msgs, bad = parse(self.ap_mav, bundle)
         runtime = self.runtime
         for m in msgs:
             runtime.handle(m)
-        replies, bad_back = _parse(self.sitl_mav, self.link.take())
+        replies, bad_back = parse(self.sitl_mav, self.link.take())
         self.bad_bytes += bad + bad_back
         reply: Any = None
         for m in replies:

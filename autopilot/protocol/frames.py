@@ -7,7 +7,8 @@ no incompatibility flag, known message id, good CRC, nothing buffered in ``mav``
 no callback) into the same message objects pymavlink builds (fields, ``_header``, ``_msgbuf``,
 ``_payload``, ``_crc``) and keeps ``mav``'s receive counters as ``parse_char`` would; it returns
 them with the offset where it stopped. The caller hands the rest to pymavlink, which then sees
-exactly the bytes it would have seen at that frame boundary. ``encode(mav, msgtype, *values)``
+exactly the bytes it would have seen at that frame boundary; ``parse(mav, data)`` is the two
+together, with the bytes that did not parse counted. ``encode(mav, msgtype, *values)``
 is the other direction: the bytes ``msgtype(*values).pack(mav)`` gives, without building the
 message object.
 """
@@ -122,6 +123,19 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
         mav.total_packets_received += len(out)
         mav.expected_length = _HEADER + _CRC
     return out, off
+
+
+def parse(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
+    """The good messages in ``data`` and the number of bytes that did not parse. Whole clean
+    frames take the fast path (``decode_frames``), the rest pymavlink's parser. Compiled here
+    with the decode (``autopilot.protocol.transport`` re-exports it)."""
+    good, off = decode_frames(mav, data)
+    if off == len(data):
+        return good, 0
+    msgs = mav.parse_buffer(data[off:] if off else data) or []
+    good += [m for m in msgs if m.get_type() != "BAD_DATA"]
+    bad = sum(len(m.get_msgbuf()) for m in msgs if m.get_type() == "BAD_DATA")
+    return good, bad
 
 
 def _wire_plan(msgtype) -> tuple:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import select
 import time
 
-from autopilot.protocol.frames import decode_frames
+from autopilot.protocol.frames import parse
 from autopilot.protocol.mavlink_dialect import mavlink
 
 READ_CHUNK = 65536
@@ -35,18 +35,6 @@ def new_parser(sysid: int, compid: int) -> mavlink.MAVLink:
     mav = mavlink.MAVLink(None, sysid, compid)
     mav.robust_parsing = True       # line noise becomes BAD_DATA, counted, never an exception
     return mav
-
-
-def parse(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
-    """The good messages in ``data`` and the number of bytes that did not parse. Whole clean
-    frames take the fast path (autopilot/protocol/frames.py), the rest pymavlink's parser."""
-    good, off = decode_frames(mav, data)
-    if off == len(data):
-        return good, 0
-    msgs = mav.parse_buffer(data[off:] if off else data) or []
-    good += [m for m in msgs if m.get_type() != "BAD_DATA"]
-    bad = sum(len(m.get_msgbuf()) for m in msgs if m.get_type() == "BAD_DATA")
-    return good, bad
 
 
 class MavlinkStream:
