@@ -97,8 +97,8 @@ def plan_from_args(args) -> Plan:
                     args.state or vc.state_dir, args.log or vc.log_dir)
     settings = settings_from_scenario(args.scenario, args.controller)
     n_thrusters = len(load_frame(settings.frame).thrusters)
-    return Plan(args.scenario, settings, SimLink(*args.sitl),
-                f"SITL {args.sitl[0]}:{args.sitl[1]}", output_config(args, n_thrusters),
+    link = SimLink(*args.sitl, local=args.sitl_local)
+    return Plan(args.scenario, settings, link, link.where, output_config(args, n_thrusters),
                 n_thrusters, peers, state_dir=args.state, log_dir=args.log)
 
 
@@ -123,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "thrusters and ground station instead of a SITL scenario")
     ap.add_argument("--sitl", type=arguments.address, default=("127.0.0.1", 4560),
                     help="SITL lockstep address host:port")
+    ap.add_argument("--sitl-local", action="store_true",
+                    help="connect to the SITL's Unix-domain socket for the --sitl port (the "
+                         "SITL on this machine: a faster link than TCP)")
     ap.add_argument("--controller", default=None, help="SMC, DSMC, OSMC or PID")
     ap.add_argument("--log", type=Path, default=None, help="folder for autopilot.npz and gcs.tlog")
     ap.add_argument("--no-gcs", action="store_true", help="no ground-station link")

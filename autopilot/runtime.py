@@ -222,13 +222,14 @@ class Runtime:
                                        self.core.health.timeout_s):
             self.gcs.send(msg, t)
 
-    def _serve_gcs(self) -> None:
+    def _serve_gcs(self, readable: bool = True) -> None:
+        """``readable`` False: a select has just found the GCS socket empty."""
         surface = self.surface
         if surface is None:
             return
         wall = time.monotonic()
         t = self.last_tick_s or 0.0
-        for msg in self.gcs.read():
+        for msg in self.gcs.read(readable):
             for reply in surface.handle(msg, wall, t):
                 self.gcs.send(reply, t)
         for reply in surface.poll(wall):
@@ -256,15 +257,17 @@ class Runtime:
                     continue
                 log("sensor link up")
                 lost = False
-            fds = [self.link] + ([self.gcs] if self.gcs is not None else [])
+            link_fd = self.link.fileno()       # descriptors: select asks an object each poll
+            gcs_fd = self.gcs.fileno() if self.gcs is not None else -1
+            fds = [link_fd] if gcs_fd < 0 else [link_fd, gcs_fd]
             queued = self.gcs is not None and self.gcs.pending()   # datagrams left to serve
             ready = wait_readable(fds, 0.0 if queued else 0.2, spin_s)
-            if self.link in ready:             # the tick first: the SITL waits for its answer
+            if link_fd in ready:               # the tick first: the SITL waits for its answer
                 msgs = self.link.read()
                 for m in msgs or []:
                     self.handle(m)
             if self.gcs is not None:           # while the SITL steps its world
-                self._serve_gcs()
+                self._serve_gcs(gcs_fd in ready)
             self._watch_sensors()
             if self.gcs is not None:
                 self._idle_heartbeat()

@@ -24,9 +24,11 @@ over the same tick computed in one process):
   they cost nothing when it is not measured (each adds ~0.2 us to its stage). Compiled
   classes take no wrapper: with compiled modules the stages are timed in a child process that
   runs the sources (``OSMC_ROV_PURE_PYTHON=1``), the shares of the plain form.
-- ``floor``: a bare two-process TCP ping-pong on 127.0.0.1 (TCP_NODELAY, both ends
-  busy-polling as ``--speedup max`` does) with the sizes of a helix tick's bundle and answer:
-  the round trip no lockstep over that link can beat.
+- ``floor``: a bare two-process ping-pong over each link, ``local`` (the Unix-domain socket
+  ``rov-sitl`` uses) and ``tcp`` (127.0.0.1, TCP_NODELAY), both ends busy-polling as
+  ``--speedup max`` does, with the sizes of a helix tick's bundle and answer: the round trip
+  no lockstep over that link can beat. The helix on hil also runs over TCP (``link``), the
+  link two machines use.
 
 Targets (issue 14): autopilot iteration median <= 40 us at 200 Hz, p99 <= 120 us.
 """
@@ -44,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.protocol.transport import local_address
 from config import compiled
 
 THRUSTERS = ("hil", "can", "serial")
@@ -55,20 +58,21 @@ PONG_MAX_S = 5.0                  # a loaded machine: stop the ping-pong after t
 
 # ---------------------------------------------------------------- two processes (rov-sitl)
 
-def measure(scenario: str, duration_s: float, thrusters: str = "hil") -> dict:
+def measure(scenario: str, duration_s: float, thrusters: str = "hil",
+            link: str = "local") -> dict:
     with tempfile.TemporaryDirectory(prefix="sitl-speed-") as tmp:
         proc = subprocess.run([sys.executable, "-m", "sitl.launcher", "--scenario", scenario,
                                "--duration", str(duration_s), "--json", "--log", tmp,
-                               "--thrusters", thrusters],
+                               "--thrusters", thrusters, "--link", link],
                               capture_output=True, text=True, timeout=600)
         if proc.returncode != 0:
-            raise RuntimeError(f"rov-sitl {scenario} --thrusters {thrusters} failed:\n"
-                               f"{proc.stderr}")
+            raise RuntimeError(f"rov-sitl {scenario} --thrusters {thrusters} --link {link} "
+                               f"failed:\n{proc.stderr}")
         run = json.loads(proc.stdout)
         with np.load(Path(tmp) / "autopilot.npz") as f:
             cols = [str(c) for c in f["columns"]]
             iter_us = f["data"][:, cols.index("iter_us")]
-    return {"scenario": scenario, "thrusters": thrusters,
+    return {"scenario": scenario, "thrusters": thrusters, "link": link,
             "control_rate_hz": run["control_rate_hz"],
             "sim_time_s": run["sim_time_s"], "wall_s": run["wall_s"],
             "real_time_factor": run["real_time_factor"],
@@ -223,11 +227,34 @@ def _recv_exactly(sock: socket.socket, n: int) -> None:
         got += len(data)
 
 
-def pong(port: int, request: int, answer: int) -> None:
-    """The far end: answer ``answer`` bytes to each ``request`` bytes, until EOF."""
-    sock = socket.create_connection(("127.0.0.1", port))
-    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+def _connect(link: str, port: int) -> socket.socket:
+    if link == "local":
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        sock.connect(local_address(port))
+    else:
+        sock = socket.create_connection(("127.0.0.1", port))
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     sock.setblocking(False)
+    return sock
+
+
+def _listen(link: str) -> tuple[socket.socket, int]:
+    """A listener for ``link`` and the port that names it (the local name takes a free TCP
+    port's number, as the SITL's does)."""
+    tcp = socket.create_server(("127.0.0.1", 0))
+    port = tcp.getsockname()[1]
+    if link == "tcp":
+        return tcp, port
+    local = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    local.bind(local_address(port))
+    local.listen(1)
+    tcp.close()
+    return local, port
+
+
+def pong(link: str, port: int, request: int, answer: int) -> None:
+    """The far end: answer ``answer`` bytes to each ``request`` bytes, until EOF."""
+    sock = _connect(link, port)
     reply = bytes(answer)
     try:
         while True:
@@ -237,15 +264,16 @@ def pong(port: int, request: int, answer: int) -> None:
         pass
 
 
-def ping_pong(request: int, answer: int, trips: int = PONG_TRIPS) -> dict:
-    """Round trips of ``request`` bytes out and ``answer`` bytes back to a second process."""
-    listener = socket.create_server(("127.0.0.1", 0))
-    port = listener.getsockname()[1]
-    child = subprocess.Popen([sys.executable, "-m", "benchmarks.sitl_speed", "--pong",
+def ping_pong(request: int, answer: int, link: str = "local", trips: int = PONG_TRIPS) -> dict:
+    """Round trips of ``request`` bytes out and ``answer`` bytes back to a second process, over
+    ``link`` (local: a Unix-domain socket; tcp: 127.0.0.1 with TCP_NODELAY)."""
+    listener, port = _listen(link)
+    child = subprocess.Popen([sys.executable, "-m", "benchmarks.sitl_speed", "--pong", link,
                               str(port), str(request), str(answer)])
     try:
         conn, _ = listener.accept()
-        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        if link == "tcp":
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         conn.setblocking(False)
         out = bytes(request)
         rtt = []
@@ -261,7 +289,7 @@ def ping_pong(request: int, answer: int, trips: int = PONG_TRIPS) -> dict:
         listener.close()
         child.wait(timeout=10)
     rtt = np.array(rtt[len(rtt) // 10:]) * 1e6       # the first tenth: warm-up
-    return {"request_bytes": request, "answer_bytes": answer, "trips": len(rtt),
+    return {"link": link, "request_bytes": request, "answer_bytes": answer, "trips": len(rtt),
             "round_trip_us_median": float(np.median(rtt)),
             "round_trip_us_p99": float(np.percentile(rtt, 99))}
 
@@ -269,14 +297,16 @@ def ping_pong(request: int, answer: int, trips: int = PONG_TRIPS) -> dict:
 # ---------------------------------------------------------------- report
 
 def helix_cases(thrusters: list[str], duration_s: float, repeats: int) -> list[dict]:
-    """Each thruster path's median run (by real-time factor) of ``repeats``, the paths taken in
-    turn so that a slow spell of a shared machine falls on all of them alike."""
-    runs: dict[str, list[dict]] = {t: [] for t in thrusters}
+    """Each thruster path's median run (by real-time factor) of ``repeats``, and hil's over TCP
+    beside its local link, the paths taken in turn so that a slow spell of a shared machine
+    falls on all of them alike."""
+    paths = [(t, "local") for t in thrusters] + ([("hil", "tcp")] if "hil" in thrusters else [])
+    runs: dict[tuple[str, str], list[dict]] = {p: [] for p in paths}
     for _ in range(max(1, repeats)):
-        for t in thrusters:
-            runs[t].append(measure("helix", duration_s, t))
+        for t, link in paths:
+            runs[t, link].append(measure("helix", duration_s, t, link))
     out = []
-    for t, rs in runs.items():
+    for rs in runs.values():
         rs.sort(key=lambda r: r["real_time_factor"])
         out.append({**rs[len(rs) // 2], "runs": len(rs),
                     "real_time_factors": [r["real_time_factor"] for r in rs]})
@@ -286,8 +316,9 @@ def helix_cases(thrusters: list[str], duration_s: float, repeats: int) -> list[d
 def ratios(cases: list[dict], one: dict) -> dict:
     """Issue 14's ratios: can and serial RTF over hil's, and hil's lockstep tick over the same
     tick computed in one process (the two processes' own compute, without the link)."""
-    rtf = {c["thrusters"]: c["real_time_factor"] for c in cases if c["scenario"] == "helix"}
-    hil = next((c for c in cases if c["scenario"] == "helix" and c["thrusters"] == "hil"), None)
+    helix = [c for c in cases if c["scenario"] == "helix" and c["link"] == "local"]
+    rtf = {c["thrusters"]: c["real_time_factor"] for c in helix}
+    hil = next((c for c in helix if c["thrusters"] == "hil"), None)
     compute_us = one["wall_s"] / one["ticks"] * 1e6
     return {"can_over_hil": rtf["can"] / rtf["hil"] if {"can", "hil"} <= rtf.keys() else None,
             "serial_over_hil": rtf["serial"] / rtf["hil"] if {"serial", "hil"} <= rtf.keys()
@@ -303,11 +334,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="thruster paths for the helix (default: all three)")
     ap.add_argument("--repeats", type=int, default=3,
                     help="runs of each helix case, interleaved; the median run is reported (3)")
-    ap.add_argument("--pong", nargs=3, type=int, help=argparse.SUPPRESS)   # the floor's far end
+    ap.add_argument("--pong", nargs=4, help=argparse.SUPPRESS)   # the floor's far end
     ap.add_argument("--stages", type=float, help=argparse.SUPPRESS)   # in_process_stages' child
     args = ap.parse_args(argv)
     if args.pong:
-        pong(*args.pong)
+        link, *sizes = args.pong
+        pong(link, *map(int, sizes))
         return 0
     if args.stages:
         print(json.dumps(in_process_stages(args.stages)))
@@ -316,16 +348,17 @@ def main(argv: list[str] | None = None) -> int:
     cases.append(measure("paper_helix", args.duration))
     one = in_process(args.duration)
     sizes = one["stages"]
-    floor = ping_pong(sizes["bundle_bytes_median"], sizes["answer_bytes_median"])
+    floor = {link: ping_pong(sizes["bundle_bytes_median"], sizes["answer_bytes_median"], link)
+             for link in ("local", "tcp")}
     summary = ratios(cases, one)
     if args.json:
         print(json.dumps({"cases": cases, "in_process": one, "floor": floor, **summary},
                          indent=1))
         return 0
-    print(f"{'scenario':<14}{'thrusters':>10}{'rate Hz':>8}{'RTF':>8}{'tick us':>9}"
+    print(f"{'scenario':<14}{'thrusters':>10}{'link':>6}{'rate Hz':>8}{'RTF':>8}{'tick us':>9}"
           f"{'iter median us':>16}{'iter p99 us':>13}")
     for r in cases:
-        print(f"{r['scenario']:<14}{r['thrusters']:>10}{r['control_rate_hz']:>8.0f}"
+        print(f"{r['scenario']:<14}{r['thrusters']:>10}{r['link']:>6}{r['control_rate_hz']:>8.0f}"
               f"{r['real_time_factor']:>8.1f}{r['tick_us']:>9.0f}"
               f"{r['iteration_us_median']:>16.1f}{r['iteration_us_p99']:>13.1f}")
     print(f"\nin process, helix: {one['real_time_factor']:.1f}x real time "
@@ -334,9 +367,10 @@ def main(argv: list[str] | None = None) -> int:
     for name, v in one["stages"]["stages_us"].items():
         print(f"  {name:<20}{v['median']:>9.1f} median{v['p99']:>9.1f} p99")
     print("\n" + ", ".join(f"{k} {v:.2f}" for k, v in summary.items() if v is not None))
-    print(f"\nfloor: ping-pong {floor['request_bytes']} B / {floor['answer_bytes']} B between "
-          f"two processes: {floor['round_trip_us_median']:.1f} us median, "
-          f"{floor['round_trip_us_p99']:.1f} us p99")
+    for f in floor.values():
+        print(f"floor ({f['link']}): ping-pong {f['request_bytes']} B / {f['answer_bytes']} B "
+              f"between two processes: {f['round_trip_us_median']:.1f} us median, "
+              f"{f['round_trip_us_p99']:.1f} us p99")
     return 0
 
 

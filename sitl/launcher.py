@@ -162,6 +162,8 @@ def _autopilot_command(args, speedup: str, log_dir: Path, port: int, thrusters: 
     cmd = [sys.executable, "-m", "autopilot.main", "--scenario", args.scenario,
            "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir),
            "--thrusters", thrusters] + _bus_args(thrusters, bus)
+    if args.link == "local":
+        cmd.append("--sitl-local")
     if args.controller:
         cmd += ["--controller", args.controller]
     if speedup == "max":
@@ -339,6 +341,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the run's figures as JSON")
     ap.add_argument("--port", type=arguments.port, default=0,
                     help="lockstep TCP port (0: a free one)")
+    ap.add_argument("--link", choices=("local", "tcp"), default="local",
+                    help="the lockstep link: local (a Unix-domain socket, the default: both "
+                         "processes are on this machine) or tcp (the --port, as between two "
+                         "machines)")
     ap.add_argument("--thrusters", choices=("hil", "can", "serial"), default="hil",
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "

@@ -11,11 +11,13 @@ import select
 import socket
 
 from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID
-from autopilot.protocol.transport import MavlinkStream, wait_readable
+from autopilot.protocol.transport import MavlinkStream, local_address, wait_readable
 
 
 class LockstepServer(MavlinkStream):
-    """Accepts one autopilot at a time; a new connection replaces a lost one."""
+    """Accepts one autopilot at a time, on TCP or on the Unix-domain name beside its port
+    (``local_address``: an autopilot on the same machine); a new connection replaces a lost
+    one."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 4560):
         super().__init__(SITL_SYSID, SITL_COMPID)
@@ -24,15 +26,17 @@ class LockstepServer(MavlinkStream):
         self.listener.bind((host, port))
         self.listener.listen(1)
         self.port = self.listener.getsockname()[1]
+        self.listeners = [self.listener] + _local_listener(self.port)
         self.connections = 0
 
     def accept(self, timeout_s: float | None) -> bool:
         """Wait up to timeout_s for an autopilot; True once one is connected."""
-        ready, _, _ = select.select([self.listener], [], [], timeout_s)
+        ready, _, _ = select.select(self.listeners, [], [], timeout_s)
         if not ready:
             return False
-        conn, _ = self.listener.accept()
-        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        conn, _ = ready[0].accept()
+        if conn.family == socket.AF_INET:
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.drop()
         self.attach(conn)                  # fresh parser state
         self.connections += 1
@@ -60,4 +64,18 @@ class LockstepServer(MavlinkStream):
 
     def close(self) -> None:
         self.drop()
-        self.listener.close()
+        for listener in self.listeners:
+            listener.close()
+
+
+def _local_listener(port: int) -> list:
+    """The Unix-domain listener beside TCP ``port``; none where the system has no abstract
+    names (not Linux) or the name is taken."""
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        listener.bind(local_address(port))
+    except OSError:
+        listener.close()
+        return []
+    listener.listen(1)
+    return [listener]

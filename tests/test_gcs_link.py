@@ -97,6 +97,25 @@ def test_one_senders_burst_is_served_in_shares_and_the_other_sender_is_heard_fir
         flood.close(), real.close(), gcs.close()
 
 
+def test_a_loop_whose_select_found_the_socket_empty_serves_the_queue_and_reads_nothing():
+    gcs = GcsLink(peers=[])
+    sender = _sock()
+    target = gcs.sock.getsockname()
+    try:
+        for seq in range(inbox.PER_SENDER + 2):
+            sender.sendto(_command(seq), target)
+        time.sleep(0.1)
+        assert len(gcs.read()) == inbox.PER_SENDER and gcs.pending()
+        sender.sendto(_command(200), target)            # arrives after that loop's select
+        time.sleep(0.1)
+        queued = [inbox.PER_SENDER, inbox.PER_SENDER + 1]
+        assert [m.confirmation for m in gcs.read(readable=False)] == queued
+        assert not gcs.pending() and gcs.read(readable=False) == []
+        assert [m.confirmation for m in gcs.read()] == [200]    # the next select sees it
+    finally:
+        sender.close(), gcs.close()
+
+
 def test_a_flood_beyond_its_backlog_is_dropped_and_memory_stays_bounded():
     box = inbox.Inbox()
     for i in range(inbox.BACKLOG_PER_SENDER + 10):

@@ -1,6 +1,8 @@
 """benchmarks/sitl_speed.py's in-process breakdown and its ping-pong floor, on short runs."""
 from __future__ import annotations
 
+import pytest
+
 from autopilot.allocation import Allocator
 from benchmarks.sitl_speed import STAGES, in_process, ping_pong
 from config import compiled
@@ -22,8 +24,9 @@ def test_the_in_process_breakdown_times_every_stage_of_every_tick():
     assert parts["bundle_bytes_median"] > 0 and parts["answer_bytes_median"] > 0
 
 
-def test_the_floor_is_a_round_trip_between_two_processes():
-    out = ping_pong(73, 93, trips=200)
-    assert out["request_bytes"] == 73 and out["answer_bytes"] == 93
+@pytest.mark.parametrize("link", ["local", "tcp"])
+def test_the_floor_is_a_round_trip_between_two_processes(link):
+    out = ping_pong(73, 93, link, trips=200)
+    assert out["link"] == link and out["request_bytes"] == 73 and out["answer_bytes"] == 93
     assert 0 < out["trips"] <= 200
     assert 0.0 < out["round_trip_us_median"] <= out["round_trip_us_p99"]

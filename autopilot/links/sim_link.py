@@ -8,17 +8,34 @@ from __future__ import annotations
 import socket
 
 from autopilot.protocol.sitl_link import encode_actuators
-from autopilot.protocol.transport import MavlinkStream
+from autopilot.protocol.transport import MavlinkStream, local_address
 
 AUTOPILOT_SYSID, AUTOPILOT_COMPID = 1, 1
 
 
 class SimLink(MavlinkStream):
-    def __init__(self, host: str = "127.0.0.1", port: int = 4560):
+    """``local``: connect to the SITL's Unix-domain name for ``port`` (``local_address``: the
+    SITL on this machine) rather than to TCP ``host:port``."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 4560, local: bool = False):
         super().__init__(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
         self.addr = (host, port)
+        self.local = local
+
+    @property
+    def where(self) -> str:
+        return f"SITL @{local_address(self.addr[1])[1:]}" if self.local else \
+            f"SITL {self.addr[0]}:{self.addr[1]}"
 
     def _open(self) -> socket.socket:
+        if self.local:
+            sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            try:
+                sock.connect(local_address(self.addr[1]))
+            except OSError:
+                sock.close()
+                raise
+            return sock
         sock = socket.create_connection(self.addr, timeout=1.0)
         if sock.getsockname() == sock.getpeername():
             # TCP self-connect: retrying a closed port in the ephemeral range can

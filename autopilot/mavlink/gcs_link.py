@@ -23,6 +23,8 @@ from autopilot.protocol.mavlink_dialect import mavlink
 
 DEFAULT_PEERS = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
 MAX_DATAGRAMS_PER_READ = 1024   # read off the socket per loop (cheap; parsing is in Inbox)
+HOUSEKEEPING_S = 0.01           # wall s between the signing clock's and the peers' upkeep
+                                # while nothing arrives (a loop can turn every 100 us)
 
 
 def parse_datagram(data: bytes) -> list:
@@ -73,6 +75,7 @@ class GcsLink:
         self.tlog = TlogWriter(tlog) if tlog is not None else None
         self.wall0_us = int(time.time() * 1e6)
         self.sim_time_s = 0.0
+        self.kept_s = -HOUSEKEEPING_S     # wall time of the last upkeep
         self.unpackable = 0        # messages not sent: a field beyond its wire type
 
     @property
@@ -82,7 +85,7 @@ class GcsLink:
 
     def pending(self) -> bool:
         """Datagrams read but not parsed yet (the next ``read`` serves them)."""
-        return len(self.inbox) > 0
+        return bool(self.inbox)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -107,23 +110,39 @@ class GcsLink:
         if self.tlog is not None:
             self.tlog.write(self._stamp(), packet)
 
-    def read(self) -> list:
+    def read(self, readable: bool = True) -> list:
         """What the socket holds (a bounded share of it), each accepted message with
         ``source_addr`` = (host, port) of its sender; a sender of an accepted message becomes
-        a peer (it is answered from now on)."""
-        self.signing.poll()
+        a peer (it is answered from now on). ``readable`` False: a select has just found the
+        socket empty, so only the datagrams already queued are served, and the upkeep runs
+        at most every ``HOUSEKEEPING_S`` (an empty read is a failed system call)."""
         now = time.monotonic()
+        if not readable and not self.inbox:
+            if now - self.kept_s >= HOUSEKEEPING_S:
+                self._upkeep(now)
+            return []
+        self._upkeep(now)
+        if readable:
+            self._receive()
+        out: list = []
+        for addr, data in self.inbox.take():
+            out += self._accept(data, addr, now)
+        return out
+
+    def _receive(self) -> None:
+        """Queue what the socket holds (at most MAX_DATAGRAMS_PER_READ)."""
         for _ in range(MAX_DATAGRAMS_PER_READ):
             try:
                 data, addr = self.sock.recvfrom(65536)
             except (BlockingIOError, OSError):
                 break
             self.inbox.put(addr, data)
-        out: list = []
-        for addr, data in self.inbox.take():
-            out += self._accept(data, addr, now)
+
+    def _upkeep(self, now: float) -> None:
+        """The signing timestamp follows the wall clock; silent peers expire."""
+        self.kept_s = now
+        self.signing.poll()
         self.peers.expire(now)
-        return out
 
     def _accept(self, data: bytes, addr, now: float) -> list:
         """One datagram's messages that pass signing (the rest dropped and counted there)."""

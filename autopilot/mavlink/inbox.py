@@ -46,3 +46,6 @@ class Inbox:
 
     def __len__(self) -> int:
         return sum(len(q) for q in self.queues.values())
+
+    def __bool__(self) -> bool:
+        return bool(self.queues)         # a queue is dropped when it empties

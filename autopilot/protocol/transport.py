@@ -16,6 +16,14 @@ from autopilot.protocol.mavlink_dialect import mavlink
 READ_CHUNK = 65536
 
 
+def local_address(port: int) -> str:
+    """The lockstep server's Unix-domain name beside its TCP port ``port`` (Linux's abstract
+    namespace: no file to clean up, gone with the process). Two processes on one machine
+    exchange a tick's messages over it in about half the kernel time of loopback TCP
+    (benchmarks/sitl_speed.py measures both); TCP stays the link between two machines."""
+    return f"\0osmc-rov-lockstep-{port}"
+
+
 def wait_readable(fds: list, timeout_s: float, spin_s: float = 0.0) -> list:
     """The readable ones of ``fds``: polled without sleeping for ``spin_s`` first, then a
     select for up to ``timeout_s``. A blocked process takes tens of microseconds to wake, twice
