@@ -28,7 +28,7 @@ def test_chunks_reassemble_to_what_savez_compressed_writes(tmp_path, n):
     w = RowWriter(tmp_path / "x.rows", names, chunk_rows=1024)
     for r in rows:
         w.add(r)
-        assert len(w.pending) < 1024            # at most one chunk in memory
+        assert w.held < 1024                    # at most one chunk in memory
     w.save(tmp_path / "x.npz")
     assert not (tmp_path / "x.rows").exists()
     expected = np.array(rows, dtype=float).reshape(n, 5)
@@ -39,6 +39,18 @@ def test_chunks_reassemble_to_what_savez_compressed_writes(tmp_path, n):
         np.testing.assert_array_equal(got["data"], ref["data"])     # NaN == NaN here
         assert got["data"].tobytes() == ref["data"].tobytes()       # bit for bit
         assert list(got["columns"]) == list(ref["columns"])
+
+
+def test_a_row_with_a_value_not_known_yet_holds_nan_there(tmp_path):
+    w = RowWriter(tmp_path / "n.rows", ["t", "v", "ok"], chunk_rows=4)
+    for row in [(0.0, 1.5, True), (0.005, None, False), (0.01, 2, 1)]:
+        w.add(row)
+    with pytest.raises(ValueError, match="2 values for 3 columns"):
+        w.add((0.015, 1.0))
+    w.save(tmp_path / "n.npz")
+    with np.load(tmp_path / "n.npz") as f:
+        np.testing.assert_array_equal(f["data"], [[0.0, 1.5, 1.0], [0.005, np.nan, 0.0],
+                                                  [0.01, 2.0, 1.0]])
 
 
 def test_npz_chunks_read_back_the_same_rows(tmp_path, monkeypatch):

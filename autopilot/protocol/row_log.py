@@ -12,8 +12,11 @@ names, as ``np.savez_compressed`` writes them), copying chunk by chunk, and remo
 from __future__ import annotations
 
 import json
+import math
 import os
+import sys
 import zipfile
+from array import array
 from pathlib import Path
 from typing import Iterator
 
@@ -24,6 +27,7 @@ SUFFIX = ".rows"
 CHUNK_ROWS = 1024               # rows held in memory before they go to disk
 COPY_ROWS = 16384               # rows per read when assembling or scanning
 _F8 = np.dtype("<f8")
+_LITTLE_ENDIAN = sys.byteorder == "little"       # the stream is little-endian everywhere
 
 
 def stream_path(npz_path: Path) -> Path:
@@ -38,34 +42,51 @@ def _header(columns: list[str]) -> bytes:
 
 
 class RowWriter:
-    """Rows appended to a stream file; at most ``chunk_rows`` of them in memory."""
+    """Rows appended to a stream file; at most ``chunk_rows`` of them in memory, as C doubles
+    (``array``: a row's numbers copied in one call, where a list of tuples turned into a numpy
+    array cost more than the row's own computing)."""
 
     def __init__(self, path: Path, columns: list[str], chunk_rows: int = CHUNK_ROWS):
         self.path = Path(path)
         self.columns = list(columns)
         self.chunk_rows = chunk_rows
-        self.pending: list[tuple] = []
+        self._values = array("d")
+        self._limit = chunk_rows * len(self.columns)
         self.written = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
         self._file.write(_header(self.columns))
 
     @property
+    def held(self) -> int:
+        """Rows in memory, not yet written."""
+        return len(self._values) // len(self.columns)
+
+    @property
     def count(self) -> int:
-        return self.written + len(self.pending)
+        return self.written + self.held
 
     def add(self, row: tuple) -> None:
-        self.pending.append(row)
-        if len(self.pending) >= self.chunk_rows:
+        """One row of ``len(columns)`` numbers (bools and ints as floats)."""
+        if len(row) != len(self.columns):
+            raise ValueError(f"{self.path.name}: a row of {len(row)} values for "
+                             f"{len(self.columns)} columns")
+        held = len(self._values)
+        try:
+            self._values.extend(row)
+        except TypeError:         # a None (not known yet): NaN, as a float array makes it
+            del self._values[held:]
+            self._values.extend([math.nan if v is None else v for v in row])
+        if len(self._values) >= self._limit:
             self.flush()
 
     def flush(self) -> None:
-        if self.pending:
-            n = len(self.pending)
-            chunk = np.array(self.pending, dtype=float).reshape(n, len(self.columns))
-            self._file.write(chunk.astype(_F8, copy=False).tobytes())
-            self.written += n
-            self.pending = []
+        if self._values:
+            if not _LITTLE_ENDIAN:
+                self._values.byteswap()
+            self._file.write(self._values.tobytes())
+            self.written += self.held
+            self._values = array("d")
         self._file.flush()
 
     def close(self) -> None:
