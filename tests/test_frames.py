@@ -2,9 +2,12 @@
 buffers), the same parser state, the same packed bytes, on the lockstep link's messages."""
 from __future__ import annotations
 
+import math
 import random
 
+from autopilot.messages import EnclosureSample, PowerSample
 from autopilot.protocol.frames import encode
+from autopilot.protocol.sitl_link import SensorEncoder
 from autopilot.protocol.mavlink_dialect import mavlink
 from autopilot.protocol.transport import new_parser, parse
 
@@ -81,5 +84,44 @@ def test_encode_packs_what_pymavlink_packs():
                  (rng.randrange(2**40), 3, rng.randrange(-2**31, 2**31), 5, 6, 7, 65535, 65535,
                   0, 0, 0, 65535, 10, 0, 0)),
                 (mavlink.MAVLink_hil_actuator_controls_message,
-                 (rng.randrange(2**40), f[:16], 128, 1))):
+                 (rng.randrange(2**40), f[:16], 128, 1)),
+                (mavlink.MAVLink_battery_status_message,
+                 (0, 0, 1, 32767, [rng.randrange(65536) for _ in range(10)],
+                  rng.randrange(-32767, 32768), rng.randrange(2**31), -1, -1, 0, 0,
+                  [0, 0, 0, 0], 0, 0)),
+                (mavlink.MAVLink_scaled_pressure_message,
+                 (rng.randrange(2**32), f[0], 0.0, rng.randrange(-32767, 32768), 0)),
+                (mavlink.MAVLink_hil_state_quaternion_message,
+                 (rng.randrange(2**40), f[:4], 0.0, 0.0, f[4], rng.randrange(-2**31, 2**31),
+                  rng.randrange(-2**31, 2**31), rng.randrange(-2**31, 2**31),
+                  *[rng.randrange(-2**15, 2**15) for _ in range(3)], 0, 0, 0, 0, 0))):
             assert encode(mav, cls, *values) == cls(*values).pack(mav)
+
+
+def test_the_sitl_encoders_board_and_truth_messages_are_pymavlinks_bytes():
+    """SensorEncoder's BATTERY_STATUS, SCALED_PRESSURE, HIL_STATE_QUATERNION (frames.encode)
+    against the same fields through pymavlink's ``*_encode(...).pack``."""
+    enc = SensorEncoder(new_parser(1, 200), 36.0, 120.0)
+    ref = new_parser(1, 200)
+    rng = random.Random(7)
+    for _ in range(500):
+        t = rng.uniform(0.0, 1e4)
+        p = PowerSample(rng.uniform(0, 70), rng.uniform(-400, 400), rng.uniform(0, 3e9))
+        volts = [int(min(65534, max(0, round(p.voltage_v * 1e3))))] + [65535] * 9
+        assert enc.power(p) == ref.battery_status_encode(
+            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LION, 32767, volts,
+            int(min(32767, max(-32767, round(p.current_a * 100.0)))),
+            int(min(2**31 - 1, max(0, p.consumed_mah))), -1, -1).pack(ref)
+        e = EnclosureSample(rng.uniform(5e4, 2e5), rng.uniform(-10, 90))
+        assert enc.enclosure(e, t) == ref.scaled_pressure_encode(
+            int(round(t * 1e3)) & 0xFFFFFFFF, e.pressure_pa / 100.0, 0.0,
+            int(round(e.temperature_c * 100.0))).pack(ref)
+        eta = (rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(0, 30), rng.uniform(-3, 3))
+        nu = tuple(rng.uniform(-2, 2) for _ in range(4))
+        lat, lon, _ = enc.home.to_geodetic(eta[0], eta[1])
+        c, s = math.cos(eta[3]), math.sin(eta[3])
+        assert enc.truth(t, eta, nu) == ref.hil_state_quaternion_encode(
+            int(round(t * 1e6)), [math.cos(eta[3] / 2), 0.0, 0.0, math.sin(eta[3] / 2)], 0.0,
+            0.0, nu[3], int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(-eta[2] * 1000)),
+            int(round((c * nu[0] - s * nu[1]) * 100)), int(round((s * nu[0] + c * nu[1]) * 100)),
+            int(round(nu[2] * 100)), 0, 0, 0, 0, 0).pack(ref)

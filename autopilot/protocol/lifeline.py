@@ -20,6 +20,7 @@ launcher removes those of pids that no longer run (``sweep_scratch``).
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 import shutil
 import signal
@@ -52,9 +53,12 @@ def set_parent_death_signal(sig: int = signal.SIGTERM) -> bool:
 class Lifeline:
     """A child's tie to the launcher (inactive when the process was not started by one)."""
 
+    check_period_s = 0.01      # wall s between two looks from ``check``
+
     def __init__(self, parent_pid: int | None = None, scratch: Path | None = None):
         self.parent_pid = parent_pid
         self.scratch = Path(scratch) if scratch else None
+        self._next_check_s = -math.inf
 
     @classmethod
     def from_env(cls, environ=None) -> "Lifeline":
@@ -87,7 +91,16 @@ class Lifeline:
         return self.gone
 
     def check(self) -> None:
-        if self.active and os.getppid() != self.parent_pid:
+        """LauncherGone if the launcher has gone; looks at most every ``check_period_s`` (a
+        loop calls it each tick, and getppid is a system call; the parent-death signal is the
+        prompt notice)."""
+        if not self.active:
+            return
+        now = time.monotonic()
+        if now < self._next_check_s:
+            return
+        self._next_check_s = now + self.check_period_s
+        if os.getppid() != self.parent_pid:
             raise LauncherGone
 
     def owns(self, folder: Path | None) -> bool:

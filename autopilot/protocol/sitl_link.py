@@ -66,11 +66,18 @@ FLAG_EXTERNAL: Final = 2    # bit 1 (ours, docs/sitl_protocol.md): the commands 
                             # bits 8-15 the bus sequence number of this tick's command
 NAN16 = [math.nan] * 16
 
-# The tick's sensor messages, packed by frames.encode (the same bytes as pymavlink's pack)
+# The messages packed by frames.encode (the same bytes as pymavlink's pack; every field given,
+# the extensions too): the tick's sensors, the board's status, the truth. NAMED_VALUE_INT (a
+# string) goes through pymavlink.
 HIL_SENSOR: Final = mavlink.MAVLink_hil_sensor_message
 HIL_GPS: Final = mavlink.MAVLink_hil_gps_message
 ODOMETRY: Final = mavlink.MAVLink_odometry_message
 DISTANCE_SENSOR: Final = mavlink.MAVLink_distance_sensor_message
+BATTERY_STATUS: Final = mavlink.MAVLink_battery_status_message
+SCALED_PRESSURE: Final = mavlink.MAVLink_scaled_pressure_message
+HIL_STATE_QUATERNION: Final = mavlink.MAVLink_hil_state_quaternion_message
+# BATTERY_STATUS's extensions: time_remaining, charge_state, voltages_ext, mode, fault_bitmask
+BATTERY_EXTENSIONS = (0, 0, [0, 0, 0, 0], 0, 0)
 
 
 def encode_actuators(mav, time_usec: int, controls, mode: int, flags: int) -> bytes:
@@ -155,11 +162,10 @@ class SensorEncoder:
         volts = [65535] * 10
         volts[0] = int(min(65534, max(0, round(sample.voltage_v * 1e3))))
         cur = int(min(32767, max(-32767, round(sample.current_a * 100.0))))
-        msg = self.mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL,
-                                             mavlink.MAV_BATTERY_TYPE_LION, 32767, volts, cur,
-                                             int(min(2**31 - 1, max(0, sample.consumed_mah))),
-                                             -1, -1)
-        return msg.pack(self.mav)
+        return encode(self.mav, BATTERY_STATUS, 0, mavlink.MAV_BATTERY_FUNCTION_ALL,
+                      mavlink.MAV_BATTERY_TYPE_LION, 32767, volts, cur,
+                      int(min(2**31 - 1, max(0, sample.consumed_mah))), -1, -1,
+                      *BATTERY_EXTENSIONS)
 
     def leak(self, wet: bool, time_s: float) -> bytes:
         """The leak detector as NAMED_VALUE_INT "LEAK": 1 wet, 0 dry."""
@@ -169,10 +175,9 @@ class SensorEncoder:
 
     def enclosure(self, sample: EnclosureSample, time_s: float) -> bytes:
         """The housing's barometer as SCALED_PRESSURE (hPa, cdegC)."""
-        msg = self.mav.scaled_pressure_encode(
-            int(round(time_s * 1e3)) & 0xFFFFFFFF, self._float(sample.pressure_pa / 100.0), 0.0,
-            int(min(32767, max(-32767, round(sample.temperature_c * 100.0)))))
-        return msg.pack(self.mav)
+        return encode(self.mav, SCALED_PRESSURE, int(round(time_s * 1e3)) & 0xFFFFFFFF,
+                      self._float(sample.pressure_pa / 100.0), 0.0,
+                      int(min(32767, max(-32767, round(sample.temperature_c * 100.0)))), 0)
 
     def position(self, fix: PositionFix, depth_m: float) -> bytes:
         t_us = int(round(fix.time_s * 1e6))
@@ -207,11 +212,10 @@ class SensorEncoder:
         c, s = math.cos(psi), math.sin(psi)
         vn, ve = c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]
         q = [math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)]
-        msg = self.mav.hil_state_quaternion_encode(
-            int(round(time_s * 1e6)), q, 0.0, 0.0, self._float(nu[3]), self._int(lat * 1e7),
-            self._int(lon * 1e7), self._int(-z * 1000), self._int(vn * 100, 16),
-            self._int(ve * 100, 16), self._int(nu[2] * 100, 16), 0, 0, 0, 0, 0)
-        return msg.pack(self.mav)
+        return encode(self.mav, HIL_STATE_QUATERNION, int(round(time_s * 1e6)), q, 0.0, 0.0,
+                      self._float(nu[3]), self._int(lat * 1e7), self._int(lon * 1e7),
+                      self._int(-z * 1000), self._int(vn * 100, 16), self._int(ve * 100, 16),
+                      self._int(nu[2] * 100, 16), 0, 0, 0, 0, 0)
 
 
 def _cm(metres: float) -> int:
