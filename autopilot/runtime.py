@@ -118,10 +118,12 @@ class RunLog:
     def names(self) -> list[str]:
         return (["t", "x", "y", "z", "psi", "u", "v", "w", "r", "u_r", "v_r", "w_r", "r_r",
                  "x_d", "y_d", "z_d", "psi_d", "X", "Y", "Z", "N", "Xa", "Ya", "Za", "Na",
-                 "vch_n", "vch_e", "vch_d", "pos_sigma", "saturated", "iter_us"]
+                 "vch_n", "vch_e", "vch_d", "pos_sigma", "saturated", "iter_us", "answer_us"]
                 + [f"f{i}" for i in range(self.n)])
 
-    def add(self, t: float, p: Pipeline, cost_us: float) -> None:
+    def add(self, t: float, p: Pipeline, cost_us: float, answer_us: float = math.nan) -> None:
+        """``cost_us``: the iteration; ``answer_us``: the tick's input read -> its answer sent
+        (NaN without a link: the in-process runner)."""
         self.count += 1
         if self.writer is None:
             return
@@ -130,7 +132,7 @@ class RunLog:
         eta_d = p.ref.eta_d if p.ref is not None else (math.nan,) * 4   # no reference: MANUAL
         self.writer.add((t, *st.eta, *st.nu, *st.nu_r, *eta_d, *p.tau, *a.tau_achieved,
                          *e.current_ned, e.position_sigma_m, float(a.saturated), cost_us,
-                         *a.thrust_n))
+                         answer_us, *a.thrust_n))
 
     def finish(self, path: Path | None, keep: bool = True) -> None:
         """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""
@@ -159,6 +161,7 @@ class Runtime:
         self.last_tick_wall: float | None = None
         self.sensors_silent = False
         self.last_idle_heartbeat = 0.0
+        self.read_at = math.nan                # perf_counter when the link's input was read
 
     @property
     def vehicle(self) -> Vehicle:
@@ -204,8 +207,9 @@ class Runtime:
         cost_us = (time.perf_counter() - start) * 1e6
         self.last_tick_s, self.last_commands = t, commands
         self.output.send(t, commands, self.vehicle.armed)
+        answer_us = (time.perf_counter() - self.read_at) * 1e6
         self.iterations += 1
-        self.log.add(t, self.pipeline, cost_us)
+        self.log.add(t, self.pipeline, cost_us, answer_us)
         self._report(t, step.events, commands, alloc.saturated, escs)
 
     def _ground_input(self, wall: float) -> GroundInput:
@@ -263,6 +267,7 @@ class Runtime:
             queued = self.gcs is not None and self.gcs.pending()   # datagrams left to serve
             ready = wait_readable(fds, 0.0 if queued else 0.2, spin_s)
             if link_fd in ready:               # the tick first: the SITL waits for its answer
+                self.read_at = time.perf_counter()
                 msgs = self.link.read()
                 for m in msgs or []:
                     self.handle(m)

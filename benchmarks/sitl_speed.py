@@ -12,7 +12,8 @@ over the same tick computed in one process):
   each, taken in turn, the median reported with all the factors), and on
   ``paper_helix`` (ideal sensors, 1 kHz, hil): real-time factor, wall time per tick, and from
   the autopilot's log the cost of each iteration (estimator + guidance + controller +
-  allocation, timed inside the autopilot; I/O excluded).
+  allocation, timed inside the autopilot; I/O excluded); ``phases_us``, the tick's wall time
+  by part as the two processes time it, means that add up to the tick (``phases``).
 - ``in_process``: ``helix`` in one process (campaign/runner.py, the same pipeline and the same
   MAVLink bytes) as this install runs it (``compiled_modules``: how many of config/compiled.py's
   modules are the compiled ones), each tick timed whole; and its ``stages``, a perf_counter
@@ -72,6 +73,7 @@ def measure(scenario: str, duration_s: float, thrusters: str = "hil",
         with np.load(Path(tmp) / "autopilot.npz") as f:
             cols = [str(c) for c in f["columns"]]
             iter_us = f["data"][:, cols.index("iter_us")]
+            answer_us = f["data"][:, cols.index("answer_us")]
     return {"scenario": scenario, "thrusters": thrusters, "link": link,
             "control_rate_hz": run["control_rate_hz"],
             "sim_time_s": run["sim_time_s"], "wall_s": run["wall_s"],
@@ -79,7 +81,25 @@ def measure(scenario: str, duration_s: float, thrusters: str = "hil",
             "tick_us": run["wall_s"] / run["steps"] * 1e6 if run["steps"] else None,
             "iteration_us_median": float(np.median(iter_us)),
             "iteration_us_p99": float(np.percentile(iter_us, 99)),
-            "iterations": int(len(iter_us)), "rmse_m": run["rmse_m"]}
+            "iterations": int(len(iter_us)), "rmse_m": run["rmse_m"],
+            "phases_us": phases(run["sitl"], answer_us, run["wall_s"] / run["steps"] * 1e6)}
+
+
+def phases(sitl: dict, answer_us: np.ndarray, tick_us: float) -> dict:
+    """Where a two-process tick's wall time goes, means in us (they add up to ``tick_us``, the
+    run's wall time over its ticks): the SITL's sampling and encoding (``sitl_bundle``), its
+    world's advance (``sitl_advance``), the round trip from its bundle sent to the tick's
+    command in hand (``round_trip``) and the rest of its loop (``sitl_other``). Of the round
+    trip, the autopilot's part from reading the tick to its answer sent
+    (``autopilot_answer``: decode, iteration, output encode and write) and the rest
+    (``link``: the two hops, write, wake-up and read, the SITL's parse of the answer and, for
+    a bus, the command's way over it)."""
+    answer = float(np.mean(answer_us))
+    bundle, advance = sitl["bundle_us_mean"], sitl["advance_us_mean"]
+    trip = sitl["round_trip_us_mean"]
+    return {"sitl_bundle": bundle, "sitl_advance": advance, "round_trip": trip,
+            "sitl_other": tick_us - bundle - advance - trip, "autopilot_answer": answer,
+            "link": trip - answer}
 
 
 # ---------------------------------------------------------------- one process, per stage
@@ -361,6 +381,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['scenario']:<14}{r['thrusters']:>10}{r['link']:>6}{r['control_rate_hz']:>8.0f}"
               f"{r['real_time_factor']:>8.1f}{r['tick_us']:>9.0f}"
               f"{r['iteration_us_median']:>16.1f}{r['iteration_us_p99']:>13.1f}")
+    print("\nper tick, means (us): " + "; ".join(
+        f"{r['scenario']} {r['thrusters']} {r['link']}: "
+        + ", ".join(f"{k} {v:.1f}" for k, v in r["phases_us"].items()) for r in cases))
     print(f"\nin process, helix: {one['real_time_factor']:.1f}x real time "
           f"({one['compiled_modules']} modules compiled), {one['tick_us_median']:.1f} us a tick; "
           f"per tick from the sources (us):")

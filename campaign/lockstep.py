@@ -68,7 +68,7 @@ class FigureRows(RunLog):
         super().__init__(n_thrusters)
         self.rows: list[tuple[float, ...]] = []
 
-    def add(self, t: float, p: Pipeline, cost_us: float) -> None:
+    def add(self, t: float, p: Pipeline, cost_us: float, answer_us: float = math.nan) -> None:
         self.count += 1
         eta = p.estimate.state.eta
         ref = p.ref

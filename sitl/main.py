@@ -53,6 +53,8 @@ class Lockstep:
         self.ticker = WorldTicks(world, server.mav, self.port, self.log, self._sensor_silence)
         self.enc = self.ticker.enc
         self.round_trip_s = RecentSamples()      # bundle sent -> the tick's command in hand
+        self.bundle_s = RecentSamples()          # the tick's sensors sampled and encoded
+        self.advance_s = RecentSamples()         # the world advanced over the tick
         self.wrong_echoes = 0
         self.speedup = speedup
         self.give_up_s = give_up_s
@@ -143,6 +145,9 @@ class Lockstep:
         in hand, and for a thruster bus the wait from the echo to the command on the bus."""
         out = {"round_trip_us_median": _percentile_us(self.round_trip_s, 50),
                "round_trip_us_p99": _percentile_us(self.round_trip_s, 99),
+               "round_trip_us_mean": _mean_us(self.round_trip_s),
+               "bundle_us_mean": _mean_us(self.bundle_s),
+               "advance_us_mean": _mean_us(self.advance_s),
                "wrong_echoes": self.wrong_echoes}
         if self.enc.clipped:                      # a world beyond the wire's ranges
             out["wire_clipped"] = self.enc.clipped
@@ -177,19 +182,24 @@ class Lockstep:
         sim0 = world.time_s
         while world.time_s < self.duration_s - 1e-9:
             t = world.time_s
+            start = time.perf_counter()
             bundle, t_us = self.ticker.bundle()      # the faults due at t applied
             stalled = time.monotonic()
             sent = time.perf_counter()
+            self.bundle_s.append(sent - start)
             reply = self._exchange(bundle, t_us)
             if reply is None:
                 return GIVE_UP_EXIT
             commands = self._commands(reply, t, n)
-            self.round_trip_s.append(time.perf_counter() - sent)
-            if self.first_reply is None:
+            if self.first_reply is None:           # the loop's wall time starts here
                 self.first_reply = time.monotonic()
+            else:                                  # the first waited for the autopilot's start
+                self.round_trip_s.append(time.perf_counter() - sent)
             if time.monotonic() - stalled > 1.0:      # do not race to catch up after a stall
                 wall0, sim0 = time.monotonic(), t
+            start = time.perf_counter()
             self.ticker.advance(commands)
+            self.advance_s.append(time.perf_counter() - start)
             self.ticks += 1
             if self.speedup is not None:
                 ahead = (world.time_s - sim0) / self.speedup - (time.monotonic() - wall0)
@@ -201,6 +211,10 @@ class Lockstep:
 def _percentile_us(samples_s: RecentSamples, q: float) -> float | None:
     """A percentile of the last ticks' figure (RecentSamples: the whole run up to 65536 ticks)."""
     return float(np.percentile(samples_s.values(), q) * 1e6) if len(samples_s) else None
+
+
+def _mean_us(samples_s: RecentSamples) -> float | None:
+    return float(np.mean(samples_s.values()) * 1e6) if len(samples_s) else None
 
 
 def _nothing() -> None:

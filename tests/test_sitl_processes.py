@@ -73,8 +73,15 @@ def test_launcher_closes_the_loop_and_writes_logs(procs, tmp_path):
     for name in ("sitl.npz", "autopilot.npz", "run.npz"):
         assert (log_dir / name).is_file(), name
     sitl, _ = npz_data(log_dir / "sitl.npz")
-    ap, _ = npz_data(log_dir / "autopilot.npz")
+    ap, ap_columns = npz_data(log_dir / "autopilot.npz")
     assert len(sitl) == 600 and len(ap) == 600
+    # the tick's wall time by part (benchmarks/sitl_speed.py): the SITL's phases, and the
+    # autopilot's answer (tick read -> answer sent) holding its iteration
+    for key in ("bundle_us_mean", "advance_us_mean", "round_trip_us_mean"):
+        assert res["sitl"][key] > 0.0, key
+    answer, iteration = (ap[:, ap_columns.index(k)] for k in ("answer_us", "iter_us"))
+    assert np.all(answer > iteration) and np.all(iteration > 0.0)
+    assert np.mean(answer) < res["sitl"]["round_trip_us_mean"]
     tlog = log_dir / "gcs.tlog"
     assert tlog.stat().st_size > 0
     heartbeats = [m for m in read_tlog(tlog) if m.get_type() == "HEARTBEAT"]
