@@ -33,6 +33,7 @@ from sitl.scenario import load_scenario
 from sitl.scripted_gcs import ScriptedGcs
 
 AUTOPILOT_GCS_PEERS = ("127.0.0.1:14550", "127.0.0.1:14540")   # its default (gcs_link.py)
+LOCAL_LINK = sys.platform.startswith("linux")   # the lockstep's Unix-domain name is Linux's
 GCS_HELP = ("ground station: QGroundControl listens on UDP 14550 and connects by itself; "
             "MAVProxy: mavproxy.py --master=udpin:127.0.0.1:14550; "
             "pymavlink/MAVSDK: udpin:127.0.0.1:14540")
@@ -162,7 +163,7 @@ def _autopilot_command(args, speedup: str, log_dir: Path, port: int, thrusters: 
     cmd = [sys.executable, "-m", "autopilot.main", "--scenario", args.scenario,
            "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir),
            "--thrusters", thrusters] + _bus_args(thrusters, bus)
-    if args.link == "local":
+    if args.link == "local" and LOCAL_LINK:
         cmd.append("--sitl-local")
     if args.controller:
         cmd += ["--controller", args.controller]
@@ -343,8 +344,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="lockstep TCP port (0: a free one)")
     ap.add_argument("--link", choices=("local", "tcp"), default="local",
                     help="the lockstep link: local (a Unix-domain socket, the default: both "
-                         "processes are on this machine) or tcp (the --port, as between two "
-                         "machines)")
+                         "processes are on this machine; Linux only, TCP elsewhere) or tcp "
+                         "(the --port, as between two machines)")
     ap.add_argument("--thrusters", choices=("hil", "can", "serial"), default="hil",
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "
