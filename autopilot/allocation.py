@@ -107,6 +107,14 @@ class Allocation:
     tau_achieved: Vec4                      # B f
     saturated: bool                         # the demand was not achievable within the limits
 
+    def __init__(self, thrust_n: tuple[float, ...], commands: tuple[float, ...],
+                 tau_achieved: Vec4, saturated: bool) -> None:
+        # spelled out: compiled, it is native code (autopilot/messages.py says why)
+        self.thrust_n = thrust_n
+        self.commands = commands
+        self.tau_achieved = tau_achieved
+        self.saturated = saturated
+
 
 def _groups(B: np.ndarray) -> list[list[int]]:
     """Columns of B in groups that share no row (connected components through common axes)."""

@@ -22,8 +22,8 @@ from pathlib import Path
 
 COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/battery.py",
             "sitl/power.py", "sitl/world.py", "sitl/sensors.py", "sitl/hil_port.py",
-            "autopilot/scalars.py", "autopilot/thruster_curve.py", "autopilot/allocation.py",
-            "autopilot/thruster_health.py", "autopilot/core/motor_test.py",
+            "autopilot/scalars.py", "autopilot/messages.py", "autopilot/thruster_curve.py",
+            "autopilot/allocation.py", "autopilot/thruster_health.py", "autopilot/core/motor_test.py",
             "autopilot/guidance/modes.py", "autopilot/guidance/trajectory.py",
             "autopilot/runtime.py", "autopilot/outputs/hil.py",
             "autopilot/estimation/state.py", "autopilot/estimation/ekf.py",

@@ -114,7 +114,12 @@ class Estimator:
         self._Pv = flat_view(self._P)
         self._Fv = flat_view(self._F)
         self._rows = [self._P[i] for i in range(N_STATES)]   # views: P is updated in place
+        # k ph^T as the matrix product of a column and a row: each element the one product
+        # k_i ph_j (the same double as a broadcast multiply), a BLAS call without numpy's
+        # broadcasting set-up (half the cost for a 14 x 14 outer product)
         self._k_column = self._k[:, None]
+        self._row_matrices = [self._P[i:i + 1] for i in range(N_STATES)]   # P's rows, 1 x N
+        self._ph_row = self._ph[None, :]
         self.reset()
 
     @classmethod
@@ -325,7 +330,7 @@ class Estimator:
         p_ii: float = self._Pv[at(i, i)]
         np.multiply(ph, 1.0 / (p_ii + var), out=k)
         self._correct(k, innov)
-        np.multiply(self._k_column, ph, out=self._T)
+        np.dot(self._k_column, self._row_matrices[i], out=self._T)
         P -= self._T
 
     def _update_row(self, innov: float, var: float) -> None:
@@ -338,7 +343,7 @@ class Estimator:
         np.dot(P, h, out=ph)
         np.multiply(ph, 1.0 / (float(np.dot(h, ph)) + var), out=k)
         self._correct(k, innov)
-        np.multiply(k[:, None], ph, out=T)
+        np.dot(self._k_column, self._ph_row, out=T)
         P -= T
         h[:] = 0.0
 
