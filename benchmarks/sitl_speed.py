@@ -74,15 +74,15 @@ def measure(scenario: str, duration_s: float, thrusters: str = "hil",
             cols = [str(c) for c in f["columns"]]
             iter_us = f["data"][:, cols.index("iter_us")]
             answer_us = f["data"][:, cols.index("answer_us")]
+    tick_us = run["wall_s"] / run["steps"] * 1e6 if run["steps"] else None
     return {"scenario": scenario, "thrusters": thrusters, "link": link,
             "control_rate_hz": run["control_rate_hz"],
             "sim_time_s": run["sim_time_s"], "wall_s": run["wall_s"],
-            "real_time_factor": run["real_time_factor"],
-            "tick_us": run["wall_s"] / run["steps"] * 1e6 if run["steps"] else None,
+            "real_time_factor": run["real_time_factor"], "tick_us": tick_us,
             "iteration_us_median": float(np.median(iter_us)),
             "iteration_us_p99": float(np.percentile(iter_us, 99)),
             "iterations": int(len(iter_us)), "rmse_m": run["rmse_m"],
-            "phases_us": phases(run["sitl"], answer_us, run["wall_s"] / run["steps"] * 1e6)}
+            "phases_us": phases(run["sitl"], answer_us, tick_us)}
 
 
 def phases(sitl: dict, answer_us: np.ndarray, tick_us: float) -> dict:
