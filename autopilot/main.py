@@ -142,6 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="config/outputs/NAME.yaml or a YAML path (default: --thrusters')")
     ap.add_argument("--can-port", type=arguments.port, default=None,
                     help="socketcand port override")
+    ap.add_argument("--can-local", action="store_const", const=True, default=None,
+                    help="connect to the SITL's CAN hub at its Unix-domain name for the "
+                         "socketcand port (the SITL on this machine: a faster link than TCP)")
     ap.add_argument("--serial-device", default=None, help="thruster board device override")
     ap.add_argument("--spin-ms", type=float, default=0.0,
                     help="poll the SITL link this long before sleeping (faster-than-real-time "

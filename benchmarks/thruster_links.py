@@ -46,7 +46,7 @@ import numpy as np
 from autopilot.protocol import dronecan_codec as codec
 from autopilot.protocol import serial_frames as serial_link
 from autopilot.protocol.thruster_bus import SerialConfig
-from sitl.can_hub import RAW_GRACE_S
+from sitl.socketcand_hub import RAW_GRACE_S
 from sitl.thruster_board import close_pty, open_pty
 
 FRAME_ID = 0x1ABCDE00            # extended id of the time-stamped test frames

@@ -267,7 +267,8 @@ class EscBus:
     def _send_node_status(self, node: _Node, now_s: float) -> None:
         esc = node.esc
         health = codec.HEALTH_WARNING if esc.faulted else codec.HEALTH_OK
-        self._transmit(codec.encode_node_status(now_s - node.start_s, health,
+        start_s = node.start_s if node.start_s is not None else now_s   # set by publish_status
+        self._transmit(codec.encode_node_status(now_s - start_s, health,
                                                 codec.MODE_OPERATIONAL, esc.node_id,
                                                 node.node_status_tid))
         node.node_status_tid = (node.node_status_tid + 1) & 0x1F

@@ -139,10 +139,10 @@ def _sitl_port_line(line: str) -> tuple[int, str, str]:
     return int(words[1]), words[2], words[3]
 
 
-def _bus_args(thrusters: str, bus: str) -> list[str]:
+def _bus_args(thrusters: str, bus: str, local: bool) -> list[str]:
     """The autopilot's flags that point its thruster output at the SITL's stand-ins."""
     if thrusters == "can":
-        return ["--can-port", bus.rpartition(":")[2]]
+        return ["--can-port", bus.rpartition(":")[2]] + (["--can-local"] if local else [])
     if thrusters == "serial":
         return ["--serial-device", bus]
     return []
@@ -160,10 +160,11 @@ def _sim_command(args, speedup: str, log_dir: Path) -> list[str]:
 
 def _autopilot_command(args, speedup: str, log_dir: Path, port: int, thrusters: str,
                        bus: str, gcs: ScriptedGcs | None = None) -> list[str]:
+    local = args.link == "local" and LOCAL_LINK
     cmd = [sys.executable, "-m", "autopilot.main", "--scenario", args.scenario,
            "--sitl", f"127.0.0.1:{port}", "--log", str(log_dir),
-           "--thrusters", thrusters] + _bus_args(thrusters, bus)
-    if args.link == "local" and LOCAL_LINK:
+           "--thrusters", thrusters] + _bus_args(thrusters, bus, local)
+    if local:
         cmd.append("--sitl-local")
     if args.controller:
         cmd += ["--controller", args.controller]
@@ -343,9 +344,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--port", type=arguments.port, default=0,
                     help="lockstep TCP port (0: a free one)")
     ap.add_argument("--link", choices=("local", "tcp"), default="local",
-                    help="the lockstep link: local (a Unix-domain socket, the default: both "
-                         "processes are on this machine; Linux only, TCP elsewhere) or tcp "
-                         "(the --port, as between two machines)")
+                    help="the lockstep link and the CAN bus: local (Unix-domain sockets, the "
+                         "default: both processes are on this machine; Linux only, TCP "
+                         "elsewhere) or tcp (the --port and the hub's socketcand port, as "
+                         "between two machines)")
     ap.add_argument("--thrusters", choices=("hil", "can", "serial"), default="hil",
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "

@@ -11,7 +11,8 @@ import select
 import socket
 
 from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID
-from autopilot.protocol.transport import MavlinkStream, local_address, wait_readable
+from autopilot.protocol.transport import (MavlinkStream, local_address, local_listener,
+                                         wait_readable)
 
 
 class LockstepServer(MavlinkStream):
@@ -26,7 +27,7 @@ class LockstepServer(MavlinkStream):
         self.listener.bind((host, port))
         self.listener.listen(1)
         self.port = self.listener.getsockname()[1]
-        self.listeners = [self.listener] + _local_listener(self.port)
+        self.listeners = [self.listener] + local_listener(local_address(self.port))
         self.connections = 0
 
     def accept(self, timeout_s: float | None) -> bool:
@@ -66,16 +67,3 @@ class LockstepServer(MavlinkStream):
         self.drop()
         for listener in self.listeners:
             listener.close()
-
-
-def _local_listener(port: int) -> list:
-    """The Unix-domain listener beside TCP ``port``; none where the system has no abstract
-    names (not Linux) or the name is taken."""
-    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    try:
-        listener.bind(local_address(port))
-    except OSError:
-        listener.close()
-        return []
-    listener.listen(1)
-    return [listener]

@@ -100,8 +100,8 @@ class Lockstep:
                 if msgs is None:
                     log("autopilot disconnected")
                     break
-                if self.port.external:
-                    self.port.service(t_us * 1e-6)
+                if self.port.external and not msgs:     # woken by the thruster bus (with
+                    self.port.service(t_us * 1e-6)        # the reply: wait_for serves it)
                 for m in msgs:
                     if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
                         if said:

@@ -2,7 +2,7 @@
 
 - ``hil``: the values in the autopilot's HIL_ACTUATOR_CONTROLS (the default).
 - ``can``: simulated DroneCAN ESCs (sitl/esc_nodes.py) on a bus the SITL serves as a socketcand
-  hub (sitl/can_hub.py) on 127.0.0.1; the autopilot's CAN output connects to it.
+  hub (sitl/socketcand_hub.py) on 127.0.0.1; the autopilot's CAN output connects to it.
 - ``serial``: the simulated thruster board (sitl/thruster_board.py) on a pty whose slave the
   autopilot opens with pyserial.
 
@@ -23,7 +23,7 @@ from typing import Sequence
 from autopilot.protocol.thruster_bus import CanConfig, load_output_config
 from config.loader import ConfigError
 from sitl.battery import BatteryConfig
-from sitl.can_hub import SocketcandHub
+from sitl.socketcand_hub import SocketcandHub
 from sitl.esc_nodes import EscBus
 from sitl.hil_port import HilPort
 from sitl.metrics import RecentSamples
@@ -50,17 +50,18 @@ class _BusPort:
         """Service the bus until the command numbered ``seq`` has arrived (True) or the match
         timeout passed (False)."""
         start = time.perf_counter()
-        while True:
+        while not self.has(seq):        # usually there already: the bus woke the exchange first
             self.service(now_s)
             if self.has(seq):
-                self.late_s.append(time.perf_counter() - start)
-                return True
+                break
             waited = time.perf_counter() - start
             if waited > MATCH_TIMEOUT_S:
                 self.unmatched += 1
                 return False
             if waited > spin_s:
                 select.select(self.fds(), [], [], 0.002)
+        self.late_s.append(time.perf_counter() - start)
+        return True
 
     def currents_a(self) -> list[float]:
         return self.power.currents_a()

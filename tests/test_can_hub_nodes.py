@@ -1,4 +1,4 @@
-"""The hub's in-process nodes (sitl.can_hub.NodeBus): what python-can's virtual bus gave them,
+"""The hub's in-process nodes (sitl.socketcand_hub.NodeBus): what python-can's virtual bus gave them,
 without its threads: every frame but their own, filters, frames to and from a real socketcand
 client over 127.0.0.1."""
 import threading
@@ -7,7 +7,7 @@ import time
 import can
 import pytest
 
-from sitl.can_hub import RAW_GRACE_S, SocketcandHub
+from sitl.socketcand_hub import RAW_GRACE_S, SocketcandHub
 
 
 @pytest.fixture

@@ -11,22 +11,18 @@ Thruster i is ESC ``esc_map[i]``, commanded ``direction[i] * scale[i] * commands
 """
 from __future__ import annotations
 
-import logging
 import math
-import select
-import socket
-import time
 from dataclasses import dataclass
 from typing import Sequence
 
 import can
 
 from autopilot.messages import ThrusterReport
+from autopilot.outputs.socketcand import SocketcandBus
 from autopilot.protocol import dronecan_codec as codec
 from autopilot.protocol.thruster_bus import CanConfig
 
 NODE_STATUS_PERIOD_S = 1.0      # uavcan.protocol.NodeStatus.MAX_BROADCASTING_PERIOD_MS
-CLOSE_LINGER_S = 0.5            # a socketcand server's goodbye awaited this long at most
 
 
 @dataclass
@@ -56,7 +52,7 @@ class NodeInfo:
 class CanOutput:
     def __init__(self, bus: can.BusABC, node_id: int = 10, esc_map: Sequence[int] | None = None,
                  direction: Sequence[int] | None = None, scale: Sequence[float] | None = None,
-                 *, n_thrusters: int | None = None, max_new_errors: int = 1,
+                 *, n_thrusters: int | None = None, max_new_errors: int | None = 1,
                  error_limit: int | None = None, send_timeout_s: float = 0.005,
                  require_status: bool = True):
         if esc_map is None:
@@ -78,6 +74,7 @@ class CanOutput:
         if not 1 <= int(node_id) <= 127:
             raise ValueError(f"node_id must be 1..127, got {node_id}")
         self.bus = bus
+        self._send_frames = getattr(bus, "send_frames", None)
         self.node_id = int(node_id)
         self.n = n
         self.n_escs = max(self.esc_map) + 1
@@ -97,6 +94,7 @@ class CanOutput:
         self.reassembler = codec.Reassembler(fast=True)
         self.escs: dict[int, EscStatus] = {}
         self.nodes: dict[int, NodeInfo] = {}
+        self._reports: list[ThrusterReport] | None = None
 
     # -- ThrusterOutput ---------------------------------------------------------------------
     def esc_commands(self, commands: Sequence[float], armed: bool) -> list[float]:
@@ -131,6 +129,11 @@ class CanOutput:
         None when the Status is not required (no health verdicts, no ESC telemetry)."""
         if not self.require_status:
             return None
+        if self._reports is None:           # built again only when a Status changed them
+            self._reports = self._build_reports()
+        return self._reports
+
+    def _build_reports(self) -> list[ThrusterReport]:
         faulted = set(self.faulted_escs())
         out = []
         for i, esc in enumerate(self.esc_map):
@@ -174,6 +177,7 @@ class CanOutput:
     def _handle(self, d: codec.Decoded, now: float) -> None:
         p = d.payload
         if d.name == codec.ESC_STATUS:
+            self._reports = None
             idx = int(p.esc_index)
             st = self.escs.get(idx)
             if st is None:
@@ -223,6 +227,7 @@ class CanOutput:
         after a fault accepts that ESC back until its count rises again)."""
         for st in self.escs.values():
             st.first_error_count = st.error_count
+        self._reports = None
 
     # -- internals ----------------------------------------------------------------------------
     def _clock(self, time_s: float) -> None:
@@ -231,15 +236,17 @@ class CanOutput:
         self.last_time_s = time_s
 
     def _transmit(self, frames: list[can.Message]) -> None:
-        for msg in frames:
-            try:
-                self.bus.send(msg, timeout=self.send_timeout_s)
-            except (can.CanError, OSError):
-                # a full TX queue, bus-off or a bus server gone (socketcand raises the socket's
-                # OSError) must not stop the control loop; counted, and the next cycle's
-                # command supersedes this one
-                self.tx_errors += 1
+        try:
+            if self._send_frames is not None:       # one write for the transfer (socketcand)
+                self._send_frames(frames)
                 return
+            for msg in frames:
+                self.bus.send(msg, timeout=self.send_timeout_s)
+        except (can.CanError, OSError):
+            # a full TX queue, bus-off or a bus server gone (socketcand raises the socket's
+            # OSError) must not stop the control loop; counted, and the next cycle's
+            # command supersedes this one
+            self.tx_errors += 1
 
 
 def open_bus(config: CanConfig) -> can.BusABC:
@@ -247,32 +254,14 @@ def open_bus(config: CanConfig) -> can.BusABC:
     if config.interface == "virtual":
         return can.Bus(interface="virtual", channel=config.channel)
     if config.interface == "socketcand":
-        # python-can's client warns on every TCP read that ends mid-message, which is
-        # ordinary stream behaviour; keep its errors only
-        logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
-        # tcp_tune: TCP_NODELAY, else Nagle holds each small frame for the previous ACK
-        return can.Bus(interface="socketcand", channel=config.channel, host=config.host,
-                       port=config.port, tcp_tune=True)
+        return SocketcandBus(config.channel, config.host, config.port, local=config.local)
     if config.interface == "socketcan":
         return can.Bus(interface="socketcan", channel=config.channel)   # bitrate: ip link
     return can.Bus(interface=config.interface, channel=config.channel, bitrate=config.bitrate)
 
 def close_bus(bus: can.BusABC) -> None:
-    """Shut ``bus`` down after the final zero command. A socketcand connection is closed the
-    graceful way: its write side shut (a FIN behind the frames written), its input read until
-    the server closes too (``CLOSE_LINGER_S`` at most), then the socket closed. A TCP socket
-    closed with input unread (the ESCs' status frames keep coming) sends a reset instead, and
-    frames still queued on either side of it, the zero command among them, can be lost."""
-    sock = getattr(bus, "_SocketCanDaemonBus__socket", None)     # python-can keeps it private
-    if isinstance(sock, socket.socket):
-        try:
-            sock.shutdown(socket.SHUT_WR)
-            deadline = time.monotonic() + CLOSE_LINGER_S
-            while (left := deadline - time.monotonic()) > 0:
-                if select.select([sock], [], [], left)[0] and not sock.recv(65536):
-                    break                               # the server's EOF: all delivered
-        except OSError:
-            pass
+    """Shut ``bus`` down after the final zero command (a socketcand connection gracefully:
+    autopilot/outputs/socketcand.py)."""
     bus.shutdown()
 
 

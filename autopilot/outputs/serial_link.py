@@ -55,6 +55,7 @@ class SerialOutput:
         self.last_status_seq: Optional[int] = None
         self.status_lost = 0             # STATUS frames missed, from sequence gaps
         self.acks: list = []             # ACK / NACK frames seen since the last clear
+        self._reports: list[ThrusterReport] | None = None
 
     # ThrusterOutput -----------------------------------------------------------------
     def send(self, time_s: float, commands: Sequence[float], armed: bool) -> None:
@@ -116,6 +117,7 @@ class SerialOutput:
             self.watchdog_trips += 1
         for i, t in enumerate(f.thrusters):
             self.thrusters[i] = BoardReport(t, now)
+        self._reports = None
 
     @property
     def last_sequence(self) -> int:
@@ -125,6 +127,11 @@ class SerialOutput:
     def reports(self, now_s: float) -> list[ThrusterReport]:
         """Per thruster: the board's last STATUS for it. A thruster whose ESC the board reports
         not responding counts as never heard (silent); any other fault bit as faulted."""
+        if self._reports is None or len(self._reports) != (self.n or 0):
+            self._reports = self._build_reports()     # again only when a STATUS came
+        return self._reports
+
+    def _build_reports(self) -> list[ThrusterReport]:
         out = []
         for i in range(self.n or 0):
             r = self.thrusters.get(i)

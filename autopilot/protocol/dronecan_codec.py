@@ -257,11 +257,10 @@ class Reassembler:
 
     def push(self, msg: can.Message) -> Decoded | None:
         """Feed one frame; the decoded transfer if this frame completed one."""
-        data = msg.data
-        if not data or not msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+        if not msg.data or not msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
             self.stats.ignored += 1
             return None
-        data = bytes(data)
+        data = bytes(msg.data)
         key = msg.arbitration_id
         tail = data[-1]
         toggle = tail & 0x20

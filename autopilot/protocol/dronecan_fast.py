@@ -95,7 +95,7 @@ def can_id(priority: int, dtid: int, node_id: int) -> int:
 # transfer_crc(payload, base_crc): the CRC-16-CCITT (poly 0x1021, no reflection) of a
 # multi-frame transfer seeded with the data type's signature CRC; binascii's crc_hqx is exactly
 # that, in C, and bound here without a wrapper (a Python call costs more than the CRC)
-transfer_crc = binascii.crc_hqx
+transfer_crc: Callable[[bytes, int], int] = binascii.crc_hqx
 
 
 def split_transfer(payload: bytes, transfer_id: int, base_crc: int) -> list[bytes]:

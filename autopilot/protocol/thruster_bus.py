@@ -47,7 +47,8 @@ class CanConfig:
     type: ClassVar[str] = "can"
     esc_bus: ClassVar[str] = "can"
     on_vehicle: ClassVar[bool] = True
-    overrides: ClassVar[tuple] = (("can_port", "port"),)    # the launcher's socketcand port
+    # the launcher's hub: its socketcand port, and its Unix-domain name beside it
+    overrides: ClassVar[tuple] = (("can_port", "port"), ("can_local", "local"))
 
     interface: str = "socketcan"
     channel: str = "can0"
@@ -61,12 +62,14 @@ class CanConfig:
     status_timeout_s: float = 0.5
     max_new_errors: int = 1
     require_status: bool = True      # False: ESCs without telemetry (or none, on a bench bus)
+    local: bool = False              # socketcand only: the SITL hub's Unix-domain name for port
 
     @classmethod
     def from_section(cls, section: Section, n_thrusters: int | None = None) -> "CanConfig":
         """Keys: interface, channel, bitrate, node_id, esc_map (required unless ``n_thrusters``
         is given: then 0..n-1), direction (+1/-1 each, default all +1), scale (> 0 each or one
-        number for all, default 1); host and port (socketcand), status_timeout_s,
+        number for all, default 1); host, port and local (socketcand; local: the SITL hub's
+        Unix-domain name for the port, a hub on this machine), status_timeout_s,
         max_new_errors, require_status (false: the ESCs' Status is not used, so no thruster is
         ever taken out and no ESC telemetry is sent: ESCs without telemetry, a bench bus)."""
         interface = section.string("interface", "socketcan", choices=_INTERFACES)
@@ -106,7 +109,7 @@ class CanConfig:
                    tuple(int(d) for d in direction), tuple(scale), host, port,
                    section.number("status_timeout_s", 0.5, positive=True),
                    section.integer("max_new_errors", 1, minimum=1),
-                   section.boolean("require_status", True))
+                   section.boolean("require_status", True), section.boolean("local", False))
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ the first disconnects, and the runtime wants files it can select() on beside the
 from __future__ import annotations
 
 import select
+import socket
 import time
 
 from autopilot.protocol.frames import parse
@@ -22,6 +23,19 @@ def local_address(port: int) -> str:
     exchange a tick's messages over it in about half the kernel time of loopback TCP
     (benchmarks/sitl_speed.py measures both); TCP stays the link between two machines."""
     return f"\0osmc-rov-lockstep-{port}"
+
+
+def local_listener(name: str, backlog: int = 1) -> list[socket.socket]:
+    """A Unix-domain listener at the abstract ``name`` (``local_address`` and the like); none
+    where the system has no abstract names (not Linux) or the name is taken."""
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        listener.bind(name)
+    except OSError:
+        listener.close()
+        return []
+    listener.listen(backlog)
+    return [listener]
 
 
 def wait_readable(fds: list, timeout_s: float, spin_s: float = 0.0) -> list:

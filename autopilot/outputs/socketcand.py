@@ -1,0 +1,196 @@
+"""A socketcand client for python-can with a tick's frames in one write (issue 14, item 4).
+
+python-can's own client (``interface="socketcand"``) writes each frame with its own
+``sendall`` and a TCP_QUICKACK ``setsockopt``, reads a frame at a time through a growing
+``str``, and speaks TCP only. A lockstep tick sends a two-frame RawCommand and, every tenth of
+a second, takes six ESCs' Status (three frames each) and their NodeStatus; each write is a
+system call that wakes the other process, and over loopback TCP one costs about four times what
+it costs over a Unix-domain socket (benchmarks/sitl_speed.py). ``SocketcandBus`` is a python-can
+bus (``can.BusABC``: the same ``send``, ``recv``, filters and ``can.Message``) that
+
+- ``send_frames``: writes frames in one ``sendall`` (python-can's API has no batch send);
+- ``local``: connects to the SITL hub's Unix-domain name for the port instead of TCP (a hub on
+  this machine; sitl/socketcand_hub.py listens at both), TCP otherwise (a socketcand daemon in front
+  of a vehicle's ``can0``, or a hub on another machine);
+- parses every message of a read at once, from bytes;
+- closes gracefully: its write side shut (a FIN behind the frames written), its input read
+  until the server closes too (``CLOSE_LINGER_S`` at most). A TCP socket closed with input
+  unread (the ESCs' Status keeps coming) sends a reset instead, and frames still queued on
+  either side, the final zero command among them, can be lost.
+
+The text on the wire is socketcand's raw mode (doc/protocol.md of socketcand), as python-can
+writes it; TCP_NODELAY is set (a frame must not wait for the previous one's ACK); QUICKACK is not
+(with Nagle off no write waits for an ACK).
+"""
+from __future__ import annotations
+
+import binascii
+import select
+import socket
+import time
+from collections import deque
+from typing import Iterable
+
+import can
+
+CONNECT_TIMEOUT_S = 10.0   # as python-can's client: the server may still be starting
+HANDSHAKE_TIMEOUT_S = 5.0
+CLOSE_LINGER_S = 0.5       # the server's goodbye awaited this long at most
+MAX_PENDING = 200          # bytes without a '>': no message is this long, the rest is noise
+
+
+def local_address(port: int) -> str:
+    """The SITL hub's Unix-domain name beside its TCP ``port`` (Linux's abstract namespace)."""
+    return f"\0osmc-rov-socketcand-{port}"
+
+
+def send_text(msg: can.Message) -> bytes:
+    """``< send ID LEN B0 B1 .. >`` (extended ids as 8 hex digits, standard as 3)."""
+    ident = msg.arbitration_id
+    ident_text = b"%08X" % (ident & 0x1FFFFFFF) if msg.is_extended_id else b"%03X" % (ident & 0x7FF)
+    data = bytes(msg.data[:msg.dlc])
+    return b"< send %s %X %s >" % (ident_text, msg.dlc, data.hex(" ").encode())
+
+
+def parse_message(text: bytes, channel) -> can.Message | None:
+    """One server message up to (not with) its '>' -> a received frame; None if it is not a
+    frame (as python-can reads them: ``< frame ID SEC.USEC DATA >``, ``< error ID SEC.USEC >``)."""
+    start = text.rfind(b"<")
+    words = text[start + 1:].split() if start >= 0 else []
+    if len(words) < 3 or words[0] not in (b"frame", b"error"):
+        return None
+    try:
+        ident, timestamp = int(words[1], 16), float(words[2])
+        data = binascii.unhexlify(words[3]) if len(words) > 3 and words[0] == b"frame" else b""
+    except (ValueError, binascii.Error):
+        return None
+    if words[0] == b"error":            # socketcand sends no details: one zero byte, as python-can
+        return can.Message(timestamp=timestamp, arbitration_id=ident & 0x1FFFFFFF,
+                           is_error_frame=True, data=b"\x00", is_extended_id=True, is_rx=True,
+                           channel=channel)
+    return can.Message(timestamp=timestamp, arbitration_id=ident, data=data,
+                       is_extended_id=len(words[1]) != 3, is_rx=True, channel=channel)
+
+
+def split_messages(stream: bytes, channel) -> tuple[list[can.Message], bytes]:
+    """The frames of the whole messages in ``stream``, and what follows the last one (a
+    message still arriving; dropped as noise beyond ``MAX_PENDING`` bytes)."""
+    *whole, rest = stream.split(b">")
+    frames = []
+    for text in whole:
+        msg = parse_message(text, channel)
+        if msg is not None:
+            frames.append(msg)
+    return frames, (rest if len(rest) <= MAX_PENDING else b"")
+
+
+def _connect(host: str, port: int, local: bool, timeout_s: float) -> socket.socket:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if local:
+            sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            address: str | tuple[str, int] = local_address(port)
+        else:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            address = (host, port)
+        try:
+            sock.connect(address)
+            return sock
+        except OSError as exc:
+            sock.close()
+            if time.monotonic() > deadline:
+                where = f"@{local_address(port)[1:]}" if local else f"{host}:{port}"
+                raise can.CanInitializationError(f"socketcand at {where}: {exc}") from exc
+            time.sleep(0.05)
+
+
+class SocketcandBus(can.BusABC):
+    """The bus ``channel`` of the socketcand server at ``host:port`` (``local``: at the SITL
+    hub's Unix-domain name for ``port``). A server that closes raises CanOperationError on the
+    next read, and OSError on the next write."""
+
+    def __init__(self, channel: str, host: str = "127.0.0.1", port: int = 29536,
+                 local: bool = False, connect_timeout_s: float = CONNECT_TIMEOUT_S, **kwargs):
+        self._rx: deque[can.Message] = deque()
+        self._pending = b""
+        self.channel = channel
+        self.sock = _connect(host, port, local, connect_timeout_s)
+        try:
+            self._handshake(channel)
+        except (OSError, can.CanError):
+            self.sock.close()
+            raise
+        self.channel_info = f"socketcand on {channel}@{host}:{port}" + (" (local)" if local else "")
+        super().__init__(channel=channel, **kwargs)
+
+    def _handshake(self, channel: str) -> None:
+        self._expect(b"< hi >")
+        self.sock.sendall(b"< open %s >" % channel.encode())
+        self._expect(b"< ok >")
+        self.sock.sendall(b"< rawmode >")
+        self._expect(b"< ok >")
+
+    def _expect(self, reply: bytes) -> None:
+        """Read the server's next message; CanInitializationError unless it is ``reply``.
+        What follows it in the same read (frames) is kept for ``recv``."""
+        deadline = time.monotonic() + HANDSHAKE_TIMEOUT_S
+        while b">" not in self._pending:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self.sock], [], [], left)[0]:
+                raise can.CanInitializationError(f"socketcand: no {reply.decode()} in time")
+            chunk = self.sock.recv(4096)
+            if not chunk:
+                raise can.CanInitializationError("socketcand: the server closed the connection")
+            self._pending += chunk
+        message, _, self._pending = self._pending.partition(b">")
+        if b" ".join(message.split()) + b" >" != reply:
+            raise can.CanInitializationError(
+                f"socketcand: expected {reply.decode()}, got {(message + b'>').decode(errors='replace')}")
+
+    # -- sending ------------------------------------------------------------------------------
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.sock.sendall(send_text(msg))
+
+    def send_frames(self, msgs: Iterable[can.Message]) -> None:
+        self.sock.sendall(b"".join([send_text(m) for m in msgs]))
+
+    # -- receiving ----------------------------------------------------------------------------
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        if timeout != 0 or self._filters is not None:
+            return super().recv(timeout)
+        return self._recv_internal(0.0)[0]      # a poll: BusABC's wait loop is for waiting
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if not self._rx:
+            try:
+                if not select.select([self.sock], [], [], timeout)[0]:
+                    return None, False
+                chunk = self.sock.recv(65536)
+            except OSError as exc:
+                raise can.CanOperationError(f"socketcand: {exc}") from exc
+            if not chunk:
+                raise can.CanOperationError("socketcand: the server closed the connection")
+            self._take(chunk)
+        return (self._rx.popleft() if self._rx else None), False
+
+    def _take(self, chunk: bytes) -> None:
+        frames, self._pending = split_messages(self._pending + chunk, self.channel)
+        self._rx.extend(frames)
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def shutdown(self) -> None:
+        """Close gracefully (the module's docstring says why)."""
+        if self.sock.fileno() >= 0:
+            try:
+                self.sock.shutdown(socket.SHUT_WR)
+                deadline = time.monotonic() + CLOSE_LINGER_S
+                while (left := deadline - time.monotonic()) > 0:
+                    if select.select([self.sock], [], [], left)[0] and not self.sock.recv(65536):
+                        break                           # the server's EOF: all delivered
+            except OSError:
+                pass
+            self.sock.close()
+        super().shutdown()

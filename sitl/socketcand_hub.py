@@ -1,0 +1,290 @@
+"""A CAN bus across processes on 127.0.0.1: a small socketcand server (alone: `python -m
+sitl.can_hub`).
+
+This machine's kernel has no ``vcan`` module, so SocketCAN cannot carry frames between the
+autopilot and the simulated ESCs. socketcand (github.com/linux-can/socketcand) is the
+standard way to serve a CAN bus over TCP, and python-can ships its client
+(``interface="socketcand"``), so the autopilot opens this bus exactly as it would open a real
+socketcand daemon in front of a vehicle's ``can0`` (the autopilot's own client,
+autopilot/outputs/socketcand.py, writes a tick's frames at once, and on this machine connects
+to the Unix-domain name the hub also listens at, ``local_address(port)``: a quarter of loopback
+TCP's cost a write; python-can's client works too). Chosen over python-can's ``serial``
+interface on ``socket://`` (point to point, one peer) and python-can-remote (another package
+and a websocket stack); ``udp_multicast`` is never used (it leaves the loopback).
+
+What is written here by hand is the server side of the protocol's raw mode, which no package
+provides in Python (doc/protocol.md of socketcand):
+
+    server: < hi >                  client: < open can0 >      server: < ok >
+    client: < rawmode >             server: < ok >
+    client: < send 1A2B3C4D 8 1 2 3 4 5 6 7 8 >     (id hex, length, bytes hex)
+    server: < frame 1A2B3C4D 1702000000.123456 0102030405060708 >
+
+Every client gets what a ``service`` (or ``pump``) has for it in one write. A frame one client
+sends reaches every other raw-mode client (SocketCAN does not loop a
+socket's own frames back to it) and every in-process node (the SITL's ESC stand-ins), each on a
+python-can bus of its own from ``attach``; their frames reach every client and the other nodes.
+Nothing here runs in a thread: the owner calls ``service`` from its loop (the SITL does it
+while it waits for the autopilot), or ``serve_forever`` for a stand-alone hub.
+"""
+from __future__ import annotations
+
+import select
+import socket
+import time
+from collections import deque
+
+import can
+
+from autopilot.outputs.socketcand import local_address
+from autopilot.protocol.transport import local_listener
+
+DEFAULT_PORT = 29536          # socketcand's port
+RAW_GRACE_S = 0.02            # after "< ok >" to rawmode, before frames: python-can's client
+                              # reads that "< ok >" with one recv and fails if a frame is glued on
+MAX_LINE = 200                # longest legal message is ~60 characters
+MAX_BACKLOG = 1 << 20         # bytes queued for a client that does not read: beyond, dropped
+
+
+def frame_text(msg: can.Message, timestamp_s: float) -> bytes:
+    """``< frame ID SEC.USEC DATA >`` as socketcand sends it (11-bit ids as 3 hex digits)."""
+    ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id else f"{msg.arbitration_id:03X}"
+    return f"< frame {ident} {timestamp_s:.6f} {bytes(msg.data).hex().upper()} >".encode()
+
+
+def parse_send(parts: list[bytes]) -> can.Message | None:
+    """The words of ``< send ID LEN B0 .. >`` -> a frame; None if malformed (ignored, as
+    socketcand does)."""
+    if len(parts) < 3 or parts[0] != b"send":
+        return None
+    try:
+        ident, length = int(parts[1], 16), int(parts[2], 16)
+        data = bytes([int(b, 16) for b in parts[3:]])
+    except ValueError:
+        return None
+    extended = len(parts[1]) > 3
+    if length != len(data) or length > 8 or ident > (0x1FFFFFFF if extended else 0x7FF):
+        return None
+    return can.Message(arbitration_id=ident, data=data, is_extended_id=extended)
+
+
+class _Client:
+    def __init__(self, sock: socket.socket):
+        self.sock = sock
+        self.buffer = b""
+        self.out: list[bytes] = []               # what a service call has for it: one write
+        self.backlog = 0                         # bytes of it
+        self.opened = False
+        self.raw_since: float | None = None      # wall time rawmode was acknowledged
+
+
+class SocketcandHub:
+    """Serves one bus named ``channel`` on ``host:port`` (0: a free port, see ``port``)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, channel: str = "can0"):
+        self.channel = channel
+        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.listener.bind((host, port))
+        self.listener.listen(8)
+        self.port = self.listener.getsockname()[1]
+        self.listeners = [self.listener] + local_listener(local_address(self.port), 8)
+        self.nodes: list[NodeBus] = []
+        self.from_nodes: deque[tuple[can.Message, NodeBus]] = deque()
+        self.clients: list[_Client] = []
+        self.frames_in = 0            # from TCP clients
+        self.malformed = 0
+        self.dropped = 0              # messages for clients that stopped reading
+
+    def attach(self) -> can.BusABC:
+        """A python-can bus for an in-process node: sees every frame on the hub but its own."""
+        node = NodeBus(self)
+        self.nodes.append(node)
+        return node
+
+    def fds(self) -> list:
+        return self.listeners + [c.sock for c in self.clients]
+
+    def service(self, timeout_s: float = 0.0) -> int:
+        """Accept, read and forward what is waiting (up to ``timeout_s`` for it); the frames
+        forwarded from TCP clients."""
+        before = self.frames_in
+        waiting = [c.sock for c in self.clients if c.out]     # a backlog: wake when it fits
+        ready = select.select(self.fds(), waiting, [], timeout_s)[0]
+        for sock in ready:
+            if sock in self.listeners:
+                self._accept(sock)
+            else:
+                client = next((c for c in self.clients if c.sock is sock), None)
+                if client is not None:
+                    self._read(client)
+        self.pump()
+        return self.frames_in - before
+
+    def pump(self) -> int:
+        """Forward the in-process nodes' frames to the TCP clients and the other nodes; how
+        many. Each client gets what is due to it in one write (a write wakes its process)."""
+        n = 0
+        while self.from_nodes:
+            msg, sender = self.from_nodes.popleft()
+            for node in self.nodes:
+                if node is not sender:
+                    node.rx.append(msg)
+            self._broadcast(msg, None)
+            n += 1
+        for client in list(self.clients):
+            if client.out:
+                self._flush(client)
+        return n
+
+    def serve_forever(self) -> None:
+        while True:
+            self.service(0.5)
+
+    def close(self) -> None:
+        for c in self.clients:
+            c.sock.close()
+        self.clients.clear()
+        for listener in self.listeners:
+            listener.close()
+        for node in list(self.nodes):
+            node.shutdown()
+
+    # -- internals ---------------------------------------------------------------------------
+    def _accept(self, listener: socket.socket) -> None:
+        sock, _ = listener.accept()
+        if sock.family != socket.AF_UNIX:
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.setblocking(False)
+        client = _Client(sock)
+        self.clients.append(client)
+        self._write(client, b"< hi >")
+
+    def _drop(self, client: _Client) -> None:
+        client.sock.close()
+        if client in self.clients:
+            self.clients.remove(client)
+
+    def _read(self, client: _Client) -> None:
+        try:
+            data = client.sock.recv(65536)
+        except BlockingIOError:
+            return
+        except OSError:
+            data = b""
+        if not data:
+            self._drop(client)
+            return
+        *messages, client.buffer = (client.buffer + data).split(b">")
+        if len(client.buffer) > MAX_LINE:           # no message can be this long: noise
+            self.malformed += 1
+            client.buffer = b""
+        for text in messages:
+            start = text.rfind(b"<")
+            if start < 0:
+                continue                            # noise between messages
+            if text.find(b"<") < start:  # no message holds a '<': what precedes the last is a
+                self.malformed += 1      # message cut short (a client interrupted mid-write)
+            self._command(client, text[start + 1:].split())
+
+    def _command(self, client: _Client, words: list[bytes]) -> None:
+        """One message's words, between its '<' and '>'."""
+        verb = words[0] if words else b""
+        if verb == b"send" and client.raw_since is not None:
+            msg = parse_send(words)
+            if msg is None:
+                self.malformed += 1
+                return
+            self.frames_in += 1
+            for node in self.nodes:
+                node.rx.append(msg)
+            if len(self.clients) > 1:
+                self._broadcast(msg, client)
+        elif verb == b"open":
+            if len(words) == 2 and words[1] == self.channel.encode():
+                client.opened = True
+                self._write(client, b"< ok >")
+            else:
+                self._write(client, b"< error no bus %s >" % b" ".join(words[1:]))
+        elif verb == b"rawmode" and client.opened:
+            self._write(client, b"< ok >")
+            client.raw_since = time.monotonic()
+        elif verb == b"echo":
+            self._write(client, b"< echo >")
+        else:
+            self.malformed += 1
+            self._write(client, b"< error unsupported >")
+
+    def _broadcast(self, msg: can.Message, sender: _Client | None) -> None:
+        now = time.monotonic()
+        to = [c for c in self.clients
+              if c is not sender and c.raw_since is not None and now - c.raw_since >= RAW_GRACE_S]
+        if to:                          # the autopilot's own frames usually have nobody else
+            text = frame_text(msg, time.time())
+            for c in to:
+                self._write(c, text)
+
+    def _write(self, client: _Client, data: bytes) -> None:
+        if client.backlog > MAX_BACKLOG:
+            # a client that stopped reading loses frames, as a full SocketCAN receive queue
+            # does: the bus must not stall for one slow listener
+            self.dropped += 1
+            return
+        client.out.append(data)
+        client.backlog += len(data)
+
+    def _flush(self, client: _Client) -> None:
+        """Write what is queued for ``client`` at once; what the socket takes not (its buffer
+        full) waits for the next call, so no message is ever cut."""
+        data = b"".join(client.out)
+        try:
+            sent = client.sock.send(data)
+        except BlockingIOError:
+            sent = 0
+        except OSError:                 # gone
+            self._drop(client)
+            return
+        client.out = [data[sent:]] if sent < len(data) else []
+        client.backlog = len(data) - sent
+
+
+class NodeBus(can.BusABC):
+    """An in-process node's bus on the hub: frames in a deque, read and written in the hub's
+    own thread. Written here rather than python-can's ``virtual`` bus, which serves threads:
+    a Queue with its lock and a deepcopy of every frame for every receiver (~12 us a frame,
+    several frames every lockstep tick); a frame handed out here is shared, and no node
+    changes a frame it received."""
+
+    def __init__(self, hub: SocketcandHub):
+        super().__init__(channel=hub.channel)
+        self.hub: SocketcandHub | None = hub
+        self.rx: deque[can.Message] = deque()
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The next frame that passes the filters, or None: never waits, since the hub's owner
+        fills ``rx`` in this thread and nothing arrives meanwhile (BusABC.recv's wait loop
+        and its log call cost more than the read, every frame of every tick)."""
+        rx = self.rx
+        while rx:
+            msg = rx.popleft()
+            if self._filters is None or self._matches_filters(msg):
+                return msg
+        if timeout is None:
+            raise can.CanOperationError("recv() without a timeout on a hub node: nothing can "
+                                        "arrive until the hub's owner services the hub")
+        return None
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return self.recv(timeout), True
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.hub is None:
+            raise can.CanOperationError("the bus is shut down")
+        msg.timestamp = time.time()
+        self.hub.from_nodes.append((msg, self))
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        if self.hub is not None and self in self.hub.nodes:
+            self.hub.nodes.remove(self)
+        self.hub = None
