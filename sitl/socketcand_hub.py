@@ -7,9 +7,9 @@ standard way to serve a CAN bus over TCP, and python-can ships its client
 (``interface="socketcand"``), so the autopilot opens this bus exactly as it would open a real
 socketcand daemon in front of a vehicle's ``can0`` (the autopilot's own client,
 autopilot/outputs/socketcand.py, writes a tick's frames at once, and on this machine connects
-to the Unix-domain name the hub also listens at, ``local_address(port)``: a quarter of loopback
-TCP's cost a write; python-can's client works too). Chosen over python-can's ``serial``
-interface on ``socket://`` (point to point, one peer) and python-can-remote (another package
+to the Unix-domain name the hub also listens at, ``socketcand_local_address(port)``: a quarter
+of loopback TCP's cost a write; python-can's client works too). Chosen over python-can's
+``serial`` interface on ``socket://`` (point to point, one peer) and python-can-remote (another package
 and a websocket stack); ``udp_multicast`` is never used (it leaves the loopback).
 
 What is written here by hand is the server side of the protocol's raw mode, which no package
@@ -36,8 +36,7 @@ from collections import deque
 
 import can
 
-from autopilot.outputs.socketcand import local_address
-from autopilot.protocol.transport import local_listener
+from autopilot.protocol.transport import local_listener, socketcand_local_address
 
 DEFAULT_PORT = 29536          # socketcand's port
 RAW_GRACE_S = 0.02            # after "< ok >" to rawmode, before frames: python-can's client
@@ -88,7 +87,8 @@ class SocketcandHub:
         self.listener.bind((host, port))
         self.listener.listen(8)
         self.port = self.listener.getsockname()[1]
-        self.listeners = [self.listener] + local_listener(local_address(self.port), 8)
+        self.listeners = [self.listener] + local_listener(socketcand_local_address(self.port),
+                                                          backlog=8)
         self.nodes: list[NodeBus] = []
         self.from_nodes: deque[tuple[can.Message, NodeBus]] = deque()
         self.clients: list[_Client] = []

@@ -10,8 +10,8 @@ bus (``can.BusABC``: the same ``send``, ``recv``, filters and ``can.Message``) t
 
 - ``send_frames``: writes frames in one ``sendall`` (python-can's API has no batch send);
 - ``local``: connects to the SITL hub's Unix-domain name for the port instead of TCP (a hub on
-  this machine; sitl/socketcand_hub.py listens at both), TCP otherwise (a socketcand daemon in front
-  of a vehicle's ``can0``, or a hub on another machine);
+  this machine; sitl/socketcand_hub.py listens at both), TCP otherwise (a socketcand daemon in
+  front of a vehicle's ``can0``, or a hub on another machine);
 - parses every message of a read at once, from bytes;
 - closes gracefully: its write side shut (a FIN behind the frames written), its input read
   until the server closes too (``CLOSE_LINGER_S`` at most). A TCP socket closed with input
@@ -33,21 +33,19 @@ from typing import Iterable
 
 import can
 
+from autopilot.protocol.transport import socketcand_local_address
+
 CONNECT_TIMEOUT_S = 10.0   # as python-can's client: the server may still be starting
 HANDSHAKE_TIMEOUT_S = 5.0
 CLOSE_LINGER_S = 0.5       # the server's goodbye awaited this long at most
 MAX_PENDING = 200          # bytes without a '>': no message is this long, the rest is noise
 
 
-def local_address(port: int) -> str:
-    """The SITL hub's Unix-domain name beside its TCP ``port`` (Linux's abstract namespace)."""
-    return f"\0osmc-rov-socketcand-{port}"
-
-
 def send_text(msg: can.Message) -> bytes:
     """``< send ID LEN B0 B1 .. >`` (extended ids as 8 hex digits, standard as 3)."""
     ident = msg.arbitration_id
-    ident_text = b"%08X" % (ident & 0x1FFFFFFF) if msg.is_extended_id else b"%03X" % (ident & 0x7FF)
+    ident_text = b"%08X" % (ident & 0x1FFFFFFF) if msg.is_extended_id \
+        else b"%03X" % (ident & 0x7FF)
     data = bytes(msg.data[:msg.dlc])
     return b"< send %s %X %s >" % (ident_text, msg.dlc, data.hex(" ").encode())
 
@@ -89,7 +87,7 @@ def _connect(host: str, port: int, local: bool, timeout_s: float) -> socket.sock
     while True:
         if local:
             sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-            address: str | tuple[str, int] = local_address(port)
+            address: str | tuple[str, int] = socketcand_local_address(port)
         else:
             sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -100,7 +98,7 @@ def _connect(host: str, port: int, local: bool, timeout_s: float) -> socket.sock
         except OSError as exc:
             sock.close()
             if time.monotonic() > deadline:
-                where = f"@{local_address(port)[1:]}" if local else f"{host}:{port}"
+                where = f"@{socketcand_local_address(port)[1:]}" if local else f"{host}:{port}"
                 raise can.CanInitializationError(f"socketcand at {where}: {exc}") from exc
             time.sleep(0.05)
 
@@ -121,7 +119,8 @@ class SocketcandBus(can.BusABC):
         except (OSError, can.CanError):
             self.sock.close()
             raise
-        self.channel_info = f"socketcand on {channel}@{host}:{port}" + (" (local)" if local else "")
+        self.channel_info = f"socketcand on {channel}@{host}:{port}" + \
+            (" (local)" if local else "")
         super().__init__(channel=channel, **kwargs)
 
     def _handshake(self, channel: str) -> None:
@@ -145,8 +144,8 @@ class SocketcandBus(can.BusABC):
             self._pending += chunk
         message, _, self._pending = self._pending.partition(b">")
         if b" ".join(message.split()) + b" >" != reply:
-            raise can.CanInitializationError(
-                f"socketcand: expected {reply.decode()}, got {(message + b'>').decode(errors='replace')}")
+            got = (message + b">").decode(errors="replace")
+            raise can.CanInitializationError(f"socketcand: expected {reply.decode()}, got {got}")
 
     # -- sending ------------------------------------------------------------------------------
     def send(self, msg: can.Message, timeout: float | None = None) -> None:

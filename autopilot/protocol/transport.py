@@ -25,6 +25,12 @@ def local_address(port: int) -> str:
     return f"\0osmc-rov-lockstep-{port}"
 
 
+def socketcand_local_address(port: int) -> str:
+    """The SITL's CAN hub's Unix-domain name beside its socketcand TCP ``port`` (the
+    autopilot's socketcand client with ``local``)."""
+    return f"\0osmc-rov-socketcand-{port}"
+
+
 def local_listener(name: str, backlog: int = 1) -> list[socket.socket]:
     """A Unix-domain listener at the abstract ``name`` (``local_address`` and the like); none
     where the system has no abstract names (not Linux) or the name is taken."""
