@@ -33,7 +33,7 @@ class ThrusterOutput(Protocol):
 # the output's config (autopilot/protocol/thruster_bus.py), the sensor link (for the lockstep
 # echo) and the thruster count, and returns the driver and what to close after its final zero
 # command (a CAN bus, a serial port; None).
-from autopilot.outputs.can import close_bus, make_output, open_bus  # noqa: E402
+from autopilot.outputs.can import make_output, open_bus  # noqa: E402
 from autopilot.outputs.hil import EchoedOutput, HilOutput  # noqa: E402
 from autopilot.outputs.serial_link import SerialOutput, open_port  # noqa: E402
 
@@ -46,7 +46,7 @@ def _open_hil(config, link, n_thrusters: int) -> Opened:
 
 def _open_can(config, link, n_thrusters: int) -> Opened:
     bus = open_bus(config)
-    return EchoedOutput(make_output(config, bus), link), lambda: close_bus(bus)
+    return EchoedOutput(make_output(config, bus), link), bus.shutdown   # graceful: socketcand.py
 
 
 def _open_serial(config, link, n_thrusters: int) -> Opened:

@@ -250,7 +250,8 @@ class CanOutput:
 
 
 def open_bus(config: CanConfig) -> can.BusABC:
-    """The configured python-can bus (raises can.CanError / OSError if it cannot open)."""
+    """The configured python-can bus (raises can.CanError / OSError if it cannot open); its
+    ``shutdown`` closes it after the final zero command (a socketcand one gracefully)."""
     if config.interface == "virtual":
         return can.Bus(interface="virtual", channel=config.channel)
     if config.interface == "socketcand":
@@ -258,11 +259,6 @@ def open_bus(config: CanConfig) -> can.BusABC:
     if config.interface == "socketcan":
         return can.Bus(interface="socketcan", channel=config.channel)   # bitrate: ip link
     return can.Bus(interface=config.interface, channel=config.channel, bitrate=config.bitrate)
-
-def close_bus(bus: can.BusABC) -> None:
-    """Shut ``bus`` down after the final zero command (a socketcand connection gracefully:
-    autopilot/outputs/socketcand.py)."""
-    bus.shutdown()
 
 
 def make_output(config: CanConfig, bus: can.BusABC, **kwargs) -> CanOutput:
