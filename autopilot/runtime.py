@@ -222,9 +222,8 @@ class Runtime:
                 log(ev.text)
         if self.surface is None:
             return
-        for msg in self.surface.report(t, events, commands, saturated, escs,
-                                       self.core.health.timeout_s):
-            self.gcs.send(msg, t)
+        self.gcs.send_all(self.surface.report(t, events, commands, saturated, escs,
+                                              self.core.health.timeout_s), t)
 
     def _serve_gcs(self, readable: bool = True) -> None:
         """``readable`` False: a select has just found the GCS socket empty."""
@@ -233,11 +232,11 @@ class Runtime:
             return
         wall = time.monotonic()
         t = self.last_tick_s or 0.0
-        for msg in self.gcs.read(readable):
+        gcs = self.gcs
+        for msg in gcs.read(readable):
             for reply in surface.handle(msg, wall, t):
-                self.gcs.send(reply, t)
-        for reply in surface.poll(wall):
-            self.gcs.send(reply, t)
+                gcs.queue(reply, t)             # packed in turn: a reply signed as it was
+        gcs.send_all(surface.poll(wall), t)     # all of this loop's answers, one datagram
 
     def run(self, reconnect_s: float = 5.0, spin_s: float = 0.0) -> None:
         """Serve the SITL link (and the GCS) until interrupted; reconnect when the SITL goes.
@@ -287,8 +286,7 @@ class Runtime:
             return
         self.last_idle_heartbeat = wall
         t = self.last_tick_s or 0.0
-        for msg in surface.idle_status(t):
-            self.gcs.send(msg, t)
+        self.gcs.send_all(surface.idle_status(t), t)
 
     def _watch_sensors(self) -> None:
         """A link that stays up but stops delivering (a hung sensor board): no tick runs, so
@@ -316,8 +314,7 @@ class Runtime:
         for ev in self.core.sensor_link(t, up):
             log(ev.text + since)
             if self.surface is not None:
-                for msg in self.surface.statustext(ev.text, ev.severity):
-                    self.gcs.send(msg, t)
+                self.gcs.send_all(self.surface.statustext(ev.text, ev.severity), t)
 
     def output_stop_safe(self) -> None:
         try:

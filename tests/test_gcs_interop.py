@@ -148,6 +148,9 @@ def test_spec_only_gcs_flies_a_mission(vehicle):
     # At the end of the mission the vehicle holds position (ArduSub POSHOLD = 16).
     _wait(conn, "HEARTBEAT", 20, lambda m: m.get_srcSystem() == 1 and m.custom_mode == 16,
           beat)
+    # The link's loss as pymavlink (MAVProxy's link line) counts it, by the packets' sequence
+    # numbers: none over loopback (a vehicle that numbers nothing shows 99.6 % lost).
+    assert conn.mav_count > 1000 and conn.mav_loss <= conn.mav_count // 100
 
 
 # ------------------------------------------------------------------------------------------

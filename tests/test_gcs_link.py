@@ -1,13 +1,16 @@
 """The ground-station socket (autopilot/mavlink/gcs_link.py) against garbage and crowds, over
 real UDP sockets on 127.0.0.1: a datagram's garbage swallows nothing after it, one sender's
-flood does not crowd out another, and the telemetry peers stay few and expire."""
+flood does not crowd out another, the telemetry peers stay few and expire, and what goes out
+leaves a loop in few datagrams of whole packets numbered in sequence."""
 import random
 import socket
 import time
 
+from pymavlink import mavutil
+
 import autopilot.protocol.mavlink_dialect  # noqa: F401  (MAVLink 2)
 from autopilot.mavlink import inbox
-from autopilot.mavlink.gcs_link import GcsLink, parse_datagram
+from autopilot.mavlink.gcs_link import MAX_DATAGRAM_BYTES, GcsLink, parse_datagram
 from autopilot.mavlink.peers import EXPIRE_S, MAX_LEARNED, PeerTable
 from autopilot.protocol.mavlink_dialect import mavlink
 from benchmarks.link_attacks import hostile_datagrams
@@ -171,5 +174,52 @@ def test_a_message_its_fields_cannot_hold_is_counted_not_raised():
         listener.settimeout(2.0)
         got = mavlink.MAVLink(None, 255, 190).parse_buffer(listener.recv(65536))
         assert gcs.unpackable == 1 and [m.yaw for m in got] == [0.5]
+    finally:
+        listener.close(), gcs.close()
+
+
+def _datagrams_at(listener: socket.socket, settle_s: float = 0.2) -> list[bytes]:
+    listener.settimeout(settle_s)
+    out = []
+    try:
+        while True:
+            out.append(listener.recv(65536))
+    except socket.timeout:
+        return out
+
+
+def test_a_loops_messages_leave_in_few_datagrams_of_whole_packets_in_order(tmp_path):
+    gcs = GcsLink(peers=[], tlog=tmp_path / "gcs.tlog")
+    qgc, api = _sock(), _sock()
+    gcs.peers = PeerTable([qgc.getsockname(), api.getsockname()])
+    burst = [gcs.mav.named_value_float_encode(k, b"N%d" % k, float(k)) for k in range(100)]
+    try:
+        gcs.send_all(burst, 1.0)
+        for listener in (qgc, api):
+            datagrams = _datagrams_at(listener)
+            assert 1 < len(datagrams) < 100 and all(len(d) <= MAX_DATAGRAM_BYTES
+                                                    for d in datagrams)
+            got = [parse_datagram(d) for d in datagrams]      # each datagram whole frames
+            assert [m.value for ms in got for m in ms] == [float(k) for k in range(100)]
+        gcs.close()
+        tlog = mavutil.mavlink_connection(str(tmp_path / "gcs.tlog"))
+        assert [tlog.recv_match().value for _ in range(100)] == [float(k) for k in range(100)]
+    finally:
+        qgc.close(), api.close()
+
+
+def test_the_packets_sequence_numbers_count_up_as_a_ground_station_counts_losses_by_them():
+    gcs = GcsLink(peers=[])
+    listener = _sock()
+    gcs.peers = PeerTable([listener.getsockname()])
+    try:
+        datagrams = []
+        for k in range(300):
+            gcs.send(gcs.mav.heartbeat_encode(12, 3, 0, 0, 0))
+            if k % 50 == 49:                # read meanwhile: the kernel's buffer is small
+                datagrams += _datagrams_at(listener, 0.05)
+        seqs = [m.get_seq() for d in datagrams for m in parse_datagram(d)]
+        assert seqs == [k % 256 for k in range(300)]
+        assert gcs.mav.total_packets_sent == 300
     finally:
         listener.close(), gcs.close()

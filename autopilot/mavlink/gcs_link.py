@@ -7,6 +7,13 @@ Garbage cannot jam it: a MAVLink frame never spans UDP datagrams, so each datagr
 its own (a truncated frame or a stray ``fd ff`` swallows nothing after it); each ``read`` takes
 at most ``MAX_DATAGRAMS_PER_READ`` from the socket and parses a bounded, per-sender fair share
 of them (autopilot/mavlink/inbox.py), so one sender starves neither the loop nor the others.
+
+What goes out is packed message by message and sent a datagram per peer for what a loop has to
+say (``queue`` then ``flush``; ``send_all``), several MAVLink packets in a datagram of at most
+``MAX_DATAGRAM_BYTES``, as PX4 and ArduPilot send them: a packet never spans two datagrams, and
+every ground station parses a datagram as a byte stream (QGroundControl's MAVLinkProtocol,
+MAVSDK's MavlinkReceiver, pymavlink's parse_buffer). A loopback ``sendto`` costs ~8 us, more
+than packing the message: one a tick's telemetry burst, not one a message and peer.
 """
 from __future__ import annotations
 
@@ -23,6 +30,8 @@ from autopilot.protocol.mavlink_dialect import mavlink
 
 DEFAULT_PEERS = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
 MAX_DATAGRAMS_PER_READ = 1024   # read off the socket per loop (cheap; parsing is in Inbox)
+MAX_DATAGRAM_BYTES = 1400       # a datagram sent: under a 1500-byte Ethernet MTU less the IP
+                                # and UDP headers, so never fragmented on the tether
 HOUSEKEEPING_S = 0.01           # wall s between the signing clock's and the peers' upkeep
                                 # while nothing arrives (a loop can turn every 100 us)
 
@@ -40,6 +49,21 @@ def addressed_to(msg, sysid: int, compid: int) -> bool:
     message does not have counts as 0: SET_MODE has no target_component."""
     return (getattr(msg, "target_system", 0) in (0, sysid)
             and getattr(msg, "target_component", 0) in (0, compid))
+
+
+def _datagrams(packets: list[bytes], limit: int) -> list[bytes]:
+    """``packets`` joined, in order, into datagrams of at most ``limit`` bytes each."""
+    out: list[bytes] = []
+    held: list[bytes] = []
+    size = 0
+    for packet in packets:
+        if held and size + len(packet) > limit:
+            out.append(b"".join(held))
+            held, size = [], 0
+        held.append(packet)
+        size += len(packet)
+    out.append(b"".join(held))
+    return out
 
 
 class TlogWriter:
@@ -77,6 +101,7 @@ class GcsLink:
         self.sim_time_s = 0.0
         self.kept_s = -HOUSEKEEPING_S     # wall time of the last upkeep
         self.unpackable = 0        # messages not sent: a field beyond its wire type
+        self._queued: list[bytes] = []     # packed, for the next flush
 
     @property
     def dropped(self) -> int:
@@ -94,21 +119,51 @@ class GcsLink:
         return self.wall0_us + int(self.sim_time_s * 1e6)
 
     def send(self, msg, time_s: float | None = None) -> None:
-        """Send one message to every peer (and the tlog); ``time_s`` stamps the tlog record."""
+        """Send one message to every peer now (and to the tlog); ``time_s`` stamps the tlog
+        record."""
+        self.queue(msg, time_s)
+        self.flush()
+
+    def send_all(self, msgs, time_s: float | None = None) -> None:
+        """Send ``msgs``, in order, in as few datagrams per peer as they fit in."""
+        for msg in msgs:
+            self.queue(msg, time_s)
+        self.flush()
+
+    def queue(self, msg, time_s: float | None = None) -> None:
+        """Pack ``msg`` now (its sequence number and signature are of this moment) and log it;
+        it leaves with the next ``flush``."""
         if time_s is not None:
             self.sim_time_s = time_s
+        mav = self.mav
         try:
-            packet = msg.pack(self.mav)
+            packet = msg.pack(mav)
         except (OverflowError, struct.error):
             self.unpackable += 1   # a runaway estimate (a float beyond float32): not this one
             return
-        for peer in self.peers:
-            try:
-                self.sock.sendto(packet, peer)
-            except OSError:
-                pass     # nobody listening on that port: UDP, fine
+        # What pymavlink's MAVLink.send does after packing: the next packet's sequence number
+        # (a ground station counts the link's losses by its gaps: QGroundControl's
+        # MAVLinkProtocol, pymavlink's mavutil).
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(packet)
+        self._queued.append(packet)
         if self.tlog is not None:
             self.tlog.write(self._stamp(), packet)
+
+    def flush(self) -> None:
+        """Send what is queued to every peer, whole packets of at most MAX_DATAGRAM_BYTES a
+        datagram (a larger packet alone)."""
+        if not self._queued:
+            return
+        datagrams = _datagrams(self._queued, MAX_DATAGRAM_BYTES)
+        self._queued = []
+        for peer in self.peers:
+            for datagram in datagrams:
+                try:
+                    self.sock.sendto(datagram, peer)
+                except OSError:
+                    pass     # nobody listening on that port: UDP, fine
 
     def read(self, readable: bool = True) -> list:
         """What the socket holds (a bounded share of it), each accepted message with
