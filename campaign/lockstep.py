@@ -52,7 +52,7 @@ class TruthRows(TickLog):
         super().__init__(n_thrusters)
         self.rows: list[tuple[float, float, float, float]] = []
 
-    def add(self, world: World, commands: Sequence[float]) -> None:
+    def add(self, world: World, commands: Sequence[float], state: tuple | None = None) -> None:
         self.count += 1
         x = world.plant.x
         self.rows.append((world.time_s, x[0], x[1], x[2]))

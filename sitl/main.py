@@ -94,6 +94,7 @@ class Lockstep:
                 silent_since = time.monotonic()
             if not self.server.send(bundle):
                 continue
+            self.ticker.while_waiting()
             while self.server.connected:
                 self.watch()
                 msgs = self.server.receive(1.0, self.spin_s, self.port.fds())

@@ -120,15 +120,26 @@ class TickLog:
                  "vc_n", "vc_e", "vc_d", "X", "Y", "Z", "N"]
                 + [f"f{i}" for i in range(self.n)] + [f"cmd{i}" for i in range(self.n)])
 
-    def add(self, world: World, commands: Sequence[float]) -> None:
-        self.count += 1
+    def state(self, world: World) -> tuple | None:
+        """The tick's row but its commands: the truth and the actuation as the tick starts
+        (None when nothing is kept)."""
         if self.writer is None:
-            return
+            return None
         p = world.plant
         vc = world.current.velocity_ned
         x = p.x
-        self.writer.add((world.time_s, *x[0:4], *p.nu(vc), *x[4:8], *vc, *world.tau,
-                         *world.thrusters.thrust_n, *commands))
+        return (world.time_s, *x[0:4], *p.nu(vc), *x[4:8], *vc, *world.tau,
+                *world.thrusters.thrust_n)
+
+    def add(self, world: World, commands: Sequence[float], state: tuple | None = None) -> None:
+        """The tick's row: ``state`` (``state(world)`` taken earlier in the tick, else now)
+        and ``commands``."""
+        self.count += 1
+        if self.writer is None:
+            return
+        row = state if state is not None else self.state(world)
+        assert row is not None          # a writer: state() gives the row
+        self.writer.add((*row, *commands))
 
     def finish(self, path: Path | None, keep: bool = True) -> None:
         """Assemble the stream into ``path`` (when it holds rows and ``keep``), else drop it."""
@@ -154,6 +165,7 @@ class WorldTicks:
         self.wet_until = -math.inf                 # the leak detector reads wet before this
         self.enclosure = EnclosureSample(HOUSING_PA, HOUSING_C)   # the electronics housing
         self.samples: list | None = None           # the first tick's: sampled when it is sent
+        self._row: tuple | None = None             # this tick's log row but its commands
         self.next_truth = self.next_power = 0.0
 
     def bundle(self) -> tuple[bytes, int]:
@@ -174,11 +186,17 @@ class WorldTicks:
         self.apply_faults(t)
         return bundle, int(round(imu.time_s * 1e6))
 
+    def while_waiting(self) -> None:
+        """What the tick needs no commands for, done while the autopilot computes them: the
+        state part of the tick's log row (the world stands still until ``advance``)."""
+        self._row = self.log.state(self.world)
+
     def advance(self, commands) -> None:
         """Log the tick, integrate it under ``commands``, keep the samples that came due."""
         world = self.world
         t = world.time_s
-        self.log.add(world, commands)
+        row, self._row = self._row, None
+        self.log.add(world, commands, row)
         self.samples = world.advance(commands)
         self.port.after_tick(world.time_s, world.time_s - t)
 
