@@ -235,8 +235,8 @@ class Runtime:
         gcs = self.gcs
         for msg in gcs.read(readable):
             for reply in surface.handle(msg, wall, t):
-                gcs.queue(reply, t)             # packed in turn: a reply signed as it was
-        gcs.send_all(surface.poll(wall), t)     # all of this loop's answers, one datagram
+                gcs.queue(reply, t)     # packed as it is made: signed as of this message
+        gcs.send_all(surface.poll(wall), t)     # the loop's answers in as few datagrams as fit
 
     def run(self, reconnect_s: float = 5.0, spin_s: float = 0.0) -> None:
         """Serve the SITL link (and the GCS) until interrupted; reconnect when the SITL goes.

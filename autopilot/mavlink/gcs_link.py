@@ -13,7 +13,8 @@ say (``queue`` then ``flush``; ``send_all``), several MAVLink packets in a datag
 ``MAX_DATAGRAM_BYTES``, as PX4 and ArduPilot send them: a packet never spans two datagrams, and
 every ground station parses a datagram as a byte stream (QGroundControl's MAVLinkProtocol,
 MAVSDK's MavlinkReceiver, pymavlink's parse_buffer). A loopback ``sendto`` costs ~8 us, more
-than packing the message: one a tick's telemetry burst, not one a message and peer.
+than packing the message: a tick's telemetry burst now takes one per peer, not one per message
+and peer.
 """
 from __future__ import annotations
 
