@@ -31,6 +31,9 @@ over the same tick computed in one process):
   no lockstep over that link can beat. The helix on hil also runs over TCP (``link``), the
   link two machines use.
 
+``host``: a fixed pure-Python loop's seconds before and after (``host_probe``): the spell of a
+shared machine the figures come from (this 2-core one's speed swings by 2x within minutes).
+
 Targets (issue 14): autopilot iteration median <= 40 us at 200 Hz, p99 <= 120 us.
 """
 from __future__ import annotations
@@ -314,6 +317,22 @@ def ping_pong(request: int, answer: int, link: str = "local", trips: int = PONG_
             "round_trip_us_p99": float(np.percentile(rtt, 99))}
 
 
+# ---------------------------------------------------------------- the host
+
+PROBE_LOOPS = 3_000_000
+
+
+def host_probe(loops: int = PROBE_LOOPS) -> float:
+    """Seconds of a fixed pure-Python loop: how fast the host runs Python just now. A shared
+    machine's speed swings (this 2-core one's by 2x within minutes); the probe before and after
+    the cases says which spell the figures were taken in."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(loops):
+        total += i * i
+    return time.perf_counter() - start
+
+
 # ---------------------------------------------------------------- report
 
 def helix_cases(thrusters: list[str], duration_s: float, repeats: int) -> list[dict]:
@@ -364,6 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.stages:
         print(json.dumps(in_process_stages(args.stages)))
         return 0
+    probe_before = host_probe()
     cases = helix_cases(args.thrusters, args.duration, args.repeats)
     cases.append(measure("paper_helix", args.duration))
     one = in_process(args.duration)
@@ -371,9 +391,11 @@ def main(argv: list[str] | None = None) -> int:
     floor = {link: ping_pong(sizes["bundle_bytes_median"], sizes["answer_bytes_median"], link)
              for link in ("local", "tcp")}
     summary = ratios(cases, one)
+    host = {"probe_s_before": probe_before, "probe_s_after": host_probe(),
+            "probe_loops": PROBE_LOOPS}
     if args.json:
-        print(json.dumps({"cases": cases, "in_process": one, "floor": floor, **summary},
-                         indent=1))
+        print(json.dumps({"cases": cases, "in_process": one, "floor": floor, "host": host,
+                          **summary}, indent=1))
         return 0
     print(f"{'scenario':<14}{'thrusters':>10}{'link':>6}{'rate Hz':>8}{'RTF':>8}{'tick us':>9}"
           f"{'iter median us':>16}{'iter p99 us':>13}")
@@ -394,6 +416,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"floor ({f['link']}): ping-pong {f['request_bytes']} B / {f['answer_bytes']} B "
               f"between two processes: {f['round_trip_us_median']:.1f} us median, "
               f"{f['round_trip_us_p99']:.1f} us p99")
+    print(f"host probe ({PROBE_LOOPS} pure-Python loops): {host['probe_s_before']:.3f} s before, "
+          f"{host['probe_s_after']:.3f} s after")
     return 0
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from autopilot.allocation import Allocator
-from benchmarks.sitl_speed import STAGES, in_process, ping_pong
+from benchmarks.sitl_speed import STAGES, host_probe, in_process, ping_pong
 from config import compiled
 
 
@@ -30,3 +30,8 @@ def test_the_floor_is_a_round_trip_between_two_processes(link):
     assert out["link"] == link and out["request_bytes"] == 73 and out["answer_bytes"] == 93
     assert 0 < out["trips"] <= 200
     assert 0.0 < out["round_trip_us_median"] <= out["round_trip_us_p99"]
+
+
+def test_the_host_probe_times_its_loop():
+    short, longer = host_probe(10_000), host_probe(400_000)
+    assert 0.0 < short < longer
