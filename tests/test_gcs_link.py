@@ -164,10 +164,16 @@ def test_learned_peers_expire_when_silent_garbage_senders_are_never_learned():
         jam.close(), gcs.close()
 
 
+def _gcs_sending_to(*listeners: socket.socket, **kwargs) -> GcsLink:
+    """A GcsLink whose only peers are ``listeners``."""
+    gcs = GcsLink(peers=[], **kwargs)
+    gcs.peers = PeerTable([s.getsockname() for s in listeners])
+    return gcs
+
+
 def test_a_message_its_fields_cannot_hold_is_counted_not_raised():
-    gcs = GcsLink(peers=[])
     listener = _sock()
-    gcs.peers = PeerTable([listener.getsockname()])
+    gcs = _gcs_sending_to(listener)
     try:
         gcs.send(gcs.mav.attitude_encode(0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e39))  # beyond float32
         gcs.send(gcs.mav.attitude_encode(0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.1))
@@ -189,9 +195,8 @@ def _datagrams_at(listener: socket.socket, settle_s: float = 0.2) -> list[bytes]
 
 
 def test_a_loops_messages_leave_in_few_datagrams_of_whole_packets_in_order(tmp_path):
-    gcs = GcsLink(peers=[], tlog=tmp_path / "gcs.tlog")
     qgc, api = _sock(), _sock()
-    gcs.peers = PeerTable([qgc.getsockname(), api.getsockname()])
+    gcs = _gcs_sending_to(qgc, api, tlog=tmp_path / "gcs.tlog")
     burst = [gcs.mav.named_value_float_encode(k, b"N%d" % k, float(k)) for k in range(100)]
     try:
         gcs.send_all(burst, 1.0)
@@ -209,9 +214,8 @@ def test_a_loops_messages_leave_in_few_datagrams_of_whole_packets_in_order(tmp_p
 
 
 def test_the_packets_sequence_numbers_count_up_as_a_ground_station_counts_losses_by_them():
-    gcs = GcsLink(peers=[])
     listener = _sock()
-    gcs.peers = PeerTable([listener.getsockname()])
+    gcs = _gcs_sending_to(listener)
     try:
         datagrams = []
         for k in range(300):
