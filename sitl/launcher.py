@@ -1,7 +1,7 @@
 """``rov-sitl``: the simulator and the autopilot as two processes in MAVLink lockstep, one command.
 
     rov-sitl [--scenario helix] [--duration S] [--speedup X|max] [--controller OSMC]
-             [--thrusters hil|can|serial] [--log DIR] [--json]
+             [--thrusters hil|can|serial] [--serial-link local|pty] [--log DIR] [--json]
 
 Starts ``sitl.main`` (listening on TCP 127.0.0.1, a free port) and ``autopilot.main`` (connecting
 to it, serving ground stations on UDP 14550), forwards Ctrl-C to both and leaves no process
@@ -31,6 +31,7 @@ from config import arguments
 from sitl.metrics import mae_m, rmse_m
 from sitl.scenario import load_scenario
 from sitl.scripted_gcs import ScriptedGcs
+from sitl.thruster_board import SERIAL_LINK_HELP, SERIAL_LINKS
 
 AUTOPILOT_GCS_PEERS = ("127.0.0.1:14550", "127.0.0.1:14540")   # its default (gcs_link.py)
 LOCAL_LINK = sys.platform.startswith("linux")   # the lockstep's Unix-domain name is Linux's
@@ -152,7 +153,7 @@ def _sim_command(args, speedup: str, log_dir: Path) -> list[str]:
     cmd = [sys.executable, "-m", "sitl.main", "--scenario", args.scenario,
            "--port", str(args.port), "--speedup", speedup, "--log", str(log_dir),
            "--give-up", str(args.give_up), "--thrusters", args.thrusters,
-           "--can-port", str(args.can_port)]
+           "--can-port", str(args.can_port), "--serial-link", args.serial_link]
     if args.duration:
         cmd += ["--duration", str(args.duration)]
     return cmd
@@ -351,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--thrusters", choices=("hil", "can", "serial"), default="hil",
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "
-                         "127.0.0.1), serial (a thruster board on a pty)")
+                         "127.0.0.1), serial (a thruster board: --serial-link)")
+    ap.add_argument("--serial-link", choices=SERIAL_LINKS, default="local", help=SERIAL_LINK_HELP)
     ap.add_argument("--can-port", type=arguments.port, default=0,
                     help="TCP port of the simulated CAN bus (0: a free one)")
     ap.add_argument("--give-up", type=float, default=30.0,

@@ -2,6 +2,7 @@
 
     rov-sitl-sim --scenario helix [--port 4560] [--speedup max|X] [--log DIR]
                  [--thrusters hil|can|serial] [--can-port N]
+                 [--serial-link local|pty]
 
 Each tick (1 / control rate) the SITL sends the sensor samples that came due, then HIL_SENSOR
 stamped with the tick time, and waits for the autopilot's HIL_ACTUATOR_CONTROLS echoing that
@@ -30,6 +31,7 @@ import numpy as np
 from sitl.link import LockstepServer
 from sitl.metrics import RecentSamples
 from sitl.scenario import load_scenario
+from sitl.thruster_board import SERIAL_LINK_HELP, SERIAL_LINKS
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
 from sitl.world import TickLog, World, WorldTicks, log
 from autopilot.protocol.lifeline import Lifeline, ignore_interrupts, run_child, write_line
@@ -246,7 +248,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="exit after this many seconds without an autopilot (0: wait forever)")
     ap.add_argument("--thrusters", choices=THRUSTER_TYPES, default="hil",
                     help="hil: commands in HIL_ACTUATOR_CONTROLS; can: DroneCAN ESCs on a "
-                         "socketcand bus on 127.0.0.1; serial: a thruster board on a pty")
+                         "socketcand bus on 127.0.0.1; serial: a thruster board (--serial-link)")
+    ap.add_argument("--serial-link", choices=SERIAL_LINKS, default="local", help=SERIAL_LINK_HELP)
     ap.add_argument("--can-config", default="can", help="config/outputs/NAME.yaml (ESC wiring)")
     ap.add_argument("--can-port", type=arguments.port, default=0,
                     help="TCP port of the CAN bus (0: a free one)")

@@ -1,23 +1,31 @@
-"""Simulated serial thruster board (the MK66 of the paper) on the master side of a pty.
+"""Simulated serial thruster board (the MK66 of the paper) on a Unix-domain socket or a pty.
 
-The autopilot opens the pty's slave as its serial port (``SerialOutput`` over pyserial) and
-talks docs/serial_protocol.md to :class:`SimThrusterBoard`, which holds the master: it applies
+The autopilot opens the board's end as its serial port (``SerialOutput`` over pyserial): the
+socket's ``unix://@NAME`` URL (:class:`BoardSocket`, the default on one machine: see
+autopilot/outputs/serial_urls/protocol_unix.py) or the pty's slave (:func:`open_pty`, a tty as
+a USB serial adapter is one). It talks docs/serial_protocol.md to :class:`SimThrusterBoard`,
+which holds the other end: it applies
 each COMMAND (zeros unless armed), NACKs a COMMAND whose thruster count is not its own, runs
 the 250 ms watchdog and sends STATUS at its own rate with the per-thruster fault bits of the
 failures injected by ``fail``.
 
 No clock of its own: every call takes ``now_s``, the simulation time. The file descriptor is
 non-blocking and I/O never raises for the conditions of a pty nobody is reading (EAGAIN) or
-nobody holds open (EIO): reads find nothing, writes are counted in ``write_errors``.
+nobody holds open (EIO): reads find nothing, writes are counted in ``write_errors``. With no
+autopilot connected to the socket (``fd`` -1) the board's frames go nowhere, as a UART's with
+nothing on the line.
 """
 from __future__ import annotations
 
 import errno
+import itertools
 import os
+import socket
 import tty
 from typing import Sequence
 
 from autopilot.protocol import serial_frames as sl
+from autopilot.protocol.transport import local_listener
 from sitl.esc_nodes import Periodic, Watchdog, check_failure, status_period_s
 
 _READ_CHUNK = 4096
@@ -52,8 +60,62 @@ def close_pty(master_fd: int) -> None:
             pass
 
 
+SERIAL_LINKS = ("local", "pty")      # the board on a Unix-domain socket, or on a pty
+SERIAL_LINK_HELP = ("where the simulated thruster board listens: local (a Unix-domain socket, "
+                    "the default; Linux) or pty (a pseudo-terminal, as a USB serial adapter)")
+_socket_names = itertools.count()
+
+
+class BoardSocket:
+    """The board's end of a Unix-domain stream socket at a fresh abstract name (``url``: what
+    the autopilot opens). One autopilot at a time: a connection is taken when there is none
+    (``connect``), and given up when the autopilot closes its end (the board reads EOF), so a
+    restarted autopilot connects again."""
+
+    def __init__(self) -> None:
+        name = f"\0osmc-rov-serial-{os.getpid()}-{next(_socket_names)}"
+        listeners = local_listener(name)
+        if not listeners:
+            raise OSError("no abstract Unix-domain socket names on this system: "
+                          "run the thruster board on a pty (--serial-link pty)")
+        self.listener = listeners[0]
+        self.listener.setblocking(False)
+        self.url = "unix://@" + name[1:]
+        self.conn: socket.socket | None = None
+
+    def connect(self, board: "SimThrusterBoard") -> None:
+        """Drop a connection the autopilot closed; take a waiting one when there is none."""
+        if board.hung_up:
+            self._drop(board)
+        if self.conn is not None:
+            return
+        try:
+            conn, _ = self.listener.accept()
+        except BlockingIOError:
+            return
+        conn.setblocking(False)
+        self.conn = conn
+        board.fd = conn.fileno()
+
+    def fds(self) -> list:
+        """What wakes a wait: the connection's input, or a connection coming."""
+        return [self.conn] if self.conn is not None else [self.listener]
+
+    def _drop(self, board: "SimThrusterBoard") -> None:
+        if self.conn is not None:
+            self.conn.close()
+        self.conn = None
+        board.fd = -1
+        board.hung_up = False
+
+    def close(self, board: "SimThrusterBoard") -> None:
+        self._drop(board)
+        self.listener.close()
+
+
 class SimThrusterBoard:
-    """The board on file descriptor ``fd`` (a pty master) driving ``n_thrusters`` ESCs."""
+    """The board on file descriptor ``fd`` (a pty master, a connected socket, or -1: nobody
+    connected yet) driving ``n_thrusters`` ESCs. ``hung_up``: the socket's far end closed."""
 
     def __init__(self, fd: int, n_thrusters: int, watchdog_s: float = sl.WATCHDOG_S,
                  status_rate_hz: float = 50.0):
@@ -61,6 +123,7 @@ class SimThrusterBoard:
             raise ValueError(f"n_thrusters must be 1..{sl.MAX_STATUS_THRUSTERS}, got {n_thrusters}")
         period_s = status_period_s(status_rate_hz)
         self.fd = fd
+        self.hung_up = False
         self.n = n_thrusters
         self.watchdog = Watchdog(watchdog_s)
         self.parser = sl.FrameParser()
@@ -87,16 +150,19 @@ class SimThrusterBoard:
 
     def _read_all(self) -> bytes:
         chunks = []
-        while True:
+        while self.fd >= 0:
             try:
                 data = os.read(self.fd, _READ_CHUNK)
             except OSError as exc:
                 if exc.errno in _NOTHING_TO_READ:
                     break
                 raise
-            if not data:
+            if not data:                  # EOF: a socket's far end closed (a pty gives EIO)
+                self.hung_up = True
                 break
             chunks.append(data)
+            if len(data) < _READ_CHUNK:   # drained (a frame split later is read next time)
+                break
         return b"".join(chunks)
 
     def _on_command(self, frame: sl.CommandFrame, now_s: float) -> int:
@@ -181,6 +247,8 @@ class SimThrusterBoard:
     def _write(self, frame: bytes) -> None:
         # the board's sequence counts every frame it sends (docs/serial_protocol.md)
         self.seq = (self.seq + 1) & 0xFF
+        if self.fd < 0:
+            return
         try:
             written = os.write(self.fd, frame)
         except OSError:               # EAGAIN: nobody reads and the pty is full; EIO: no slave
@@ -190,5 +258,6 @@ class SimThrusterBoard:
             self.write_errors += 1
 
     def close(self) -> None:
-        """Close the pty (both ends if it came from :func:`open_pty`)."""
+        """Close the pty (both ends if it came from :func:`open_pty`); a socket's connection is
+        its :class:`BoardSocket`'s to close."""
         close_pty(self.fd)

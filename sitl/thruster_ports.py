@@ -3,8 +3,9 @@
 - ``hil``: the values in the autopilot's HIL_ACTUATOR_CONTROLS (the default).
 - ``can``: simulated DroneCAN ESCs (sitl/esc_nodes.py) on a bus the SITL serves as a socketcand
   hub (sitl/socketcand_hub.py) on 127.0.0.1; the autopilot's CAN output connects to it.
-- ``serial``: the simulated thruster board (sitl/thruster_board.py) on a pty whose slave the
-  autopilot opens with pyserial.
+- ``serial``: the simulated thruster board (sitl/thruster_board.py) on a Unix-domain socket
+  (``--serial-link local``, the default: the autopilot opens its ``unix://@NAME`` URL with
+  pyserial) or on a pty whose slave the autopilot opens (``--serial-link pty``).
 
 Matching a command to its lockstep tick (docs/sitl_protocol.md): the autopilot still answers
 each tick with HIL_ACTUATOR_CONTROLS echoing the tick's time, but with ``flags`` bit 1 set
@@ -28,7 +29,7 @@ from sitl.esc_nodes import EscBus
 from sitl.hil_port import HilPort
 from sitl.metrics import RecentSamples
 from sitl.power import PowerModule
-from sitl.thruster_board import SimThrusterBoard, open_pty
+from sitl.thruster_board import SERIAL_LINKS, BoardSocket, SimThrusterBoard, open_pty
 
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
 
@@ -117,17 +118,26 @@ class CanPort(_BusPort):
 
 
 class SerialPort(_BusPort):
-    """The thruster board stand-in on a pty (``address``: the slave device to open)."""
+    """The thruster board stand-in on a Unix-domain socket (``link`` "local") or a pty ("pty");
+    ``address``: what the autopilot opens (the socket's URL, the pty's slave device)."""
 
-    def __init__(self, thrusters, battery: BatteryConfig | None = None):
+    def __init__(self, thrusters, battery: BatteryConfig | None = None, link: str = "local"):
         super().__init__(thrusters, battery)
-        self.fd, self.address = open_pty()
-        self.board = SimThrusterBoard(self.fd, thrusters.count)
+        if link not in SERIAL_LINKS:
+            raise ValueError(f"serial link {link!r}: one of {', '.join(SERIAL_LINKS)}")
+        self.socket = BoardSocket() if link == "local" else None
+        if self.socket is not None:
+            fd, self.address = -1, self.socket.url
+        else:
+            fd, self.address = open_pty()
+        self.board = SimThrusterBoard(fd, thrusters.count)
 
     def fds(self) -> list:
-        return [self.fd]
+        return self.socket.fds() if self.socket is not None else [self.board.fd]
 
     def service(self, now_s: float) -> None:
+        if self.socket is not None:
+            self.socket.connect(self.board)
         self.board.service(now_s)
 
     def has(self, seq: int) -> bool:
@@ -143,7 +153,10 @@ class SerialPort(_BusPort):
         self.board.fail(thruster, kind)
 
     def close(self) -> None:
-        self.board.close()
+        if self.socket is not None:
+            self.socket.close(self.board)
+        else:
+            self.board.close()
 
 
 # The registry by the outputs' type names (autopilot/outputs/__init__.py: OUTPUTS): each opener
@@ -161,7 +174,7 @@ def _can_port(thrusters, battery: BatteryConfig | None, options) -> CanPort:
 
 
 def _serial_port(thrusters, battery: BatteryConfig | None, options) -> SerialPort:
-    return SerialPort(thrusters, battery)
+    return SerialPort(thrusters, battery, options.serial_link)
 
 
 PORTS = {"hil": _hil_port, "can": _can_port, "serial": _serial_port}

@@ -1,4 +1,5 @@
-"""The simulated serial thruster board on a real pty, against the autopilot's SerialOutput."""
+"""The simulated serial thruster board on a real pty and on a Unix-domain socket (its
+``unix://`` URL through pySerial), against the autopilot's SerialOutput."""
 from __future__ import annotations
 
 import errno
@@ -9,9 +10,9 @@ import pytest
 import serial
 
 from autopilot.protocol import serial_frames as sl
-from autopilot.outputs.serial_link import SerialOutput
+from autopilot.outputs.serial_link import SerialOutput, open_port
 from sitl import thruster_board
-from sitl.thruster_board import SimThrusterBoard, close_pty, open_pty
+from sitl.thruster_board import BoardSocket, SimThrusterBoard, close_pty, open_pty
 
 N = 6
 STEP_S = 0.005                   # the 200 Hz control rate
@@ -20,7 +21,7 @@ DEADLINE_S = 1.0                 # wall time a pty transfer may take (it is a ke
 
 
 @pytest.fixture
-def link():
+def pty_link():
     """(board, autopilot SerialOutput, slave path) over a fresh pty."""
     master, slave_path = open_pty()
     port = serial.Serial(slave_path, timeout=0)
@@ -28,6 +29,26 @@ def link():
     yield board, SerialOutput(port, n_thrusters=N), slave_path
     port.close()
     board.close()
+
+
+@pytest.fixture
+def socket_link():
+    """(board, autopilot SerialOutput, the board's BoardSocket) over a fresh Unix-domain socket,
+    the autopilot's port opened from the URL as ``--serial-device`` opens it."""
+    sock = BoardSocket()
+    board = SimThrusterBoard(-1, N)
+    port = open_port(sock.url)
+    sock.connect(board)                      # the connection the autopilot just made
+    assert board.fd >= 0
+    yield board, SerialOutput(port, n_thrusters=N), sock
+    port.close()
+    sock.close(board)
+
+
+@pytest.fixture(params=["pty", "socket"])
+def link(request):
+    """The board and the autopilot's output over each of the SITL's serial links."""
+    return request.getfixturevalue(f"{request.param}_link")
 
 
 def wait_for(condition, what: str) -> None:
@@ -185,19 +206,64 @@ def test_status_at_50hz_with_consecutive_sequence_numbers(link):
     assert board.write_errors == 0
 
 
-def test_reopened_slave_and_a_full_pty_never_raise(link):
-    board, out, slave_path = link
+def command_lands_then_the_line_fills(board: SimThrusterBoard, port) -> None:
+    """A COMMAND from a new SerialOutput on ``port`` is applied; then, with nobody reading, the
+    board's STATUS fill the line until a write fails (EAGAIN): counted, never raised."""
+    SerialOutput(port, n_thrusters=N).send(0.0, [0.3] * N, armed=True)
+    take(board, 0.0, 1)
+    assert board.commands(0.0) == pytest.approx([0.3] * N, abs=LSB)
+    errors = board.write_errors
+    for k in range(200000):
+        publish(board, k * 0.02)
+        if board.write_errors > errors:
+            break
+    assert board.write_errors > errors
+
+
+def test_reopened_slave_and_a_full_pty_never_raise(pty_link):
+    board, out, slave_path = pty_link
     out.port.close()                         # the autopilot restarts: the master sees no EIO
     assert board.service(0.0) == 0
     with serial.Serial(slave_path, timeout=0) as port:
-        SerialOutput(port, n_thrusters=N).send(0.0, [0.3] * N, armed=True)
-        take(board, 0.0, 1)
-    assert board.commands(0.0) == pytest.approx([0.3] * N, abs=LSB)
-    for k in range(20000):                   # nobody reads: the pty fills, then EAGAIN
-        publish(board, k * 0.02)
-        if board.write_errors:
-            break
-    assert board.write_errors > 0
+        command_lands_then_the_line_fills(board, port)
+
+
+def test_a_restarted_autopilot_connects_again_and_a_full_socket_never_raises(socket_link):
+    board, out, sock = socket_link
+    out.port.close()                         # the autopilot stops: the board reads EOF
+    assert board.service(0.0) == 0 and board.hung_up
+    assert sock.fds() == [sock.conn]         # until the next service lets the old one go
+    publish(board, 0.0)                      # to a closed socket: counted, not raised
+    port = open_port(sock.url)               # the autopilot again
+    try:
+        sock.connect(board)                  # drops the closed one, takes the new one
+        assert not board.hung_up and sock.fds() == [sock.conn]
+        command_lands_then_the_line_fills(board, port)
+    finally:
+        port.close()
+
+
+def test_a_socket_board_with_no_autopilot_waits_on_its_listener():
+    sock = BoardSocket()
+    board = SimThrusterBoard(-1, N)
+    try:
+        sock.connect(board)                  # nobody there: nothing taken, nothing raised
+        assert board.fd == -1 and sock.fds() == [sock.listener]
+        assert board.service(0.0) == 0
+        publish(board, 0.0)
+        assert board.write_errors == 0       # frames to nobody, as a UART with nothing on it
+    finally:
+        sock.close(board)
+
+
+def test_the_unix_url_names_the_socket_and_a_wrong_one_is_a_clear_error():
+    from autopilot.outputs.serial_urls.protocol_unix import socket_address
+    assert socket_address("unix://@osmc-rov-serial-1-0") == "\0osmc-rov-serial-1-0"
+    assert socket_address("unix:///run/board.sock") == "/run/board.sock"
+    with pytest.raises(serial.SerialException, match="unix://@NAME"):
+        socket_address("unix://")
+    with pytest.raises(serial.SerialException, match="osmc-rov-nobody"):
+        open_port("unix://@osmc-rov-nobody-listens")
 
 
 def test_close_pty_closes_both_ends():

@@ -142,9 +142,10 @@ def helix_runs(tmp_path_factory):
     p = Procs(root)
     try:
         out = {"root": root}
-        for kind in ("hil", "can", "serial"):
+        for kind in ("hil", "can", "serial", "serial_pty"):
+            thrusters, _, link = kind.partition("_")
             _, res, _ = run_launcher(p, root / kind, "--scenario", "helix", "--duration", "10",
-                                     "--thrusters", kind)
+                                     "--thrusters", thrusters, "--serial-link", link or "local")
             out[kind] = res
         yield out
     finally:
@@ -160,6 +161,17 @@ def test_helix_over_a_thruster_bus_tracks_like_hil(helix_runs, kind):
     assert res["rmse_after_5s_m"] <= 1.1 * hil["rmse_after_5s_m"]
     assert res["rmse_m"] <= 1.1 * hil["rmse_m"]
     assert 14.0 < res["sitl"]["battery_v"] < 16.8     # 4S pack, loaded by the thrusters
+
+
+def test_the_thruster_board_flies_the_same_on_its_socket_and_on_a_pty(helix_runs):
+    """The serial link's transport changes when bytes arrive, never which: the same commands
+    at every tick, the same figures."""
+    sock, pty = helix_runs["serial"], helix_runs["serial_pty"]
+    assert pty["matched_ticks"] == pty["steps"] == 2000 and pty["sitl"]["unmatched_ticks"] == 0
+    assert (pty["rmse_m"], pty["est_rmse_m"]) == (sock["rmse_m"], sock["est_rmse_m"])
+    with np.load(helix_runs["root"] / "serial" / "sitl.npz") as a, \
+            np.load(helix_runs["root"] / "serial_pty" / "sitl.npz") as b:
+        assert np.array_equal(a["data"], b["data"])
 
 
 def test_sitl_commands_come_from_the_bus_not_the_echo(helix_runs):

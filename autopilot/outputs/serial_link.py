@@ -167,8 +167,14 @@ class SerialOutput:
             pass
 
 
+URL_HANDLERS = "autopilot.outputs.serial_urls"      # unix:// (the SITL's thruster board)
+
+
 def open_port(device: str, baudrate: int = 115200):
-    """A non-blocking pyserial port for :class:`SerialOutput` (8N1, no flow control)."""
+    """A non-blocking pyserial port for :class:`SerialOutput` (8N1, no flow control): a device
+    path, or any of pySerial's URLs and ours (``unix://``, autopilot/outputs/serial_urls/)."""
     import serial    # pyserial: only needed on the vehicle, not for the protocol itself
 
+    if URL_HANDLERS not in serial.protocol_handler_packages:
+        serial.protocol_handler_packages.append(URL_HANDLERS)
     return serial.serial_for_url(device, baudrate=baudrate, timeout=0, write_timeout=0.01)
