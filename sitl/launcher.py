@@ -31,7 +31,7 @@ from config import arguments
 from sitl.metrics import mae_m, rmse_m
 from sitl.scenario import load_scenario
 from sitl.scripted_gcs import ScriptedGcs
-from sitl.thruster_board import SERIAL_LINK_HELP, SERIAL_LINKS
+from sitl.thruster_board import SERIAL_LINK, SERIAL_LINK_HELP, SERIAL_LINKS
 
 AUTOPILOT_GCS_PEERS = ("127.0.0.1:14550", "127.0.0.1:14540")   # its default (gcs_link.py)
 LOCAL_LINK = sys.platform.startswith("linux")   # the lockstep's Unix-domain name is Linux's
@@ -353,7 +353,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="how the autopilot drives the simulated thrusters: hil "
                          "(HIL_ACTUATOR_CONTROLS), can (DroneCAN ESCs on a socketcand bus on "
                          "127.0.0.1), serial (a thruster board: --serial-link)")
-    ap.add_argument("--serial-link", choices=SERIAL_LINKS, default="local", help=SERIAL_LINK_HELP)
+    ap.add_argument("--serial-link", choices=SERIAL_LINKS, default=SERIAL_LINK,
+                    help=SERIAL_LINK_HELP)
     ap.add_argument("--can-port", type=arguments.port, default=0,
                     help="TCP port of the simulated CAN bus (0: a free one)")
     ap.add_argument("--give-up", type=float, default=30.0,

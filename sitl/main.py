@@ -31,7 +31,7 @@ import numpy as np
 from sitl.link import LockstepServer
 from sitl.metrics import RecentSamples
 from sitl.scenario import load_scenario
-from sitl.thruster_board import SERIAL_LINK_HELP, SERIAL_LINKS
+from sitl.thruster_board import SERIAL_LINK, SERIAL_LINK_HELP, SERIAL_LINKS
 from sitl.thruster_ports import PORTS, THRUSTER_TYPES, HilPort
 from sitl.world import TickLog, World, WorldTicks, log
 from autopilot.protocol.lifeline import Lifeline, ignore_interrupts, run_child, write_line
@@ -249,7 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--thrusters", choices=THRUSTER_TYPES, default="hil",
                     help="hil: commands in HIL_ACTUATOR_CONTROLS; can: DroneCAN ESCs on a "
                          "socketcand bus on 127.0.0.1; serial: a thruster board (--serial-link)")
-    ap.add_argument("--serial-link", choices=SERIAL_LINKS, default="local", help=SERIAL_LINK_HELP)
+    ap.add_argument("--serial-link", choices=SERIAL_LINKS, default=SERIAL_LINK,
+                    help=SERIAL_LINK_HELP)
     ap.add_argument("--can-config", default="can", help="config/outputs/NAME.yaml (ESC wiring)")
     ap.add_argument("--can-port", type=arguments.port, default=0,
                     help="TCP port of the CAN bus (0: a free one)")

@@ -21,6 +21,7 @@ import errno
 import itertools
 import os
 import socket
+import sys
 import tty
 from typing import Sequence
 
@@ -61,8 +62,9 @@ def close_pty(master_fd: int) -> None:
 
 
 SERIAL_LINKS = ("local", "pty")      # the board on a Unix-domain socket, or on a pty
+SERIAL_LINK = "local" if sys.platform.startswith("linux") else "pty"   # abstract names: Linux's
 SERIAL_LINK_HELP = ("where the simulated thruster board listens: local (a Unix-domain socket, "
-                    "the default; Linux) or pty (a pseudo-terminal, as a USB serial adapter)")
+                    "the default on Linux) or pty (a pseudo-terminal, as a USB serial adapter)")
 _socket_names = itertools.count()
 
 

@@ -29,7 +29,8 @@ from sitl.esc_nodes import EscBus
 from sitl.hil_port import HilPort
 from sitl.metrics import RecentSamples
 from sitl.power import PowerModule
-from sitl.thruster_board import SERIAL_LINKS, BoardSocket, SimThrusterBoard, open_pty
+from sitl.thruster_board import (SERIAL_LINK, SERIAL_LINKS, BoardSocket, SimThrusterBoard,
+                                 open_pty)
 
 MATCH_TIMEOUT_S = 0.25           # wall time to wait for a tick's command after its echo
 
@@ -121,7 +122,8 @@ class SerialPort(_BusPort):
     """The thruster board stand-in on a Unix-domain socket (``link`` "local") or a pty ("pty");
     ``address``: what the autopilot opens (the socket's URL, the pty's slave device)."""
 
-    def __init__(self, thrusters, battery: BatteryConfig | None = None, link: str = "local"):
+    def __init__(self, thrusters, battery: BatteryConfig | None = None,
+                 link: str = SERIAL_LINK):
         super().__init__(thrusters, battery)
         if link not in SERIAL_LINKS:
             raise ValueError(f"serial link {link!r}: one of {', '.join(SERIAL_LINKS)}")

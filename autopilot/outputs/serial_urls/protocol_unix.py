@@ -3,7 +3,7 @@ socket, ``unix://@NAME`` (Linux's abstract namespace) or ``unix:///path/to/socke
 
 What the SITL's thruster board serves on this machine (sitl/thruster_board.py, ``BoardSocket``),
 as ArduPilot's SITL serves its serial ports on sockets (``--serial1=tcp:5762``): a pty hands
-every write to a kernel worker thread before the reader sees it (about 5 context switches a
+every write to a kernel worker thread before the reader sees it (3.7 context switches a
 lockstep tick on this 2-core machine, against 0.4 over a socket), a socket hands it straight to
 the reader. pySerial's own ``socket://`` is TCP, and its ``in_waiting`` says only 0 or 1;
 this is that handler over AF_UNIX with the real count (FIONREAD), and one system call for a
@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import fcntl
 import socket
-import termios
-
 import sys
+import termios
 
 from serial.serialutil import PortNotOpenError, SerialException, to_bytes
 from serial.urlhandler import protocol_socket
