@@ -250,10 +250,13 @@ def test_disturbance_step_adds_its_tau_while_active_only():
     assert got[-1][3] != want[-1][3]
 
 
-@pytest.mark.parametrize("thrusters", ["hil", "can", "serial"])
-def test_a_stuck_thruster_drives_its_command_on_every_path(thrusters):
+@pytest.mark.parametrize("thrusters, serial_link",
+                         [("hil", "local"), ("can", "local"), ("serial", "local"),
+                          ("serial", "pty")])
+def test_a_stuck_thruster_drives_its_command_on_every_path(thrusters, serial_link):
     world = make_world(thruster_faults=[ThrusterFault(2, 0.2, "stuck", 0.6)])
-    args = argparse.Namespace(thrusters=thrusters, can_config="can", can_port=0)
+    args = argparse.Namespace(thrusters=thrusters, can_config="can", can_port=0,
+                              serial_link=serial_link)
     port = make_port(args, world)
     server = LockstepServer(port=0)
     try:

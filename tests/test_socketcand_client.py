@@ -72,8 +72,8 @@ def test_the_text_is_what_python_cans_client_writes_and_reads():
     from can.interfaces.socketcand.socketcand import (convert_ascii_message_to_can_message,
                                                       convert_can_message_to_ascii_message)
     rng = random.Random(3)
-    for _ in range(2000):
-        msg = _random_frame(rng)
+    frames = [_random_frame(rng) for _ in range(1000)]
+    for msg in frames + frames:          # the second time from send_text's kept heads
         ours, theirs = send_text(msg).decode().split(), convert_can_message_to_ascii_message(msg).split()
         assert len(ours) == len(theirs) and ours[:2] == theirs[:2]
         assert [int(w, 16) for w in ours[2:-1]] == [int(w, 16) for w in theirs[2:-1]]

@@ -12,7 +12,7 @@ import binascii
 import math
 import struct
 from dataclasses import dataclass
-from typing import Sequence, Union
+from typing import NamedTuple, Sequence, Union
 
 START = 0xA5
 HEADER_LEN = 4            # start, length, sequence, type
@@ -45,6 +45,8 @@ SCALE = 32767
 WATCHDOG_S = 0.25         # the board zeroes its thrusters after this long without a COMMAND
 
 _THRUSTER_STATUS = struct.Struct("<hHHbB")   # rpm, voltage_mV, current_mA, temperature_C, faults
+_CRC_LE = struct.Struct("<H")
+_COMMAND_LAYOUTS: dict[int, struct.Struct] = {}   # thruster count -> COMMAND payload struct
 MAX_COMMAND_THRUSTERS = (MAX_PAYLOAD - 2) // 2              # 126
 MAX_STATUS_THRUSTERS = (MAX_PAYLOAD - 2) // _THRUSTER_STATUS.size   # 31
 
@@ -67,7 +69,7 @@ def encode_frame(seq: int, msg_type: int, payload: bytes) -> bytes:
     if len(payload) > MAX_PAYLOAD:
         raise ValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
     body = bytes((len(payload), seq & 0xFF, msg_type & 0xFF)) + bytes(payload)
-    return bytes((START,)) + body + struct.pack("<H", crc16_ccitt_false(body))
+    return bytes((START,)) + body + _CRC_LE.pack(crc16_ccitt_false(body))
 
 
 def command_to_int16(value: float) -> int:
@@ -94,13 +96,18 @@ def encode_command(seq: int, commands: Sequence[float], armed: bool) -> bytes:
     n = len(commands)
     if n > MAX_COMMAND_THRUSTERS:
         raise ValueError(f"{n} thrusters exceed the {MAX_COMMAND_THRUSTERS} a COMMAND holds")
-    payload = struct.pack(f"<B{n}hB", n, *(command_to_int16(c) for c in commands),
+    layout = _COMMAND_LAYOUTS.get(n)
+    if layout is None:
+        layout = _COMMAND_LAYOUTS[n] = struct.Struct(f"<B{n}hB")
+    payload = layout.pack(n, *[command_to_int16(c) for c in commands],
                           CMD_FLAG_ARMED if armed else 0)
     return encode_frame(seq, MSG_COMMAND, payload)
 
 
-@dataclass(frozen=True)
-class ThrusterStatus:
+class ThrusterStatus(NamedTuple):
+    """One thruster's part of a STATUS (a NamedTuple: immutable and compared by value as a
+    frozen dataclass is, built in a third of the time, six at every STATUS both ends)."""
+
     rpm: int = 0                 # int16, signed (reverse < 0)
     voltage_mV: int = 0          # uint16
     current_mA: int = 0          # uint16
