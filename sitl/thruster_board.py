@@ -155,6 +155,8 @@ class SimThrusterBoard:
         while self.fd >= 0:
             try:
                 data = os.read(self.fd, _READ_CHUNK)
+            except ConnectionResetError:  # a socket's far end closed with our frames unread
+                data = b""
             except OSError as exc:
                 if exc.errno in _NOTHING_TO_READ:
                     break

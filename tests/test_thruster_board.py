@@ -243,6 +243,16 @@ def test_a_restarted_autopilot_connects_again_and_a_full_socket_never_raises(soc
         port.close()
 
 
+def test_an_autopilot_gone_with_status_unread_is_a_hang_up_not_an_error(socket_link):
+    board, out, sock = socket_link
+    for k in range(5):
+        publish(board, k * 0.02)                 # STATUS the autopilot never reads
+    out.port.close()                             # Linux resets the board's end (ECONNRESET)
+    assert board.service(0.1) == 0 and board.hung_up
+    sock.connect(board)
+    assert board.fd == -1 and sock.fds() == [sock.listener]
+
+
 def test_a_socket_board_with_no_autopilot_waits_on_its_listener():
     sock = BoardSocket()
     board = SimThrusterBoard(-1, N)
