@@ -4,7 +4,11 @@ tick's bytes (the SITL's sensor bundle out, the autopilot's HIL_ACTUATOR_CONTROL
 - TCP on 127.0.0.1 with TCP_NODELAY, the waiting side blocking in select (the vehicle's way),
   busy-polling, or spinning 200 us then blocking (what ``--speedup max`` does today);
 - TCP without TCP_NODELAY, the bundle as one write or as one write per message (Nagle);
-- a Unix-domain stream socket, blocking or spinning.
+- a Unix-domain stream socket, blocking or spinning;
+
+and the serial thruster board's two transports (sitl/thruster_board.py, ``--serial-link``): a
+pty pair against a Unix-domain socket pair, a six-thruster COMMAND out and a STATUS back
+(``serial``: a pty hands each write to the kernel's tty worker thread before the reader sees it).
 
     python -m benchmarks.link_options [--ticks 20000] [--json]
 
@@ -22,12 +26,15 @@ import socket
 import sys
 import tempfile
 import time
+import tty
 
 import numpy as np
 
 BUNDLE = (120, 52, 40, 33)          # HIL_SENSOR, HIL_STATE_QUATERNION, ... (bytes, measured)
 REPLY = 81                          # HIL_ACTUATOR_CONTROLS
 SPIN_S = 200e-6
+SERIAL_COMMAND = 20                 # a six-thruster COMMAND frame (docs/serial_protocol.md)
+SERIAL_STATUS = 56                  # a six-thruster STATUS frame
 
 
 def _wait(sock: socket.socket, mode: str) -> None:
@@ -98,6 +105,67 @@ def measure(kind: str, mode: str, nodelay: bool = True, split: bool = False,
             "rtt_us_p99": float(np.percentile(rtt_us, 99))}
 
 
+def _read_exactly(fd: int, n: int, mode: str, timeout_s: float = 10.0) -> None:
+    got = 0
+    deadline = time.monotonic() + timeout_s
+    while got < n:
+        _wait(fd, mode)
+        try:
+            chunk = os.read(fd, 65536)
+        except BlockingIOError:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{n - got} of {n} bytes not come in {timeout_s:g} s")
+            continue
+        if not chunk:
+            raise ConnectionError("peer closed")
+        got += len(chunk)
+
+
+def _board(fd: int, mode: str, ticks: int) -> None:
+    """The thruster board's side: a COMMAND in, a STATUS out, ``ticks`` times."""
+    status = bytes(SERIAL_STATUS)
+    for _ in range(ticks):
+        _read_exactly(fd, SERIAL_COMMAND, mode)
+        os.write(fd, status)
+
+
+def _serial_pair(kind: str) -> tuple[int, int]:
+    """(the autopilot's end, the board's end), non-blocking file descriptors."""
+    if kind == "pty":
+        master, slave = os.openpty()
+        tty.setraw(slave)                 # as sitl/thruster_board.py opens it
+        ends = (slave, master)
+    else:
+        a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        ends = (a.detach(), b.detach())
+    for fd in ends:
+        os.set_blocking(fd, False)
+    return ends
+
+
+def measure_serial(kind: str, mode: str, ticks: int = 20000) -> dict:
+    ours, board = _serial_pair(kind)
+    peer = multiprocessing.get_context("fork").Process(target=_board, args=(board, mode, ticks))
+    peer.start()
+    command = bytes(SERIAL_COMMAND)
+    rtt = np.empty(ticks)
+    try:
+        for i in range(ticks):
+            t0 = time.perf_counter()
+            os.write(ours, command)
+            _read_exactly(ours, SERIAL_STATUS, mode)
+            rtt[i] = time.perf_counter() - t0
+        peer.join(10)
+    finally:
+        os.close(ours)
+        os.close(board)
+    rtt_us = rtt[ticks // 10:] * 1e6
+    return {"link": f"serial-{kind}", "wait": mode, "nodelay": None, "writes_per_tick": 1,
+            "rtt_us_median": float(np.median(rtt_us)),
+            "rtt_us_p99": float(np.percentile(rtt_us, 99))}
+
+
+SERIAL_CASES = (("pty", "spin"), ("unix", "spin"), ("pty", "block"), ("unix", "block"))
 CASES = (("tcp", "block", True, False), ("tcp", "poll", True, False),
          ("tcp", "spin", True, False), ("tcp", "spin", True, True),
          ("tcp", "spin", False, True), ("tcp", "block", False, True),
@@ -111,11 +179,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     rows = [measure(kind, mode, nodelay, split, args.ticks)
             for kind, mode, nodelay, split in CASES]
+    rows += [measure_serial(kind, mode, args.ticks) for kind, mode in SERIAL_CASES]
     if args.json:
         print(json.dumps({"ticks": args.ticks, "cases": rows}, indent=1))
         return 0
     for r in rows:
-        print(f"{r['link']:<5} {r['wait']:<6} nodelay={str(r['nodelay']):<5} "
+        print(f"{r['link']:<12} {r['wait']:<6} nodelay={str(r['nodelay']):<5} "
               f"writes={r['writes_per_tick']}  median {r['rtt_us_median']:7.1f} us  "
               f"p99 {r['rtt_us_p99']:8.1f} us")
     return 0
