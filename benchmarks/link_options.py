@@ -37,27 +37,60 @@ SERIAL_COMMAND = 20                 # a six-thruster COMMAND frame (docs/serial_
 SERIAL_STATUS = 56                  # a six-thruster STATUS frame
 
 
-def _wait(sock: socket.socket, mode: str) -> None:
+def _wait(fd: int, mode: str) -> None:
     if mode == "poll":
-        while not select.select([sock], [], [], 0.0)[0]:
+        while not select.select([fd], [], [], 0.0)[0]:
             pass
         return
     if mode == "spin":
         deadline = time.perf_counter() + SPIN_S
         while time.perf_counter() < deadline:
-            if select.select([sock], [], [], 0.0)[0]:
+            if select.select([fd], [], [], 0.0)[0]:
                 return
-    select.select([sock], [], [], 5.0)
+    select.select([fd], [], [], 5.0)
 
 
-def _recv_exactly(sock: socket.socket, n: int, mode: str) -> None:
+def _read_exactly(fd: int, n: int, mode: str, timeout_s: float = 10.0) -> None:
+    """Wait (``mode``) and read until ``n`` bytes have come on ``fd`` (a socket's or a pty's)."""
     got = 0
+    deadline = time.monotonic() + timeout_s
     while got < n:
-        _wait(sock, mode)
-        chunk = sock.recv(65536)
+        _wait(fd, mode)
+        try:
+            chunk = os.read(fd, 65536)
+        except BlockingIOError:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{n - got} of {n} bytes not come in {timeout_s:g} s")
+            continue
         if not chunk:
             raise ConnectionError("peer closed")
         got += len(chunk)
+
+
+def _answer(fd: int, request: int, reply: bytes, mode: str, ticks: int) -> None:
+    """The far side: ``request`` bytes in, ``reply`` out, ``ticks`` times."""
+    for _ in range(ticks):
+        _read_exactly(fd, request, mode)
+        os.write(fd, reply)
+
+
+def _round_trips(fd: int, parts: list[bytes], answer: int, mode: str, ticks: int) -> np.ndarray:
+    """Seconds from the first write of ``parts`` to the whole ``answer``, each tick."""
+    rtt = np.empty(ticks)
+    for i in range(ticks):
+        t0 = time.perf_counter()
+        for part in parts:
+            os.write(fd, part)
+        _read_exactly(fd, answer, mode)
+        rtt[i] = time.perf_counter() - t0
+    return rtt
+
+
+def _row(link: str, mode: str, nodelay: bool | None, writes: int, rtt: np.ndarray) -> dict:
+    rtt_us = rtt[len(rtt) // 10:] * 1e6              # the first tenth is warm-up
+    return {"link": link, "wait": mode, "nodelay": nodelay, "writes_per_tick": writes,
+            "rtt_us_median": float(np.median(rtt_us)),
+            "rtt_us_p99": float(np.percentile(rtt_us, 99))}
 
 
 def _echo(family: int, address, mode: str, nodelay: bool, ticks: int) -> None:
@@ -66,10 +99,7 @@ def _echo(family: int, address, mode: str, nodelay: bool, ticks: int) -> None:
     sock.connect(address)
     if family == socket.AF_INET and nodelay:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-    reply = bytes(REPLY)
-    for _ in range(ticks):
-        _recv_exactly(sock, sum(BUNDLE), mode)
-        sock.sendall(reply)
+    _answer(sock.fileno(), sum(BUNDLE), bytes(REPLY), mode, ticks)
     sock.close()
 
 
@@ -89,44 +119,11 @@ def measure(kind: str, mode: str, nodelay: bool = True, split: bool = False,
         if family == socket.AF_INET and nodelay:
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         parts = [bytes(n) for n in BUNDLE] if split else [bytes(sum(BUNDLE))]
-        rtt = np.empty(ticks)
-        for i in range(ticks):
-            t0 = time.perf_counter()
-            for part in parts:
-                conn.sendall(part)
-            _recv_exactly(conn, REPLY, mode)
-            rtt[i] = time.perf_counter() - t0
+        rtt = _round_trips(conn.fileno(), parts, REPLY, mode, ticks)
         peer.join(10)
         conn.close()
         server.close()
-    rtt_us = rtt[ticks // 10:] * 1e6                 # the first tenth is warm-up
-    return {"link": kind, "wait": mode, "nodelay": nodelay, "writes_per_tick": len(parts),
-            "rtt_us_median": float(np.median(rtt_us)),
-            "rtt_us_p99": float(np.percentile(rtt_us, 99))}
-
-
-def _read_exactly(fd: int, n: int, mode: str, timeout_s: float = 10.0) -> None:
-    got = 0
-    deadline = time.monotonic() + timeout_s
-    while got < n:
-        _wait(fd, mode)
-        try:
-            chunk = os.read(fd, 65536)
-        except BlockingIOError:
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{n - got} of {n} bytes not come in {timeout_s:g} s")
-            continue
-        if not chunk:
-            raise ConnectionError("peer closed")
-        got += len(chunk)
-
-
-def _board(fd: int, mode: str, ticks: int) -> None:
-    """The thruster board's side: a COMMAND in, a STATUS out, ``ticks`` times."""
-    status = bytes(SERIAL_STATUS)
-    for _ in range(ticks):
-        _read_exactly(fd, SERIAL_COMMAND, mode)
-        os.write(fd, status)
+    return _row(kind, mode, nodelay, len(parts), rtt)
 
 
 def _serial_pair(kind: str) -> tuple[int, int]:
@@ -144,25 +141,18 @@ def _serial_pair(kind: str) -> tuple[int, int]:
 
 
 def measure_serial(kind: str, mode: str, ticks: int = 20000) -> dict:
+    """The thruster board's link: a COMMAND out, its STATUS back, each tick."""
     ours, board = _serial_pair(kind)
-    peer = multiprocessing.get_context("fork").Process(target=_board, args=(board, mode, ticks))
+    peer = multiprocessing.get_context("fork").Process(
+        target=_answer, args=(board, SERIAL_COMMAND, bytes(SERIAL_STATUS), mode, ticks))
     peer.start()
-    command = bytes(SERIAL_COMMAND)
-    rtt = np.empty(ticks)
     try:
-        for i in range(ticks):
-            t0 = time.perf_counter()
-            os.write(ours, command)
-            _read_exactly(ours, SERIAL_STATUS, mode)
-            rtt[i] = time.perf_counter() - t0
+        rtt = _round_trips(ours, [bytes(SERIAL_COMMAND)], SERIAL_STATUS, mode, ticks)
         peer.join(10)
     finally:
         os.close(ours)
         os.close(board)
-    rtt_us = rtt[ticks // 10:] * 1e6
-    return {"link": f"serial-{kind}", "wait": mode, "nodelay": None, "writes_per_tick": 1,
-            "rtt_us_median": float(np.median(rtt_us)),
-            "rtt_us_p99": float(np.percentile(rtt_us, 99))}
+    return _row(f"serial-{kind}", mode, None, 1, rtt)
 
 
 SERIAL_CASES = (("pty", "spin"), ("unix", "spin"), ("pty", "block"), ("unix", "block"))
