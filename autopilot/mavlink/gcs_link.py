@@ -122,8 +122,7 @@ class GcsLink:
     def send(self, msg, time_s: float | None = None) -> None:
         """Send one message to every peer now (and to the tlog); ``time_s`` stamps the tlog
         record."""
-        self.queue(msg, time_s)
-        self.flush()
+        self.send_all((msg,), time_s)
 
     def send_all(self, msgs, time_s: float | None = None) -> None:
         """Send ``msgs``, in order, in as few datagrams per peer as they fit in."""
