@@ -11,6 +11,7 @@ import serial
 
 from autopilot.protocol import serial_frames as sl
 from autopilot.outputs.serial_link import SerialOutput, open_port
+from autopilot.outputs.serial_urls.protocol_unix import socket_address
 from sitl import thruster_board
 from sitl.thruster_board import BoardSocket, SimThrusterBoard, close_pty, open_pty
 
@@ -267,7 +268,6 @@ def test_a_socket_board_with_no_autopilot_waits_on_its_listener():
 
 
 def test_the_unix_url_names_the_socket_and_a_wrong_one_is_a_clear_error():
-    from autopilot.outputs.serial_urls.protocol_unix import socket_address
     assert socket_address("unix://@osmc-rov-serial-1-0") == "\0osmc-rov-serial-1-0"
     assert socket_address("unix:///run/board.sock") == "/run/board.sock"
     with pytest.raises(serial.SerialException, match="unix://@NAME"):

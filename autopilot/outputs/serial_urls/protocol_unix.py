@@ -44,7 +44,7 @@ class Serial(protocol_socket.Serial):
             raise SerialException("Port is already open.")
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         try:
-            sock.connect(socket_address(self.portstr))
+            sock.connect(self.from_url(self.portstr))
         except OSError as exc:
             sock.close()
             raise SerialException(f"Could not open port {self.portstr}: {exc}") from exc
