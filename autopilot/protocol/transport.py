@@ -14,7 +14,9 @@ import time
 from autopilot.protocol.frames import parse
 from autopilot.protocol.mavlink_dialect import mavlink
 
-READ_CHUNK = 65536
+# A tick's messages are a few hundred bytes; what a read leaves is read on the next. Asking for
+# 64 KiB made every read ~2 us dearer (the allocation, then its shrink to what came).
+READ_CHUNK = 4096
 
 
 def local_address(port: int) -> str:
