@@ -180,10 +180,6 @@ class LoopPort:
         self.written += data
         return len(data)
 
-    @property
-    def in_waiting(self):
-        return len(self.incoming)
-
     def read(self, n):
         data, self.incoming[:n] = bytes(self.incoming[:n]), b""
         return data

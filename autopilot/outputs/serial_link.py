@@ -2,7 +2,7 @@
 (docs/serial_protocol.md; the frames are autopilot/protocol/serial_frames.py).
 
 :class:`SerialOutput` is the :class:`~autopilot.outputs.ThrusterOutput` over any port that has
-``write``, ``read`` and ``in_waiting`` (a ``serial.Serial``, a pty, a test double).
+``write`` and a ``read`` that does not wait (a ``serial.Serial`` with ``timeout=0``, a pty).
 """
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from autopilot.messages import ThrusterReport
+from autopilot.protocol.transport import READ_CHUNK
 from autopilot.protocol.serial_frames import (BOARD_FLAG_WATCHDOG, FAULT_ESC_NO_RESPONSE,
                                               WATCHDOG_S, AckFrame, FrameParser, NackFrame,
                                               StatusFrame, ThrusterStatus, encode_command)
@@ -27,8 +28,10 @@ class BoardReport:
 class SerialOutput:
     """ThrusterOutput over the framed serial link to the thruster board.
 
-    ``port`` is anything with ``write(bytes)``, ``read(n)`` and ``in_waiting`` (open a real one
-    with :func:`open_port`; it should be non-blocking: ``timeout=0``). ``send`` writes one
+    ``port`` is anything with ``write(bytes)`` and a ``read(n)`` that returns what is waiting,
+    up to ``n`` bytes, without waiting (pySerial's ``timeout=0``: open a real one with
+    :func:`open_port`). Reading so is one call a tick; asking ``in_waiting`` first cost a second
+    (an interpreted property around an ioctl, a third of the driver's poll). ``send`` writes one
     COMMAND per call (zeros and flags 0 when disarmed); ``stop`` writes a disarmed all-zero
     COMMAND. ``poll`` reads what is waiting and files each STATUS into ``thrusters`` (index ->
     :class:`BoardReport`). I/O errors on write are counted (``write_errors``, ``last_error``)
@@ -91,9 +94,8 @@ class SerialOutput:
     def poll(self, now_s: Optional[float] = None) -> list:
         """Read whatever is waiting, decode it, update the table; returns the decoded frames."""
         now = self.clock() if now_s is None else now_s
-        try:
-            waiting = self.port.in_waiting
-            data = self.port.read(waiting) if waiting else b""
+        try:                  # the port is non-blocking (timeout 0): what is there, at once
+            data = self.port.read(READ_CHUNK)
         except (OSError, ValueError) as exc:
             self.read_errors += 1
             self.last_error = exc

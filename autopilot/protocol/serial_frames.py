@@ -11,7 +11,6 @@ from __future__ import annotations
 import binascii
 import math
 import struct
-from dataclasses import dataclass
 from typing import NamedTuple, Sequence, Union
 
 START = 0xA5
@@ -45,8 +44,10 @@ SCALE = 32767
 WATCHDOG_S = 0.25         # the board zeroes its thrusters after this long without a COMMAND
 
 _THRUSTER_STATUS = struct.Struct("<hHHbB")   # rpm, voltage_mV, current_mA, temperature_C, faults
+_HEADER = struct.Struct("<BBBB")            # start, length, sequence, type
 _CRC_LE = struct.Struct("<H")
 _COMMAND_LAYOUTS: dict[int, struct.Struct] = {}   # thruster count -> COMMAND payload struct
+BAD, MORE = -1, 0         # FrameParser._check: no frame here; the header is not all there yet
 MAX_COMMAND_THRUSTERS = (MAX_PAYLOAD - 2) // 2              # 126
 MAX_STATUS_THRUSTERS = (MAX_PAYLOAD - 2) // _THRUSTER_STATUS.size   # 31
 
@@ -68,8 +69,8 @@ def encode_frame(seq: int, msg_type: int, payload: bytes) -> bytes:
     """One frame around ``payload`` (at most 255 bytes); ``seq`` is taken modulo 256."""
     if len(payload) > MAX_PAYLOAD:
         raise ValueError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
-    body = bytes((len(payload), seq & 0xFF, msg_type & 0xFF)) + bytes(payload)
-    return bytes((START,)) + body + _CRC_LE.pack(crc16_ccitt_false(body))
+    frame = _HEADER.pack(START, len(payload), seq & 0xFF, msg_type & 0xFF) + payload
+    return frame + _CRC_LE.pack(crc16_ccitt_false(frame[1:]))
 
 
 def command_to_int16(value: float) -> int:
@@ -96,10 +97,7 @@ def encode_command(seq: int, commands: Sequence[float], armed: bool) -> bytes:
     n = len(commands)
     if n > MAX_COMMAND_THRUSTERS:
         raise ValueError(f"{n} thrusters exceed the {MAX_COMMAND_THRUSTERS} a COMMAND holds")
-    layout = _COMMAND_LAYOUTS.get(n)
-    if layout is None:
-        layout = _COMMAND_LAYOUTS[n] = struct.Struct(f"<B{n}hB")
-    payload = layout.pack(n, *[command_to_int16(c) for c in commands],
+    payload = _command_layout(n).pack(n, *[command_to_int16(c) for c in commands],
                           CMD_FLAG_ARMED if armed else 0)
     return encode_frame(seq, MSG_COMMAND, payload)
 
@@ -115,25 +113,27 @@ class ThrusterStatus(NamedTuple):
     faults: int = 0              # uint8, FAULT_* bits
 
 
-def encode_status(seq: int, thrusters: Sequence[ThrusterStatus], flags: int = 0) -> bytes:
+_STATUS_LIMITS = ((-32768, 32767), (0, 65535), (0, 65535), (-128, 127), (0, 255))
+_STATUS_LAYOUTS: dict[int, struct.Struct] = {}    # thruster count -> STATUS payload struct
+
+
+def encode_status(seq: int, thrusters: Sequence[tuple], flags: int = 0) -> bytes:
     """STATUS: uint8 count, count x (int16 rpm, uint16 mV, uint16 mA, int8 degC, uint8 faults),
-    uint8 board flags (bit 0 watchdog tripped). Out-of-range fields are saturated."""
+    uint8 board flags (bit 0 watchdog tripped). ``thrusters``: ThrusterStatus, or their fields
+    as plain tuples. Out-of-range fields are saturated."""
     n = len(thrusters)
     if n > MAX_STATUS_THRUSTERS:
         raise ValueError(f"{n} thrusters exceed the {MAX_STATUS_THRUSTERS} a STATUS holds")
-
-    def sat(v, lo, hi):
-        return int(min(hi, max(lo, int(v))))
-
-    parts = [bytes((n,))]
-    for t in thrusters:
-        parts.append(_THRUSTER_STATUS.pack(sat(t.rpm, -32768, 32767),
-                                           sat(t.voltage_mV, 0, 65535),
-                                           sat(t.current_mA, 0, 65535),
-                                           sat(t.temperature_C, -128, 127),
-                                           sat(t.faults, 0, 255)))
-    parts.append(bytes((flags & 0xFF,)))
-    return encode_frame(seq, MSG_STATUS, b"".join(parts))
+    layout = _STATUS_LAYOUTS.get(n)
+    if layout is None:
+        layout = _STATUS_LAYOUTS[n] = struct.Struct("<B" + "hHHbB" * n + "B")
+    fields = [v for t in thrusters for v in t]
+    try:                                   # the usual case: integers in range, packed at once
+        payload = layout.pack(n, *fields, flags & 0xFF)
+    except struct.error:                   # a float, or out of range: saturated field by field
+        payload = layout.pack(n, *[min(hi, max(lo, int(v))) for v, (lo, hi) in
+                                   zip(fields, _STATUS_LIMITS * n)], flags & 0xFF)
+    return encode_frame(seq, MSG_STATUS, payload)
 
 
 def encode_ack(seq: int, acked_seq: int, acked_type: int) -> bytes:
@@ -145,8 +145,9 @@ def encode_nack(seq: int, acked_seq: int, acked_type: int, reason: int) -> bytes
                         bytes((acked_seq & 0xFF, acked_type & 0xFF, reason & 0xFF)))
 
 
-@dataclass(frozen=True)
-class CommandFrame:
+# The frames are NamedTuples, immutable as frozen dataclasses are; a compiled frozen dataclass
+# still runs an interpreted __init__ (4.6 k instructions a COMMAND, one every lockstep tick).
+class CommandFrame(NamedTuple):
     seq: int
     commands: tuple          # floats, -1..1
     flags: int
@@ -156,8 +157,7 @@ class CommandFrame:
         return bool(self.flags & CMD_FLAG_ARMED)
 
 
-@dataclass(frozen=True)
-class StatusFrame:
+class StatusFrame(NamedTuple):
     seq: int
     thrusters: tuple         # ThrusterStatus
     flags: int
@@ -167,15 +167,13 @@ class StatusFrame:
         return bool(self.flags & BOARD_FLAG_WATCHDOG)
 
 
-@dataclass(frozen=True)
-class AckFrame:
+class AckFrame(NamedTuple):
     seq: int
     acked_seq: int
     acked_type: int
 
 
-@dataclass(frozen=True)
-class NackFrame:
+class NackFrame(NamedTuple):
     seq: int
     acked_seq: int
     acked_type: int
@@ -206,17 +204,23 @@ def _count_ok(msg_type: int, length: int, count: int) -> bool:
     return True
 
 
+def _command_layout(n: int) -> struct.Struct:
+    """COMMAND's payload for ``n`` thrusters: count, n x int16, flags."""
+    layout = _COMMAND_LAYOUTS.get(n)
+    if layout is None:
+        layout = _COMMAND_LAYOUTS[n] = struct.Struct(f"<B{n}hB")
+    return layout
+
+
 def _decode(seq: int, msg_type: int, payload: bytes) -> Frame:
     if msg_type == MSG_COMMAND:
-        n = payload[0]
-        raw = struct.unpack_from(f"<{n}h", payload, 1)
-        return CommandFrame(seq, tuple(int16_to_command(r) for r in raw), payload[1 + 2 * n])
+        count, *raw, flags = _command_layout(payload[0]).unpack(payload)
+        return CommandFrame(seq, tuple([max(-1.0, r / SCALE) for r in raw]), flags)
     if msg_type == MSG_STATUS:
         n = payload[0]
-        size = _THRUSTER_STATUS.size
-        thrusters = tuple(ThrusterStatus(*_THRUSTER_STATUS.unpack_from(payload, 1 + i * size))
-                          for i in range(n))
-        return StatusFrame(seq, thrusters, payload[1 + size * n])
+        thrusters = tuple([ThrusterStatus._make(t) for t in
+                           _THRUSTER_STATUS.iter_unpack(payload[1:1 + _THRUSTER_STATUS.size * n])])
+        return StatusFrame(seq, thrusters, payload[-1])
     if msg_type == MSG_ACK:
         return AckFrame(seq, payload[0], payload[1])
     return NackFrame(seq, payload[0], payload[1], payload[2])
@@ -271,37 +275,36 @@ class FrameParser:
 
     # ------------------------------------------------------------------ internals
 
-    def _check(self, k: int):
-        """At a start byte at ``k``: 'bad', 'more', or the total frame length."""
+    def _check(self, k: int) -> int:
+        """At a start byte at ``k``: ``BAD``, ``MORE`` (the header is not all there yet) or the
+        total frame length."""
         buf = self._buf
         avail = len(buf) - k
         if avail < HEADER_LEN:
-            return "more"
+            return MORE
         length, msg_type = buf[k + 1], buf[k + 3]
         if not _length_ok(msg_type, length):
-            return "bad"
+            return BAD
         if avail < HEADER_LEN + 1:
-            return "more"
+            return MORE
         if not _count_ok(msg_type, length, buf[k + HEADER_LEN]):
-            return "bad"
+            return BAD
         return HEADER_LEN + length + CRC_LEN
 
-    def _valid_at(self, k: int):
-        """The total length of a complete frame with a good CRC at ``k``, else None."""
+    def _valid_at(self, k: int) -> int:
+        """The total length of a complete frame with a good CRC at ``k``, else 0."""
         total = self._check(k)
-        if not isinstance(total, int) or len(self._buf) - k < total:
-            return None
         buf = self._buf
+        if total <= 0 or len(buf) - k < total:
+            return 0
         crc = buf[k + total - 2] | (buf[k + total - 1] << 8)
-        if crc16_ccitt_false(memoryview(buf)[k + 1:k + total - 2]) != crc:
-            return None
-        return total
+        return total if crc16_ccitt_false(buf[k + 1:k + total - 2]) == crc else 0
 
     def _later_frame(self, start: int, end: int):
         """The first position in [start, end) where a complete valid frame starts."""
         k = self._buf.find(START, start, end)
         while k >= 0:
-            if self._valid_at(k) is not None:
+            if self._valid_at(k):
                 return k
             k = self._buf.find(START, k + 1, end)
         return None
@@ -309,6 +312,12 @@ class FrameParser:
     def _drain(self, out: list) -> None:
         buf = self._buf
         while buf:
+            total = self._valid_at(0) if buf[0] == START else 0
+            if total:                                        # the usual case: a whole frame
+                out.append(_decode(buf[2], buf[3], bytes(buf[HEADER_LEN:total - CRC_LEN])))
+                del buf[:total]
+                self.frames += 1
+                continue
             k = buf.find(START)
             if k < 0:
                 self.skipped_bytes += len(buf)
@@ -317,25 +326,20 @@ class FrameParser:
             if k:
                 self.skipped_bytes += k
                 del buf[:k]
+                continue
             total = self._check(0)
-            if total == "bad":
+            if total == BAD:
                 self.skipped_bytes += 1
                 del buf[:1]
                 continue
-            if total == "more" or len(buf) < total:
+            if total == MORE or len(buf) < total:
                 later = self._later_frame(1, len(buf))
                 if later is None:
                     return                                   # wait for more bytes
                 self.truncated += 1
                 del buf[:later]
                 continue
-            if self._valid_at(0) is not None:
-                frame = _decode(buf[2], buf[3], bytes(buf[HEADER_LEN:total - CRC_LEN]))
-                del buf[:total]
-                self.frames += 1
-                out.append(frame)
-                continue
-            later = self._later_frame(1, total)
+            later = self._later_frame(1, total)              # whole, and its CRC failed
             if later is not None:
                 self.truncated += 1
                 del buf[:later]

@@ -6,14 +6,16 @@ as ArduPilot's SITL serves its serial ports on sockets (``--serial1=tcp:5762``):
 every write to a kernel worker thread before the reader sees it (3.7 context switches a
 lockstep tick on this 2-core machine, against 0.4 over a socket), a socket hands it straight to
 the reader. pySerial's own ``socket://`` is TCP, and its ``in_waiting`` says only 0 or 1;
-this is that handler over AF_UNIX with the real count (FIONREAD), and one system call for a
-read that does not wait (``timeout`` 0, as SerialOutput opens its port) or a write the socket
-takes whole (a frame, the usual case): pySerial's socket port selects before each read and
-after each write, twice the calls a tick. Waiting reads and writes are pySerial's.
+this is that handler over AF_UNIX with the real count (FIONREAD); a read that does not wait
+(``timeout`` 0, as SerialOutput opens its port) is a poll(2), and the read only when there is
+something (an empty read's EAGAIN costs twice the poll), and a write the socket takes whole (a
+frame, the usual case) one system call: pySerial's socket port selects before each read and
+after each write. Waiting reads and writes are pySerial's.
 """
 from __future__ import annotations
 
 import fcntl
+import select
 import socket
 import sys
 import termios
@@ -50,6 +52,8 @@ class Serial(protocol_socket.Serial):
             raise SerialException(f"Could not open port {self.portstr}: {exc}") from exc
         sock.setblocking(False)
         self._socket = sock
+        self._poller = select.poll()
+        self._poller.register(sock, select.POLLIN)
         self.is_open = True
         self.reset_input_buffer()
 
@@ -67,6 +71,8 @@ class Serial(protocol_socket.Serial):
             raise PortNotOpenError()
         if self._timeout != 0:
             return super().read(size)
+        if not self._poller.poll(0):          # nothing waiting (cheaper than recv's EAGAIN)
+            return b""
         try:
             data = self._socket.recv(size)
         except BlockingIOError:
