@@ -38,7 +38,8 @@ COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/b
             "autopilot/protocol/dronecan_fast.py", "autopilot/protocol/dronecan_codec.py",
             "autopilot/outputs/can.py", "autopilot/outputs/socketcand.py",
             "sitl/socketcand_hub.py", "sitl/esc_nodes.py",
-            "autopilot/protocol/serial_frames.py", "autopilot/outputs/serial_link.py")
+            "autopilot/protocol/serial_frames.py", "autopilot/outputs/serial_link.py",
+            "sitl/thruster_board.py", "sitl/thruster_ports.py", "sitl/lockstep.py")
 PURE_ENV = "OSMC_ROV_PURE_PYTHON"
 _ROOT = Path(__file__).resolve().parents[1]      # the folder holding autopilot/ and sitl/
 _SOURCES = {path[:-3].replace("/", "."): _ROOT / path for path in COMPILED}

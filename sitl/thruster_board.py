@@ -23,7 +23,7 @@ import os
 import socket
 import sys
 import tty
-from typing import Sequence
+from typing import Callable, Sequence
 
 from autopilot.protocol import serial_frames as sl
 from autopilot.protocol.transport import local_listener
@@ -117,7 +117,9 @@ class BoardSocket:
 
 class SimThrusterBoard:
     """The board on file descriptor ``fd`` (a pty master, a connected socket, or -1: nobody
-    connected yet) driving ``n_thrusters`` ESCs. ``hung_up``: the socket's far end closed."""
+    connected yet) driving ``n_thrusters`` ESCs. ``hung_up``: the socket's far end closed;
+    ``on_applied``: called with each COMMAND applied (a bench test records them: the class is
+    compiled, config/compiled.py, and cannot be subclassed from interpreted code)."""
 
     def __init__(self, fd: int, n_thrusters: int, watchdog_s: float = sl.WATCHDOG_S,
                  status_rate_hz: float = 50.0):
@@ -140,6 +142,7 @@ class SimThrusterBoard:
         self._values = [0.0] * n_thrusters
         self._armed = False
         self._trip_unreported = False      # a trip no STATUS has carried yet
+        self.on_applied: Callable[[sl.CommandFrame], None] | None = None   # a bench's recorder
 
     # -- reception ----------------------------------------------------------------------------
     def service(self, now_s: float) -> int:
@@ -179,6 +182,8 @@ class SimThrusterBoard:
         self.watchdog.feed(now_s)
         self.last_command_seq = frame.seq
         self.commands_applied += 1
+        if self.on_applied is not None:
+            self.on_applied(frame)
         return 1
 
     # -- outputs ------------------------------------------------------------------------------
@@ -240,13 +245,14 @@ class SimThrusterBoard:
 
     @staticmethod
     def _thruster_status(failure: str | None, rpm: float, current_a: float, voltage_v: float,
-                         temperature_c: float) -> sl.ThrusterStatus:
+                         temperature_c: float) -> tuple[int, int, int, int, int]:
+        """A thruster's STATUS fields, in ``sl.ThrusterStatus``'s order (a plain tuple: a
+        NamedTuple's constructor runs interpreted, six times a STATUS)."""
         faults = FAULTS_OF[failure]
         if failure == "silent":
-            return sl.ThrusterStatus(faults=faults)
-        return sl.ThrusterStatus(rpm=int(round(rpm)), voltage_mV=int(round(1000 * voltage_v)),
-                                 current_mA=int(round(1000 * current_a)),
-                                 temperature_C=int(round(temperature_c)), faults=faults)
+            return (0, 0, 0, 0, faults)
+        return (int(round(rpm)), int(round(1000 * voltage_v)), int(round(1000 * current_a)),
+                int(round(temperature_c)), faults)
 
     def _write(self, frame: bytes) -> None:
         # the board's sequence counts every frame it sends (docs/serial_protocol.md)

@@ -68,6 +68,23 @@ class _BusPort:
     def currents_a(self) -> list[float]:
         return self.power.currents_a()
 
+    # what each bus provides
+    def fds(self) -> list:
+        """What wakes a wait for the bus's input."""
+        raise NotImplementedError
+
+    def service(self, now_s: float) -> None:
+        """Take what the bus holds, at ``now_s`` (simulation time)."""
+        raise NotImplementedError
+
+    def has(self, seq: int) -> bool:
+        """Whether the command numbered ``seq`` is the last one taken."""
+        raise NotImplementedError
+
+    def publish(self, now_s: float, rpm: Sequence[float], currents: Sequence[float]) -> None:
+        """Send the feedback due at ``now_s``."""
+        raise NotImplementedError
+
     def after_tick(self, now_s: float, dt_s: float) -> None:
         """Draw the tick's current from the battery and send the feedback that is due."""
         currents = self.power.step(dt_s)

@@ -4,7 +4,7 @@
 wrappers) stepped at the physics rate. ``WorldTicks``: what the SITL does each control tick
 around the exchange with the autopilot: the tick's bundle of sensor messages (the truth and the
 sensor board's status at 10 Hz, the scenario's faults applied at their times), then the world
-advanced under the tick's commands; ``TickLog`` keeps each tick's truth. ``sitl.main.Lockstep``
+advanced under the tick's commands; ``TickLog`` keeps each tick's truth. ``sitl.lockstep.Lockstep``
 sends the bundle over TCP and waits for the answer; ``campaign.runner`` hands the same bytes to
 the autopilot in one process. No clock here, and no I/O but ``TickLog``'s row file when it is
 given one: a fault that needs the wall clock (``sensor_link_silent``) is handed to

@@ -87,19 +87,20 @@ class SensorBoard:
         close_pty(self.fd)
 
 
-class RecordingBoard(SimThrusterBoard):
+class RecordingBoard:
     """The thruster board, keeping every COMMAND it applied: (seq, commands, armed)."""
 
     def __init__(self):
         fd, self.device = open_pty()
-        super().__init__(fd, N_THRUSTERS)
+        self.board = SimThrusterBoard(fd, N_THRUSTERS)
+        self.board.on_applied = self._record
         self.frames: list[tuple[int, tuple, bool]] = []
 
-    def _on_command(self, frame, now_s):
-        applied = super()._on_command(frame, now_s)
-        if applied:
-            self.frames.append((frame.seq, tuple(frame.commands), frame.armed))
-        return applied
+    def _record(self, frame) -> None:
+        self.frames.append((frame.seq, tuple(frame.commands), frame.armed))
+
+    def __getattr__(self, name):            # the board's own state and methods
+        return getattr(self.board, name)
 
     def serve(self) -> None:
         """One pass of the board's firmware loop, on the wall clock."""
