@@ -48,11 +48,13 @@ class Periodic:
         if not period_s > 0.0:
             raise ValueError(f"period must be > 0 s, got {period_s}")
         self.period_s = period_s
-        self.next_s: float | None = None
+        self.started = False
+        self.next_s = 0.0             # a float, never None: compiled, it stays unboxed
 
     def due(self, now_s: float) -> bool:
         nxt, period = self.next_s, self.period_s
-        if nxt is None or now_s < nxt - period - _TIME_EPS_S or now_s >= nxt + period:
+        if not self.started or now_s < nxt - period - _TIME_EPS_S or now_s >= nxt + period:
+            self.started = True
             self.next_s = now_s + period          # first call, or the clock jumped
             return True
         if now_s < nxt - _TIME_EPS_S:
@@ -179,6 +181,9 @@ class EscBus:
         self.escs = {k: SimEsc(k, node_id_base + k, watchdog_s) for k in indices}
         self._nodes = [_Node(self.escs[k], period_s) for k in indices]
         self.reassembler = codec.Reassembler(fast=True)
+        self.reader = codec.BusReader(bus, self.reassembler)
+        # the hub's node bus takes a transfer's bytes (sitl/socketcand_hub.py): no can.Message
+        self._send_transfer = getattr(bus, "send_transfer", None)
         self.last_command_tid: int | None = None
         self.commands_received = 0
         self.tx_frames = 0
@@ -192,13 +197,12 @@ class EscBus:
         taken = 0
         while True:
             try:
-                msg = self.bus.recv(timeout=0)
+                got, decoded = self.reader.next()
             except can.CanError:
                 self.rx_errors += 1
                 break
-            if msg is None:
+            if not got:
                 break
-            decoded = self.reassembler.push(msg)
             if decoded is not None and decoded.name == codec.RAW_COMMAND \
                     and decoded.source_node_id == self.autopilot_node_id:
                 self._apply(decoded, now_s)
@@ -258,23 +262,33 @@ class EscBus:
         esc = node.esc
         command = esc.output(now_s)
         signed_rpm = math.copysign(abs(rpm), command) if command else rpm
-        self._transmit(codec.encode_esc_status(
+        can_id, frames = codec.esc_status_transfer(
             esc.esc_index, esc.node_id, node.status_tid, rpm=int(round(signed_rpm)),
             voltage=voltage_v, current=current_a, temperature_k=temperature_k,
-            error_count=esc.next_error_count(), power_rating_pct=int(round(100 * abs(command)))))
+            error_count=esc.next_error_count(), power_rating_pct=int(round(100 * abs(command))))
+        self._transmit(can_id, frames)
         node.status_tid = (node.status_tid + 1) & 0x1F
 
     def _send_node_status(self, node: _Node, now_s: float) -> None:
         esc = node.esc
         health = codec.HEALTH_WARNING if esc.faulted else codec.HEALTH_OK
         start_s = node.start_s if node.start_s is not None else now_s   # set by publish_status
-        self._transmit(codec.encode_node_status(now_s - start_s, health,
-                                                codec.MODE_OPERATIONAL, esc.node_id,
-                                                node.node_status_tid))
+        can_id, frames = codec.node_status_transfer(now_s - start_s, health,
+                                                    codec.MODE_OPERATIONAL, esc.node_id,
+                                                    node.node_status_tid)
+        self._transmit(can_id, frames)
         node.node_status_tid = (node.node_status_tid + 1) & 0x1F
 
-    def _transmit(self, frames: list[can.Message]) -> None:
-        for msg in frames:
+    def _transmit(self, can_id: int, frames: list[bytes]) -> None:
+        """One transfer: its CAN id and each frame's data."""
+        if self._send_transfer is not None:      # the hub's node bus: all frames or none
+            try:
+                self._send_transfer(can_id, frames)
+                self.tx_frames += len(frames)
+            except can.CanError:
+                self.tx_errors += 1
+            return
+        for msg in codec.transfer_messages(can_id, frames):
             try:
                 self.bus.send(msg, timeout=SEND_TIMEOUT_S)
                 self.tx_frames += 1

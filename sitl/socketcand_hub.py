@@ -29,14 +29,16 @@ while it waits for the autopilot), or ``serve_forever`` for a stand-alone hub.
 """
 from __future__ import annotations
 
+import binascii
 import select
 import socket
 import time
 from collections import deque
+from typing import Optional, Sequence
 
 import can
 
-from autopilot.protocol.transport import local_listener, socketcand_local_address
+from autopilot.protocol.transport import READ_CHUNK, local_listener, socketcand_local_address
 
 DEFAULT_PORT = 29536          # socketcand's port
 RAW_GRACE_S = 0.02            # after "< ok >" to rawmode, before frames: python-can's client
@@ -45,26 +47,65 @@ MAX_LINE = 200                # longest legal message is ~60 characters
 MAX_BACKLOG = 1 << 20         # bytes queued for a client that does not read: beyond, dropped
 
 
-def frame_text(msg: can.Message, timestamp_s: float) -> bytes:
+# A frame on the hub: (id, extended, data, timestamp s, the can.Message a node sent or None).
+# Frames from TCP clients and the ESC nodes' transfers stay bytes end to end (NodeBus.recv_raw,
+# send_transfer): a can.Message costs more to build than the rest of a frame's way.
+HubFrame = tuple[int, bool, bytes, float, Optional[can.Message]]
+
+
+def frame_text(ident: int, extended: bool, data: bytes, timestamp_s: float) -> bytes:
     """``< frame ID SEC.USEC DATA >`` as socketcand sends it (11-bit ids as 3 hex digits)."""
-    ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id else f"{msg.arbitration_id:03X}"
-    return f"< frame {ident} {timestamp_s:.6f} {bytes(msg.data).hex().upper()} >".encode()
+    return b"< frame %s %s %s >" % (b"%08X" % ident if extended else b"%03X" % ident,
+                                    stamp_text(timestamp_s), binascii.hexlify(data).upper())
+
+
+def stamp_text(timestamp_s: float) -> bytes:
+    """``SEC.USEC``, from integers (a float's ``%.6f`` cost more than the rest of the frame)."""
+    usec = int(round(timestamp_s * 1e6))
+    return b"%d.%06d" % (usec // 1_000_000, usec % 1_000_000)
 
 
 def parse_send(parts: list[bytes]) -> can.Message | None:
     """The words of ``< send ID LEN B0 .. >`` -> a frame; None if malformed (ignored, as
     socketcand does)."""
+    frame = parse_send_frame(parts)
+    return None if frame is None else _message(frame[0], frame[1], frame[2], 0.0)
+
+
+def parse_send_frame(parts: list[bytes]) -> tuple[int, bool, bytes] | None:
+    """``parse_send``'s (id, extended, data). The data may also come as one word of its own,
+    ``B0 B1 ..`` (what ``split(None, 3)`` leaves): two hex digits a byte, one space between, as
+    the autopilot's client writes them, is read at once; any other spelling a word at a time."""
     if len(parts) < 3 or parts[0] != b"send":
         return None
     try:
         ident, length = int(parts[1], 16), int(parts[2], 16)
-        data = bytes([int(b, 16) for b in parts[3:]])
+        data = _data_bytes(parts)
     except ValueError:
         return None
     extended = len(parts[1]) > 3
     if length != len(data) or length > 8 or ident > (0x1FFFFFFF if extended else 0x7FF):
         return None
-    return can.Message(arbitration_id=ident, data=data, is_extended_id=extended)
+    return ident, extended, data
+
+
+def _message(ident: int, extended: bool, data: bytes, timestamp_s: float,
+             channel: str | None = None) -> can.Message:
+    # positional (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
+    # channel, dlc, data): python-can's constructor takes keywords ~40 % slower
+    return can.Message(timestamp_s, ident, extended, False, False, channel, None, data)
+
+
+def _data_bytes(parts: list[bytes]) -> bytes:
+    """The data words of a send message (ValueError if one is not a byte in hex)."""
+    if len(parts) == 4:
+        text = parts[3].rstrip()
+        if len(text) % 3 == 2 and text[2::3] == b" " * (len(text) // 3):
+            try:
+                return bytes.fromhex(text.decode("ascii"))
+            except (ValueError, UnicodeDecodeError):   # "+1": int() takes it, as socketcand
+                pass
+    return bytes([int(b, 16) for b in b" ".join(parts[3:]).split()])
 
 
 class _Client:
@@ -90,7 +131,7 @@ class SocketcandHub:
         self.listeners = [self.listener] + local_listener(socketcand_local_address(self.port),
                                                           backlog=8)
         self.nodes: list[NodeBus] = []
-        self.from_nodes: deque[tuple[can.Message, NodeBus]] = deque()
+        self.from_nodes: deque[tuple[HubFrame, NodeBus]] = deque()
         self.clients: list[_Client] = []
         self.frames_in = 0            # from TCP clients
         self.malformed = 0
@@ -125,12 +166,16 @@ class SocketcandHub:
         """Forward the in-process nodes' frames to the TCP clients and the other nodes; how
         many. Each client gets what is due to it in one write (a write wakes its process)."""
         n = 0
+        to = self._receivers(None) if self.from_nodes else []
         while self.from_nodes:
-            msg, sender = self.from_nodes.popleft()
+            frame, sender = self.from_nodes.popleft()
             for node in self.nodes:
                 if node is not sender:
-                    node.rx.append(msg)
-            self._broadcast(msg, None)
+                    node.rx.append(frame)
+            if to:                                # stamped when the node sent it
+                text = frame_text(frame[0], frame[1], frame[2], frame[3])
+                for c in to:
+                    self._write(c, text)
             n += 1
         for client in list(self.clients):
             if client.out:
@@ -167,7 +212,7 @@ class SocketcandHub:
 
     def _read(self, client: _Client) -> None:
         try:
-            data = client.sock.recv(65536)
+            data = client.sock.recv(READ_CHUNK)
         except BlockingIOError:
             return
         except OSError:
@@ -185,27 +230,28 @@ class SocketcandHub:
                 continue                            # noise between messages
             if text.find(b"<") < start:  # no message holds a '<': what precedes the last is a
                 self.malformed += 1      # message cut short (a client interrupted mid-write)
-            self._command(client, text[start + 1:].split())
+            self._command(client, text[start + 1:].split(None, 3))
 
     def _command(self, client: _Client, words: list[bytes]) -> None:
-        """One message's words, between its '<' and '>'."""
+        """One message's first three words and the rest, between its '<' and '>'."""
         verb = words[0] if words else b""
         if verb == b"send" and client.raw_since is not None:
-            msg = parse_send(words)
-            if msg is None:
+            sent = parse_send_frame(words)
+            if sent is None:
                 self.malformed += 1
                 return
             self.frames_in += 1
+            frame: HubFrame = (sent[0], sent[1], sent[2], 0.0, None)
             for node in self.nodes:
-                node.rx.append(msg)
+                node.rx.append(frame)
             if len(self.clients) > 1:
-                self._broadcast(msg, client)
+                self._broadcast(frame, client)
         elif verb == b"open":
             if len(words) == 2 and words[1] == self.channel.encode():
                 client.opened = True
                 self._write(client, b"< ok >")
             else:
-                self._write(client, b"< error no bus %s >" % b" ".join(words[1:]))
+                self._write(client, b"< error no bus %s >" % b" ".join(words[1:]).strip())
         elif verb == b"rawmode" and client.opened:
             self._write(client, b"< ok >")
             client.raw_since = time.monotonic()
@@ -215,14 +261,18 @@ class SocketcandHub:
             self.malformed += 1
             self._write(client, b"< error unsupported >")
 
-    def _broadcast(self, msg: can.Message, sender: _Client | None) -> None:
-        now = time.monotonic()
-        to = [c for c in self.clients
-              if c is not sender and c.raw_since is not None and now - c.raw_since >= RAW_GRACE_S]
-        if to:                          # the autopilot's own frames usually have nobody else
-            text = frame_text(msg, time.time())
+    def _broadcast(self, frame: HubFrame, sender: _Client) -> None:
+        to = self._receivers(sender)
+        if to:
+            text = frame_text(frame[0], frame[1], frame[2], time.time())
             for c in to:
                 self._write(c, text)
+
+    def _receivers(self, sender: _Client | None) -> list[_Client]:
+        """The raw-mode clients a frame from ``sender`` reaches (a node's: None)."""
+        now = time.monotonic()
+        return [c for c in self.clients
+                if c is not sender and c.raw_since is not None and now - c.raw_since >= RAW_GRACE_S]
 
     def _write(self, client: _Client, data: bytes) -> None:
         if client.backlog > MAX_BACKLOG:
@@ -253,12 +303,14 @@ class NodeBus(can.BusABC):
     own thread. Written here rather than python-can's ``virtual`` bus, which serves threads:
     a Queue with its lock and a deepcopy of every frame for every receiver (~12 us a frame,
     several frames every lockstep tick); a frame handed out here is shared, and no node
-    changes a frame it received."""
+    changes a frame it received. Beside python-can's ``recv`` and ``send``, ``recv_raw`` and
+    ``send_transfer`` move a frame's bytes with no can.Message (sitl/esc_nodes.py)."""
 
     def __init__(self, hub: SocketcandHub):
         super().__init__(channel=hub.channel)
+        self.channel = hub.channel
         self.hub: SocketcandHub | None = hub
-        self.rx: deque[can.Message] = deque()
+        self.rx: deque[HubFrame] = deque()
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
         """The next frame that passes the filters, or None: never waits, since the hub's owner
@@ -266,7 +318,9 @@ class NodeBus(can.BusABC):
         and its log call cost more than the read, every frame of every tick)."""
         rx = self.rx
         while rx:
-            msg = rx.popleft()
+            ident, extended, data, stamp, sent = rx.popleft()
+            msg = sent if sent is not None else _message(ident, extended, data, stamp,
+                                                         self.channel)
             if self._filters is None or self._matches_filters(msg):
                 return msg
         if timeout is None:
@@ -274,14 +328,45 @@ class NodeBus(can.BusABC):
                                         "arrive until the hub's owner services the hub")
         return None
 
+    def recv_raw(self) -> tuple[int, bool, bytes] | None:
+        """The next data frame as (id, extended, data), never waiting; None when there is none.
+        Remote and error frames are passed over (they carry no data); with filters set, the
+        frames ``recv`` would give."""
+        while True:
+            if self._filters is not None:
+                msg = self.recv(0.0)
+                if msg is None:
+                    return None
+            elif self.rx:
+                ident, extended, data, _, msg = self.rx.popleft()
+                if msg is None:
+                    return ident, extended, data
+            else:
+                return None
+            if not (msg.is_remote_frame or msg.is_error_frame):
+                return msg.arbitration_id, msg.is_extended_id, bytes(msg.data)
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.recv(timeout), True
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        hub = self._hub()
+        msg.timestamp = time.time()
+        hub.from_nodes.append(((msg.arbitration_id, msg.is_extended_id, bytes(msg.data),
+                                msg.timestamp, msg), self))
+
+    def send_transfer(self, can_id: int, frames: Sequence[bytes]) -> None:
+        """A DroneCAN transfer's frames (extended id ``can_id``, each frame's data), as ``send``
+        would put each on the hub."""
+        hub = self._hub()
+        now = time.time()
+        for data in frames:
+            hub.from_nodes.append(((can_id, True, data, now, None), self))
+
+    def _hub(self) -> SocketcandHub:
         if self.hub is None:
             raise can.CanOperationError("the bus is shut down")
-        msg.timestamp = time.time()
-        self.hub.from_nodes.append((msg, self))
+        return self.hub
 
     def shutdown(self) -> None:
         super().shutdown()

@@ -114,3 +114,30 @@ def test_a_message_cut_short_costs_only_itself(hub):
         assert hub.malformed == 1
     finally:
         sock.close()
+
+
+def test_send_messages_read_as_python_cans_client_and_ours_write_them():
+    """Random frames in python-can's spelling (``{x:x}``, one digit for a small byte) and in the
+    autopilot client's (two digits, one space): the same frame from both, read whole or word by
+    word; what is not a byte in hex is refused, as before the one-word reading."""
+    import random
+
+    from can.interfaces.socketcand.socketcand import convert_can_message_to_ascii_message
+
+    from autopilot.outputs.socketcand import send_text
+    from sitl.socketcand_hub import parse_send
+    rng = random.Random(11)
+    for _ in range(2000):
+        extended = rng.random() < 0.7
+        msg = can.Message(arbitration_id=rng.randrange(1 << 29 if extended else 1 << 11),
+                          data=bytes(rng.randrange(256) for _ in range(rng.randrange(9))),
+                          is_extended_id=extended)
+        for text in (convert_can_message_to_ascii_message(msg).encode(), send_text(msg)):
+            body = text[text.index(b"<") + 1:text.rindex(b">")]
+            for words in (body.split(None, 3), body.split()):
+                got = parse_send(words)
+                assert (got.arbitration_id, got.is_extended_id, bytes(got.data)) == \
+                    (msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
+    assert bytes(parse_send(b"send 123 2 +1 02".split(None, 3)).data) == b"\x01\x02"
+    for bad in (b"send 123 2 0102", b"send 123 1 zz", b"send 123 2 01", b"send 123 1 \xff1"):
+        assert parse_send(bad.split(None, 3)) is None, bad

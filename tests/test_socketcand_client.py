@@ -161,3 +161,23 @@ def test_the_last_command_arrives_though_the_escs_keep_talking(procs, local):
         assert escs.commands_received == 51 and escs.outputs(5.0) == [0.0] * 6
     finally:
         esc_bus.shutdown()
+
+
+def test_a_transfer_sent_from_its_bytes_is_the_text_of_its_frames():
+    """``send_transfer``'s text (CanOutput's path: no can.Message) is ``send_frames``' for the
+    codec's frames of the same transfer, RawCommand and NodeStatus, every ESC count and id."""
+    from autopilot.outputs.socketcand import data_text
+    from autopilot.protocol import dronecan_codec as codec
+    rng = random.Random(5)
+    for _ in range(500):
+        raw = [rng.randrange(-8191, 8192) for _ in range(rng.randrange(1, 21))]
+        node, tid = rng.randrange(1, 128), rng.randrange(64)
+        uptime, health = rng.uniform(0, 1e6), rng.randrange(4)
+        pairs = ((codec.raw_values_transfer(raw, node, tid), codec.encode_raw_values(raw, node, tid)),
+                 (codec.node_status_transfer(uptime, health, codec.MODE_OPERATIONAL, node, tid),
+                  codec.encode_node_status(uptime, health, codec.MODE_OPERATIONAL, node, tid)))
+        for (can_id, frames), msgs in pairs:
+            assert b"".join(data_text(can_id, True, len(d), d) for d in frames) == \
+                b"".join(send_text(m) for m in msgs)
+            assert all(_same(a, b) for a, b in zip(codec.transfer_messages(can_id, frames), msgs))
+            assert len(frames) == len(msgs)

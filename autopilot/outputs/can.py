@@ -74,7 +74,8 @@ class CanOutput:
         if not 1 <= int(node_id) <= 127:
             raise ValueError(f"node_id must be 1..127, got {node_id}")
         self.bus = bus
-        self._send_frames = getattr(bus, "send_frames", None)
+        # socketcand's bus moves bytes (autopilot/outputs/socketcand.py): no can.Message a frame
+        self._send_transfer = getattr(bus, "send_transfer", None)
         self.node_id = int(node_id)
         self.n = n
         self.n_escs = max(self.esc_map) + 1
@@ -92,6 +93,7 @@ class CanOutput:
         self.last_raw: list[int] = [0] * self.n_escs
         self.tx_errors = 0
         self.reassembler = codec.Reassembler(fast=True)
+        self.reader = codec.BusReader(bus, self.reassembler)
         self.escs: dict[int, EscStatus] = {}
         self.nodes: dict[int, NodeInfo] = {}
         self._reports: list[ThrusterReport] | None = None
@@ -110,7 +112,8 @@ class CanOutput:
         self._clock(time_s)
         esc = self.esc_commands(commands, armed)
         self.last_raw = [codec.command_to_raw(c) for c in esc]
-        self._transmit(codec.encode_raw_values(self.last_raw, self.node_id, self.raw_tid))
+        can_id, frames = codec.raw_values_transfer(self.last_raw, self.node_id, self.raw_tid)
+        self._transmit(can_id, frames)
         self.raw_tid = (self.raw_tid + 1) & 0x1F
         if self.last_node_status_s is None or time_s - self.last_node_status_s >= NODE_STATUS_PERIOD_S \
                 or time_s < self.last_node_status_s:
@@ -149,8 +152,9 @@ class CanOutput:
 
     def send_node_status(self, time_s: float) -> None:
         uptime = time_s - (self.t0_s if self.t0_s is not None else time_s)
-        self._transmit(codec.encode_node_status(uptime, self.health, codec.MODE_OPERATIONAL,
-                                                self.node_id, self.status_tid))
+        can_id, frames = codec.node_status_transfer(uptime, self.health, codec.MODE_OPERATIONAL,
+                                                    self.node_id, self.status_tid)
+        self._transmit(can_id, frames)
         self.status_tid = (self.status_tid + 1) & 0x1F
         self.last_node_status_s = time_s
 
@@ -163,12 +167,11 @@ class CanOutput:
         done = 0
         for _ in range(max_frames):
             try:
-                msg = self.bus.recv(timeout=0)
+                got, decoded = self.reader.next()
             except (can.CanError, OSError):     # bus gone or down: the status goes stale
                 break
-            if msg is None:
+            if not got:
                 break
-            decoded = self.reassembler.push(msg)
             if decoded is not None:
                 self._handle(decoded, now)
                 done += 1
@@ -235,12 +238,13 @@ class CanOutput:
             self.t0_s = time_s
         self.last_time_s = time_s
 
-    def _transmit(self, frames: list[can.Message]) -> None:
+    def _transmit(self, can_id: int, frames: list[bytes]) -> None:
+        """One transfer: its CAN id and each frame's data."""
         try:
-            if self._send_frames is not None:       # one write for the transfer (socketcand)
-                self._send_frames(frames)
+            if self._send_transfer is not None:     # one write for the transfer (socketcand)
+                self._send_transfer(can_id, frames)
                 return
-            for msg in frames:
+            for msg in codec.transfer_messages(can_id, frames):
                 self.bus.send(msg, timeout=self.send_timeout_s)
         except (can.CanError, OSError):
             # a full TX queue, bus-off or a bus server gone (socketcand raises the socket's

@@ -8,11 +8,13 @@ system call that wakes the other process, and over loopback TCP one costs about 
 it costs over a Unix-domain socket (benchmarks/sitl_speed.py). ``SocketcandBus`` is a python-can
 bus (``can.BusABC``: the same ``send``, ``recv``, filters and ``can.Message``) that
 
-- ``send_frames``: writes frames in one ``sendall`` (python-can's API has no batch send);
+- ``send_frames``: writes frames in one ``sendall`` (python-can's API has no batch send), and
+  ``send_transfer`` a DroneCAN transfer's frames from their bytes (autopilot/outputs/can.py);
 - ``local``: connects to the SITL hub's Unix-domain name for the port instead of TCP (a hub on
   this machine; sitl/socketcand_hub.py listens at both), TCP otherwise (a socketcand daemon in
   front of a vehicle's ``can0``, or a hub on another machine);
-- parses every message of a read at once, from bytes;
+- parses every message of a read at once, from bytes, and ``recv_raw`` hands out a frame's bytes
+  with no ``can.Message`` built (python-can's constructor costs more than the parse);
 - closes gracefully: its write side shut (a FIN behind the frames written), its input read
   until the server closes too (``CLOSE_LINGER_S`` at most). A TCP socket closed with input
   unread (the ESCs' Status keeps coming) sends a reset instead, and frames still queued on
@@ -29,11 +31,11 @@ import select
 import socket
 import time
 from collections import deque
-from typing import Final, Iterable
+from typing import Final, Iterable, Sequence
 
 import can
 
-from autopilot.protocol.transport import socketcand_local_address
+from autopilot.protocol.transport import READ_CHUNK, socketcand_local_address
 
 CONNECT_TIMEOUT_S = 10.0   # as python-can's client: the server may still be starting
 HANDSHAKE_TIMEOUT_S = 5.0
@@ -46,10 +48,15 @@ _send_heads: Final[dict] = {}      # (id, extended, dlc) -> b"< send ID LEN "
 
 
 def send_text(msg: can.Message) -> bytes:
-    """``< send ID LEN B0 B1 .. >`` (extended ids as 8 hex digits, standard as 3). The text up to
-    the data is kept per id and length: a tick's frames have two or three ids (RawCommand,
-    NodeStatus), and formatting them each time cost half the function."""
-    ident, extended, dlc = msg.arbitration_id, msg.is_extended_id, msg.dlc
+    """``< send ID LEN B0 B1 .. >`` (extended ids as 8 hex digits, standard as 3)."""
+    dlc = msg.dlc
+    return data_text(msg.arbitration_id, msg.is_extended_id, dlc, bytes(msg.data[:dlc]))
+
+
+def data_text(ident: int, extended: bool, dlc: int, data: bytes) -> bytes:
+    """``send_text`` of a frame's parts. The text up to the data is kept per id and length: a
+    tick's frames have two or three ids (RawCommand, NodeStatus), and formatting them each time
+    cost half the function."""
     key = (ident, extended, dlc)
     head = _send_heads.get(key)
     if head is None:
@@ -57,12 +64,23 @@ def send_text(msg: can.Message) -> bytes:
         head = b"< send %s %X " % (ident_text, dlc)
         if len(_send_heads) < MAX_SEND_HEADS:
             _send_heads[key] = head
-    return head + bytes(msg.data[:dlc]).hex(" ").encode() + b" >"
+    return head + data.hex(" ").encode() + b" >"
+
+
+# A frame as read: (id, extended, data, timestamp s, error frame); a can.Message is built from
+# it only for ``recv`` (``recv_raw`` hands out the bytes: CanOutput's poll).
+ServerFrame = tuple[int, bool, bytes, float, bool]
 
 
 def parse_message(text: bytes, channel) -> can.Message | None:
     """One server message up to (not with) its '>' -> a received frame; None if it is not a
     frame (as python-can reads them: ``< frame ID SEC.USEC DATA >``, ``< error ID SEC.USEC >``)."""
+    frame = parse_frame(text)
+    return None if frame is None else _message(frame, channel)
+
+
+def parse_frame(text: bytes) -> ServerFrame | None:
+    """``parse_message``'s parts."""
     start = text.rfind(b"<")
     words = text[start + 1:].split() if start >= 0 else []
     if len(words) < 3 or words[0] not in (b"frame", b"error"):
@@ -73,23 +91,35 @@ def parse_message(text: bytes, channel) -> can.Message | None:
     except (ValueError, binascii.Error):
         return None
     if words[0] == b"error":            # socketcand sends no details: one zero byte, as python-can
-        return can.Message(timestamp=timestamp, arbitration_id=ident & 0x1FFFFFFF,
-                           is_error_frame=True, data=b"\x00", is_extended_id=True, is_rx=True,
-                           channel=channel)
+        return ident & 0x1FFFFFFF, True, b"\x00", timestamp, True
+    return ident, len(words[1]) != 3, data, timestamp, False
+
+
+def _message(frame: ServerFrame, channel) -> can.Message:
+    ident, extended, data, timestamp, error = frame
+    if error:
+        return can.Message(timestamp=timestamp, arbitration_id=ident, is_error_frame=True,
+                           data=data, is_extended_id=True, is_rx=True, channel=channel)
     # positional (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
     # channel, dlc, data): python-can's constructor takes keywords ~40 % slower
-    return can.Message(timestamp, ident, len(words[1]) != 3, False, False, channel, None, data)
+    return can.Message(timestamp, ident, extended, False, False, channel, None, data)
 
 
 def split_messages(stream: bytes, channel) -> tuple[list[can.Message], bytes]:
     """The frames of the whole messages in ``stream``, and what follows the last one (a
     message still arriving; dropped as noise beyond ``MAX_PENDING`` bytes)."""
+    frames, rest = split_frames(stream)
+    return [_message(f, channel) for f in frames], rest
+
+
+def split_frames(stream: bytes) -> tuple[list[ServerFrame], bytes]:
+    """``split_messages``' frames as their parts."""
     *whole, rest = stream.split(b">")
     frames = []
     for text in whole:
-        msg = parse_message(text, channel)
-        if msg is not None:
-            frames.append(msg)
+        frame = parse_frame(text)
+        if frame is not None:
+            frames.append(frame)
     return frames, (rest if len(rest) <= MAX_PENDING else b"")
 
 
@@ -121,10 +151,12 @@ class SocketcandBus(can.BusABC):
 
     def __init__(self, channel: str, host: str = "127.0.0.1", port: int = 29536,
                  local: bool = False, connect_timeout_s: float = CONNECT_TIMEOUT_S, **kwargs):
-        self._rx: deque[can.Message] = deque()
+        self._rx: deque[ServerFrame] = deque()
         self._pending = b""
         self.channel = channel
         self.sock = _connect(host, port, local, connect_timeout_s)
+        self._poller = select.poll()          # a look costs half a select's, once a tick
+        self._poller.register(self.sock, select.POLLIN)
         try:
             self._handshake(channel)
         except (OSError, can.CanError):
@@ -165,28 +197,52 @@ class SocketcandBus(can.BusABC):
     def send_frames(self, msgs: Iterable[can.Message]) -> None:
         self.sock.sendall(b"".join([send_text(m) for m in msgs]))
 
+    def send_transfer(self, can_id: int, frames: Sequence[bytes]) -> None:
+        """A DroneCAN transfer's frames (extended id ``can_id``, each frame's data) in one write,
+        as ``send_frames`` writes them, with no ``can.Message`` built for them."""
+        self.sock.sendall(b"".join([data_text(can_id, True, len(data), data) for data in frames]))
+
     # -- receiving ----------------------------------------------------------------------------
     def recv(self, timeout: float | None = None) -> can.Message | None:
         if timeout != 0 or self._filters is not None:
             return super().recv(timeout)
         return self._recv_internal(0.0)[0]      # a poll: BusABC's wait loop is for waiting
 
-    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        if not self._rx:
-            try:
-                if not select.select([self.sock], [], [], timeout)[0]:
-                    return None, False
-                chunk = self.sock.recv(65536)
-            except OSError as exc:
-                raise can.CanOperationError(f"socketcand: {exc}") from exc
-            if not chunk:
-                raise can.CanOperationError("socketcand: the server closed the connection")
-            self._take(chunk)
-        return (self._rx.popleft() if self._rx else None), False
+    def recv_raw(self) -> tuple[int, bool, bytes] | None:
+        """The next data frame waiting as (id, extended, data), never waiting; None when there
+        is none. Error frames are passed over; with filters set, the frames ``recv`` gives."""
+        while True:
+            if self._filters is not None:
+                msg = self.recv(0.0)
+                if msg is None:
+                    return None
+                if not msg.is_error_frame:
+                    return msg.arbitration_id, msg.is_extended_id, bytes(msg.data)
+                continue
+            if not self._rx and not self._fill(0.0):
+                return None
+            ident, extended, data, _, error = self._rx.popleft()
+            if not error:
+                return ident, extended, data
 
-    def _take(self, chunk: bytes) -> None:
-        frames, self._pending = split_messages(self._pending + chunk, self.channel)
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if not self._rx and not self._fill(timeout):
+            return None, False
+        return (_message(self._rx.popleft(), self.channel) if self._rx else None), False
+
+    def _fill(self, timeout: float | None) -> bool:
+        """Read what the server sent (waiting up to ``timeout``); whether a frame came."""
+        try:
+            if not self._poller.poll(None if timeout is None else timeout * 1000.0):
+                return False
+            chunk = self.sock.recv(READ_CHUNK)
+        except OSError as exc:
+            raise can.CanOperationError(f"socketcand: {exc}") from exc
+        if not chunk:
+            raise can.CanOperationError("socketcand: the server closed the connection")
+        frames, self._pending = split_frames(self._pending + chunk)
         self._rx.extend(frames)
+        return bool(self._rx)
 
     def fileno(self) -> int:
         return self.sock.fileno()

@@ -81,11 +81,15 @@ def reference_frames(payload: Any, node_id: int, transfer_id: int,
             for f in transfer.to_frames()]
 
 
-def _fast_frames(dtid: int, base_crc: int, payload: bytes, node_id: int, transfer_id: int,
-                 priority: int) -> list[can.Message]:
+def _can_id(dtid: int, node_id: int, priority: int) -> int:
     if node_id.__class__ is not int or not 0 < node_id < 128:
         node_id = _check_node_id(node_id)
-    ident = (int(priority) & 0x1F) << 24 | dtid << 8 | node_id      # fast.can_id, inline
+    return (int(priority) & 0x1F) << 24 | dtid << 8 | node_id      # fast.can_id, inline
+
+
+def _fast_frames(dtid: int, base_crc: int, payload: bytes, node_id: int, transfer_id: int,
+                 priority: int) -> list[can.Message]:
+    ident = _can_id(dtid, node_id, priority)
     frames = _split_transfer(payload, int(transfer_id), base_crc)
     # positional: (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
     # channel, dlc, data), ~40 % cheaper than the keywords on every frame of the hot path
@@ -132,6 +136,42 @@ def encode_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
                         fast.pack_raw_command(_check_raw(raw)), node_id, transfer_id, priority)
 
 
+def raw_values_transfer(raw: Sequence[int], node_id: int, transfer_id: int,
+                        priority: int = PRIORITY_HIGH) -> tuple[int, list[bytes]]:
+    """``encode_raw_values`` as (29-bit CAN id, each frame's data): for a bus that writes bytes
+    (``SocketcandBus.send_transfer``), with no ``can.Message`` built a frame."""
+    return (_can_id(fast.RAW_COMMAND_DTID, node_id, priority),
+            _split_transfer(fast.pack_raw_command(_check_raw(raw)), int(transfer_id),
+                            fast.RAW_COMMAND_CRC))
+
+
+def node_status_transfer(uptime_s: float, health: int, mode: int, node_id: int,
+                         transfer_id: int, sub_mode: int = 0, vendor_status: int = 0,
+                         priority: int = PRIORITY_LOW) -> tuple[int, list[bytes]]:
+    """``encode_node_status`` as ``raw_values_transfer``'s (CAN id, each frame's data)."""
+    fields = _node_status_fields(uptime_s, health, mode, sub_mode, vendor_status)
+    return (_can_id(fast.NODE_STATUS_DTID, node_id, priority),
+            _split_transfer(fast.pack_node_status(**fields), int(transfer_id),
+                            fast.NODE_STATUS_CRC))
+
+
+def esc_status_transfer(esc_index: int, node_id: int, transfer_id: int, *, rpm: int = 0,
+                        voltage: float = 0.0, current: float = 0.0, temperature_k: float = 0.0,
+                        error_count: int = 0, power_rating_pct: int = 0,
+                        priority: int = PRIORITY_MEDIUM) -> tuple[int, list[bytes]]:
+    """``encode_esc_status`` as ``raw_values_transfer``'s (CAN id, each frame's data)."""
+    fields = _esc_status_fields(esc_index, rpm, voltage, current, temperature_k, error_count,
+                                power_rating_pct)
+    return (_can_id(fast.ESC_STATUS_DTID, node_id, priority),
+            _split_transfer(fast.pack_esc_status(**fields), int(transfer_id),
+                            fast.ESC_STATUS_CRC))
+
+
+def transfer_messages(can_id: int, frames: Sequence[bytes]) -> list[can.Message]:
+    """A transfer from ``raw_values_transfer`` and the like as python-can frames."""
+    return [_Message(0.0, can_id, True, False, False, None, None, data) for data in frames]
+
+
 def reference_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
                          priority: int = PRIORITY_HIGH) -> list[can.Message]:
     """``encode_raw_values`` by the ``dronecan`` package (the reference)."""
@@ -149,9 +189,8 @@ def _node_status_fields(uptime_s: float, health: int, mode: int, sub_mode: int,
 def encode_node_status(uptime_s: float, health: int, mode: int, node_id: int, transfer_id: int,
                        sub_mode: int = 0, vendor_status: int = 0,
                        priority: int = PRIORITY_LOW) -> list[can.Message]:
-    fields = _node_status_fields(uptime_s, health, mode, sub_mode, vendor_status)
-    return _fast_frames(fast.NODE_STATUS_DTID, fast.NODE_STATUS_CRC,
-                        fast.pack_node_status(**fields), node_id, transfer_id, priority)
+    return transfer_messages(*node_status_transfer(uptime_s, health, mode, node_id, transfer_id,
+                                                   sub_mode, vendor_status, priority))
 
 
 def reference_node_status(uptime_s: float, health: int, mode: int, node_id: int,
@@ -176,10 +215,10 @@ def encode_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm: in
                       error_count: int = 0, power_rating_pct: int = 0,
                       priority: int = PRIORITY_MEDIUM) -> list[can.Message]:
     """An ESC's Status (what an ESC node, or a SITL stand-in, broadcasts)."""
-    fields = _esc_status_fields(esc_index, rpm, voltage, current, temperature_k, error_count,
-                                power_rating_pct)
-    return _fast_frames(fast.ESC_STATUS_DTID, fast.ESC_STATUS_CRC, fast.pack_esc_status(**fields),
-                        node_id, transfer_id, priority)
+    return transfer_messages(*esc_status_transfer(
+        esc_index, node_id, transfer_id, rpm=rpm, voltage=voltage, current=current,
+        temperature_k=temperature_k, error_count=error_count,
+        power_rating_pct=power_rating_pct, priority=priority))
 
 
 def reference_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm: int = 0,
@@ -257,11 +296,17 @@ class Reassembler:
 
     def push(self, msg: can.Message) -> Decoded | None:
         """Feed one frame; the decoded transfer if this frame completed one."""
-        if not msg.data or not msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+        if msg.is_remote_frame or msg.is_error_frame:
             self.stats.ignored += 1
             return None
-        data = bytes(msg.data)
-        key = msg.arbitration_id
+        return self.push_frame(msg.arbitration_id, msg.is_extended_id, bytes(msg.data),
+                               bool(msg.is_fd))
+
+    def push_frame(self, key: int, extended: bool, data: bytes, fd: bool = False) -> Decoded | None:
+        """``push`` of a data frame's parts (a bus that hands out bytes: ``recv_raw``)."""
+        if not data or not extended:
+            self.stats.ignored += 1
+            return None
         tail = data[-1]
         toggle = tail & 0x20
         partial = self._partial.get(key)
@@ -270,7 +315,7 @@ class Reassembler:
             if partial is not None:
                 del self._partial[key]
                 self.stats.incomplete += 1
-            return self._decode(key, [data], bool(msg.is_fd))
+            return self._decode(key, [data], fd)
         if tail & 0x80:
             if partial is not None:
                 self.stats.incomplete += 1
@@ -294,7 +339,7 @@ class Reassembler:
             self.stats.toggle_errors += 1
             return None
         partial.frames.append(data)
-        partial.fd = partial.fd or bool(msg.is_fd)
+        partial.fd = partial.fd or fd
         partial.expected_toggle ^= 0x20
         if not tail & 0x40:
             return None
@@ -352,3 +397,27 @@ class Reassembler:
         self.stats.transfers += 1
         return Decoded(type_name(transfer.payload), transfer.source_node_id, transfer.payload,
                        transfer.transfer_id)
+
+
+class BusReader:
+    """The frames waiting on a python-can ``bus``, fed to ``reassembler``: by the bus's
+    ``recv_raw`` when it has one (its bytes: no can.Message built, autopilot/outputs/socketcand.py
+    and sitl/socketcand_hub.py), else by ``recv(timeout=0)``."""
+
+    def __init__(self, bus: can.BusABC, reassembler: Reassembler):
+        self.bus = bus
+        self.reassembler = reassembler
+        self._recv_raw = getattr(bus, "recv_raw", None)
+
+    def next(self) -> tuple[bool, Decoded | None]:
+        """(False, None) when no frame waits; else (True, the transfer the frame completed, or
+        None). Never waits; raises what the bus raises."""
+        if self._recv_raw is not None:
+            frame = self._recv_raw()
+            if frame is None:
+                return False, None
+            return True, self.reassembler.push_frame(frame[0], frame[1], frame[2])
+        msg = self.bus.recv(timeout=0)
+        if msg is None:
+            return False, None
+        return True, self.reassembler.push(msg)

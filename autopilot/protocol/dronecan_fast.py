@@ -173,17 +173,8 @@ _INT14_TO_BITS, _INT14_FROM_BITS = _int14_tables()
 _RAW_COMMAND_SIZE = [((14 * n + 7) >> 3, -14 * n % 8) for n in range(RAW_COMMAND_MAX_ESCS + 1)]
 
 
-def _raw_command_unpacker(n_escs: int) -> Callable[[int], tuple[tuple[int, ...]]]:
-    """The payload (as one big-endian int) of ``n_escs`` items -> ``(cmd,)``, written out: a
-    tuple display of shifts and lookups has no loop and no inner frame, ~2x the comprehension."""
-    size = _RAW_COMMAND_SIZE[n_escs][0]
-    items = "".join(f"T[a >> {size * 8 - 14 * (k + 1)} & 16383], " for k in range(n_escs))
-    return eval(f"lambda a: (({items}),)", {"T": _INT14_FROM_BITS})  # noqa: S307 (our text)
-
-
-# payload length -> its unpacker
-_RAW_COMMAND_UNPACK = {_RAW_COMMAND_SIZE[n][0]: _raw_command_unpacker(n)
-                       for n in range(1, RAW_COMMAND_MAX_ESCS + 1)}
+# payload length -> how many ESCs it holds (the tail array's items that fit)
+_RAW_COMMAND_COUNT = {_RAW_COMMAND_SIZE[n][0]: n for n in range(1, RAW_COMMAND_MAX_ESCS + 1)}
 
 
 def pack_raw_command(raw: Sequence[int]) -> bytes:
@@ -198,11 +189,22 @@ def pack_raw_command(raw: Sequence[int]) -> bytes:
 
 
 def unpack_raw_command(payload: bytes) -> RawCommand | None:
-    """None for a length no RawCommand packs to (left to the reference decoder)."""
-    unpack = _RAW_COMMAND_UNPACK.get(len(payload))
-    if unpack is None:
+    """None for a length no RawCommand packs to (left to the reference decoder). Each item is
+    read from the three bytes it lies in: small integers, which compiled code keeps native
+    (the payload as one big integer took a heap integer at every shift)."""
+    n = _RAW_COMMAND_COUNT.get(len(payload), 0)
+    if not n:
         return None
-    return _make_raw_command(unpack(_from_bytes(payload, "big")))
+    data = payload + b"\0\0"
+    table = _INT14_FROM_BITS
+    cmd = []
+    bit = 0
+    for _ in range(n):
+        i = bit >> 3
+        window = data[i] << 16 | data[i + 1] << 8 | data[i + 2]
+        cmd.append(table[window >> (10 - (bit & 7)) & 0x3FFF])
+        bit += 14
+    return _make_raw_command((tuple(cmd),))
 
 
 def pack_esc_status(error_count: int, voltage: float, current: float, temperature: float,
