@@ -214,8 +214,8 @@ def _command_layout(n: int) -> struct.Struct:
 
 def _decode(seq: int, msg_type: int, payload: bytes) -> Frame:
     if msg_type == MSG_COMMAND:
-        count, *raw, flags = _command_layout(payload[0]).unpack(payload)
-        return CommandFrame(seq, tuple([max(-1.0, r / SCALE) for r in raw]), flags)
+        _, *raw, flags = _command_layout(payload[0]).unpack(payload)
+        return CommandFrame(seq, tuple([int16_to_command(r) for r in raw]), flags)
     if msg_type == MSG_STATUS:
         n = payload[0]
         thrusters = tuple([ThrusterStatus._make(t) for t in
