@@ -65,15 +65,9 @@ def stamp_text(timestamp_s: float) -> bytes:
     return b"%d.%06d" % (usec // 1_000_000, usec % 1_000_000)
 
 
-def parse_send(parts: list[bytes]) -> can.Message | None:
-    """The words of ``< send ID LEN B0 .. >`` -> a frame; None if malformed (ignored, as
-    socketcand does)."""
-    frame = parse_send_frame(parts)
-    return None if frame is None else _message(frame[0], frame[1], frame[2], 0.0)
-
-
 def parse_send_frame(parts: list[bytes]) -> tuple[int, bool, bytes] | None:
-    """``parse_send``'s (id, extended, data). The data may also come as one word of its own,
+    """The words of ``< send ID LEN B0 .. >`` -> (id, extended, data); None if malformed
+    (ignored, as socketcand does). The data may also come as one word of its own,
     ``B0 B1 ..`` (what ``split(None, 3)`` leaves): two hex digits a byte, one space between, as
     the autopilot's client writes them, is read at once; any other spelling a word at a time."""
     if len(parts) < 3 or parts[0] != b"send":

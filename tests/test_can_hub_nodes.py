@@ -125,7 +125,7 @@ def test_send_messages_read_as_python_cans_client_and_ours_write_them():
     from can.interfaces.socketcand.socketcand import convert_can_message_to_ascii_message
 
     from autopilot.outputs.socketcand import send_text
-    from sitl.socketcand_hub import parse_send
+    from sitl.socketcand_hub import parse_send_frame
     rng = random.Random(11)
     for _ in range(2000):
         extended = rng.random() < 0.7
@@ -135,9 +135,8 @@ def test_send_messages_read_as_python_cans_client_and_ours_write_them():
         for text in (convert_can_message_to_ascii_message(msg).encode(), send_text(msg)):
             body = text[text.index(b"<") + 1:text.rindex(b">")]
             for words in (body.split(None, 3), body.split()):
-                got = parse_send(words)
-                assert (got.arbitration_id, got.is_extended_id, bytes(got.data)) == \
+                assert parse_send_frame(words) == \
                     (msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
-    assert bytes(parse_send(b"send 123 2 +1 02".split(None, 3)).data) == b"\x01\x02"
+    assert parse_send_frame(b"send 123 2 +1 02".split(None, 3))[2] == b"\x01\x02"
     for bad in (b"send 123 2 0102", b"send 123 1 zz", b"send 123 2 01", b"send 123 1 \xff1"):
-        assert parse_send(bad.split(None, 3)) is None, bad
+        assert parse_send_frame(bad.split(None, 3)) is None, bad

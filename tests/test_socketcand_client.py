@@ -13,7 +13,8 @@ import can
 import pytest
 
 from autopilot.outputs.can import CanOutput, open_bus
-from autopilot.outputs.socketcand import SocketcandBus, parse_message, send_text, split_messages
+from autopilot.outputs.socketcand import (SocketcandBus, frame_message, parse_frame, send_text,
+                                          split_frames)
 from autopilot.protocol.thruster_bus import CanConfig
 from sitl.esc_nodes import EscBus
 from test_thruster_links import _client as _stock, _hub
@@ -79,7 +80,7 @@ def test_the_text_is_what_python_cans_client_writes_and_reads():
         assert [int(w, 16) for w in ours[2:-1]] == [int(w, 16) for w in theirs[2:-1]]
         text = f"< frame {theirs[2]} 1702000000.{rng.randrange(10**6):06d} " \
                f"{bytes(msg.data).hex().upper()} >"
-        a = parse_message(text[:-1].encode(), "can0")
+        a = frame_message(parse_frame(text[:-1].encode()), "can0")
         b = convert_ascii_message_to_can_message(text)
         assert _same(a, b) and a.timestamp == b.timestamp and a.dlc == b.dlc
 
@@ -91,11 +92,11 @@ def test_a_read_split_anywhere_gives_the_same_frames():
     stream = b"".join(msgs)
     want = [(0x0C01020A, bytes(range(1, 9))), (0x123, b""), (0x1FFFFFFF, b"\xff")]
     for cut in range(1, len(stream)):
-        first, pending = split_messages(stream[:cut], "can0")
-        second, rest = split_messages(pending + stream[cut:], "can0")
-        assert [(m.arbitration_id, bytes(m.data)) for m in first + second] == want
+        first, pending = split_frames(stream[:cut])
+        second, rest = split_frames(pending + stream[cut:])
+        assert [(f[0], f[2]) for f in first + second] == want
         assert rest == b""
-    assert split_messages(b"x" * 300, "can0") == ([], b"")     # no '>' for that long: noise
+    assert split_frames(b"x" * 300) == ([], b"")     # no '>' for that long: noise
 
 
 def test_a_wrong_channel_is_refused_with_the_servers_words(procs):

@@ -72,15 +72,10 @@ def data_text(ident: int, extended: bool, dlc: int, data: bytes) -> bytes:
 ServerFrame = tuple[int, bool, bytes, float, bool]
 
 
-def parse_message(text: bytes, channel) -> can.Message | None:
-    """One server message up to (not with) its '>' -> a received frame; None if it is not a
-    frame (as python-can reads them: ``< frame ID SEC.USEC DATA >``, ``< error ID SEC.USEC >``)."""
-    frame = parse_frame(text)
-    return None if frame is None else _message(frame, channel)
-
-
 def parse_frame(text: bytes) -> ServerFrame | None:
-    """``parse_message``'s parts."""
+    """One server message up to (not with) its '>' -> a received frame's parts; None if it is
+    not a frame (as python-can reads them: ``< frame ID SEC.USEC DATA >``,
+    ``< error ID SEC.USEC >``)."""
     start = text.rfind(b"<")
     words = text[start + 1:].split() if start >= 0 else []
     if len(words) < 3 or words[0] not in (b"frame", b"error"):
@@ -95,7 +90,8 @@ def parse_frame(text: bytes) -> ServerFrame | None:
     return ident, len(words[1]) != 3, data, timestamp, False
 
 
-def _message(frame: ServerFrame, channel) -> can.Message:
+def frame_message(frame: ServerFrame, channel) -> can.Message:
+    """A frame from ``parse_frame`` as the can.Message ``recv`` gives."""
     ident, extended, data, timestamp, error = frame
     if error:
         return can.Message(timestamp=timestamp, arbitration_id=ident, is_error_frame=True,
@@ -105,15 +101,9 @@ def _message(frame: ServerFrame, channel) -> can.Message:
     return can.Message(timestamp, ident, extended, False, False, channel, None, data)
 
 
-def split_messages(stream: bytes, channel) -> tuple[list[can.Message], bytes]:
+def split_frames(stream: bytes) -> tuple[list[ServerFrame], bytes]:
     """The frames of the whole messages in ``stream``, and what follows the last one (a
     message still arriving; dropped as noise beyond ``MAX_PENDING`` bytes)."""
-    frames, rest = split_frames(stream)
-    return [_message(f, channel) for f in frames], rest
-
-
-def split_frames(stream: bytes) -> tuple[list[ServerFrame], bytes]:
-    """``split_messages``' frames as their parts."""
     *whole, rest = stream.split(b">")
     frames = []
     for text in whole:
@@ -228,7 +218,7 @@ class SocketcandBus(can.BusABC):
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if not self._rx and not self._fill(timeout):
             return None, False
-        return (_message(self._rx.popleft(), self.channel) if self._rx else None), False
+        return (frame_message(self._rx.popleft(), self.channel) if self._rx else None), False
 
     def _fill(self, timeout: float | None) -> bool:
         """Read what the server sent (waiting up to ``timeout``); whether a frame came."""
