@@ -39,7 +39,9 @@ COMPILED = ("sitl/plant.py", "sitl/thrusters.py", "sitl/environment.py", "sitl/b
             "autopilot/outputs/can.py", "autopilot/outputs/socketcand.py",
             "sitl/socketcand_hub.py", "sitl/esc_nodes.py",
             "autopilot/protocol/serial_frames.py", "autopilot/outputs/serial_link.py",
-            "sitl/thruster_board.py", "sitl/thruster_ports.py", "sitl/lockstep.py")
+            "sitl/thruster_board.py", "sitl/thruster_ports.py", "sitl/lockstep.py",
+            "autopilot/protocol/transport.py", "autopilot/links/sim_link.py",
+            "autopilot/links/serial_sensor_link.py", "sitl/link.py")
 PURE_ENV = "OSMC_ROV_PURE_PYTHON"
 _ROOT = Path(__file__).resolve().parents[1]      # the folder holding autopilot/ and sitl/
 _SOURCES = {path[:-3].replace("/", "."): _ROOT / path for path in COMPILED}

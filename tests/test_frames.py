@@ -6,7 +6,8 @@ import math
 import random
 
 from autopilot.messages import EnclosureSample, PowerSample
-from autopilot.protocol.frames import encode
+from autopilot.protocol.frames import encode, pack_message
+from autopilot.protocol.sitl_link import MODE_ARMED, NAN16, echo_flags, encode_actuators
 from autopilot.protocol.sitl_link import SensorEncoder
 from autopilot.protocol.mavlink_dialect import mavlink
 from autopilot.protocol.transport import new_parser, parse
@@ -61,6 +62,33 @@ def test_the_fast_path_decodes_what_pymavlink_decodes():
         assert _state(fast) == _state(ref)
 
 
+def _random_frame(rng: random.Random, cls, mav) -> bytes:
+    """A frame of ``cls`` with a random payload (trailing zeros stripped, as MAVLink 2 sends)."""
+    payload = bytes(rng.randrange(256) for _ in range(cls.unpacker.size))
+    if rng.random() < 0.3:
+        payload = payload[:rng.randrange(1, len(payload) + 1)] + bytes(len(payload))
+    payload = payload.rstrip(b"\x00") or payload[:1]
+    header = bytes((mavlink.PROTOCOL_MARKER_V2, len(payload), 0, rng.randrange(256),
+                    rng.randrange(256), rng.randrange(256), rng.randrange(256),
+                    cls.id & 0xFF, cls.id >> 8 & 0xFF, cls.id >> 16))
+    crc = mavlink.x25crc(header[1:] + payload + bytes((cls.crc_extra,))).crc
+    return header + payload + bytes((crc & 0xFF, crc >> 8))
+
+
+def test_every_message_of_the_dialect_decodes_as_pymavlink_decodes_it():
+    """Every class pymavlink's parser knows (the decoded messages are built from the first of
+    a class where its constructor only stores its values): random payloads, three frames at a
+    time, each class many times; compared attribute by attribute (reprs: NaNs)."""
+    rng = random.Random(2026)
+    classes = list(mavlink.mavlink_map.values())
+    for _ in range(1500):
+        data = b"".join(_random_frame(rng, rng.choice(classes), None) for _ in range(3))
+        expected = new_parser(1, 1).parse_buffer(data) or []
+        got, bad = parse(new_parser(1, 1), data)
+        assert bad == 0 and len(got) == len(expected) == 3
+        assert [repr(_signature(m)) for m in got] == [repr(_signature(m)) for m in expected]
+
+
 def test_a_signed_link_is_left_to_pymavlink():
     mav = new_parser(1, 1)
     mav.signing.secret_key = bytes(32)
@@ -96,6 +124,59 @@ def test_encode_packs_what_pymavlink_packs():
                   rng.randrange(-2**31, 2**31), rng.randrange(-2**31, 2**31),
                   *[rng.randrange(-2**15, 2**15) for _ in range(3)], 0, 0, 0, 0, 0))):
             assert encode(mav, cls, *values) == cls(*values).pack(mav)
+
+
+_INTS = {"int8_t": 8, "uint8_t": 8, "int16_t": 16, "uint16_t": 16, "int32_t": 32,
+         "uint32_t": 32, "int64_t": 64, "uint64_t": 64}
+
+
+def _random_field(rng: random.Random, kind: str):
+    if kind in ("float", "double"):
+        return rng.choice([0.0, -0.0, float("nan"), float("inf"), rng.uniform(-1e6, 1e6)])
+    bits = _INTS[kind]
+    lo = -2 ** (bits - 1) if kind.startswith("int") else 0
+    return rng.choice([0, lo, rng.randrange(lo, lo + 2 ** bits)])
+
+
+def test_pack_message_packs_what_pymavlink_packs_for_every_numeric_message():
+    """The ground-station link's packing (GcsLink.queue): every class of the dialect, random
+    values of each field's type (arrays, extensions, zeros to strip), against ``pack``;
+    messages with string fields go to pymavlink itself, a signing link too."""
+    rng = random.Random(1414)
+    mav, ref = new_parser(1, 1), new_parser(1, 1)
+    classes = list(mavlink.mavlink_map.values())
+    for _ in range(3000):
+        cls = rng.choice(classes)
+        lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+        if "char" in cls.fieldtypes:
+            values = None
+        else:
+            values = [[_random_field(rng, kind) for _ in range(lengths[name])]
+                      if lengths[name] else _random_field(rng, kind)
+                      for name, kind in zip(cls.fieldnames, cls.fieldtypes)]
+        if values is None:
+            continue
+        mav.seq = ref.seq = rng.randrange(256)
+        assert pack_message(mav, cls(*values)) == cls(*values).pack(ref), cls.msgname
+    signed = new_parser(1, 1)
+    signed.signing.secret_key, signed.signing.sign_outgoing = bytes(32), True
+    msg = mavlink.MAVLink_attitude_message(1, 0.5, 0.25, 0.125, 0.0, 0.0, 0.0)
+    assert len(pack_message(signed, msg)) == len(msg.pack(new_parser(1, 1))) + 13
+
+
+def test_the_lockstep_answer_and_echo_are_pymavlinks_bytes():
+    """encode_actuators: HIL's controls and the bus modes' echo (NAN16, packed from kept
+    bytes), disarmed (mode 0: the trailing zero stripped) or armed, against pymavlink."""
+    rng = random.Random(16)
+    mav, ref = new_parser(1, 1), new_parser(1, 1)
+    for _ in range(2000):
+        t_us, mode = rng.randrange(2**40), rng.choice([0, MODE_ARMED])
+        flags = echo_flags(rng.choice([None, rng.randrange(256)]))
+        controls = NAN16 if rng.random() < 0.5 else [rng.uniform(-1, 1) for _ in range(16)]
+        mav.seq = ref.seq = rng.randrange(256)
+        assert encode_actuators(mav, t_us, controls, mode, flags) == \
+            mavlink.MAVLink_hil_actuator_controls_message(t_us, list(controls), mode,
+                                                          flags).pack(ref)
 
 
 def test_the_sitl_encoders_board_and_truth_messages_are_pymavlinks_bytes():

@@ -26,6 +26,7 @@ from pathlib import Path
 from autopilot.mavlink.inbox import Inbox
 from autopilot.mavlink.peers import PeerTable
 from autopilot.mavlink.signing import KEY_FILE_NAME, KeyFile, VehicleSigning
+from autopilot.protocol.frames import pack_message
 from autopilot.protocol.mavlink_dialect import mavlink
 
 
@@ -137,7 +138,7 @@ class GcsLink:
             self.sim_time_s = time_s
         mav = self.mav
         try:
-            packet = msg.pack(mav)
+            packet = pack_message(mav, msg)
         except (OverflowError, struct.error):
             self.unpackable += 1   # a runaway estimate (a float beyond float32): not this one
             return

@@ -171,13 +171,55 @@ def encode(mav: mavlink.MAVLink, msgtype, *values) -> bytes:
     path."""
     if mav.signing.sign_outgoing or _crc16 is None:
         return msgtype(*values).pack(mav)
-    if msgtype in _wire:
-        order, unpacker, msg_id, crc_extra = _wire[msgtype]
-    else:
-        order, unpacker, msg_id, crc_extra = _wire[msgtype] = _wire_plan(msgtype)
-    payload = unpacker.pack(*(values if order is None else _spread(values, order)))
+    order, unpacker, msg_id, crc_extra = _wire_of(msgtype)
+    return _framed(mav, msg_id, crc_extra,
+                   unpacker.pack(*(values if order is None else _spread(values, order))))
+
+
+def encode_payload(mav: mavlink.MAVLink, msgtype, payload: bytes) -> bytes:
+    """The frame ``encode`` makes of ``msgtype``'s wire ``payload`` (all its fields packed, in
+    wire order), for a caller that packs its own: the lockstep echo keeps its 16 NaN controls
+    packed (sitl_link.encode_actuators). Unsigned: a signing ``mav`` wants ``encode``."""
+    _, _, msg_id, crc_extra = _wire_of(msgtype)
+    return _framed(mav, msg_id, crc_extra, payload)
+
+
+def _wire_of(msgtype) -> tuple:
+    plan = _wire.get(msgtype)
+    if plan is None:
+        plan = _wire[msgtype] = _wire_plan(msgtype)
+    return plan
+
+
+def _framed(mav: mavlink.MAVLink, msg_id: int, crc_extra: bytes, payload: bytes) -> bytes:
     payload = payload.rstrip(b"\x00") or payload[:1]
     frame = _frame_header.pack(_MARKER_V2, len(payload), 0, 0, mav.seq, mav.srcSystem,
                                mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16) + payload
-    crc = _crc16(frame[1:] + crc_extra, 0xFFFF)
+    crc = (_crc16(frame[1:] + crc_extra, 0xFFFF) if _crc16 is not None
+           else mavlink.x25crc(frame[1:] + crc_extra).crc)
     return frame + bytes((crc & 0xFF, crc >> 8))
+
+
+_numeric: Final[dict] = {}    # message class -> its field names if all are numbers, else None
+
+
+def _number_fields(msgtype) -> tuple | None:
+    if {"s", "c"} & set(_codes(msgtype.unpacker.format)):
+        return None
+    return tuple(msgtype.fieldnames)
+
+
+def pack_message(mav: mavlink.MAVLink, msg) -> bytes:
+    """``msg.pack(mav)``'s bytes, through ``encode`` when its fields are all numbers (the
+    telemetry: pymavlink's interpreted ``pack`` costs ~8 us a message, ``encode`` ~3); a
+    message with a string field (STATUSTEXT, PARAM_VALUE) is packed by pymavlink. Leaves
+    ``msg`` as it was (pymavlink's ``pack`` also keeps the bytes in it: nobody reads them on
+    the way out)."""
+    msgtype = type(msg)
+    if msgtype in _numeric:
+        names = _numeric[msgtype]
+    else:
+        names = _numeric[msgtype] = _number_fields(msgtype)
+    if names is None or mav.signing.sign_outgoing:
+        return msg.pack(mav)
+    return encode(mav, msgtype, *[getattr(msg, name) for name in names])

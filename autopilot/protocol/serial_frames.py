@@ -11,7 +11,7 @@ from __future__ import annotations
 import binascii
 import math
 import struct
-from typing import NamedTuple, Sequence, Union
+from typing import Final, NamedTuple, Sequence, Union
 
 START = 0xA5
 HEADER_LEN = 4            # start, length, sequence, type
@@ -182,6 +182,11 @@ class NackFrame(NamedTuple):
 
 Frame = Union[CommandFrame, StatusFrame, AckFrame, NackFrame]
 
+# A NamedTuple's constructor and ``_make`` are interpreted Python (~2k instructions each; a
+# STATUS has seven), both ending in ``tuple.__new__(cls, values)``: the decoder, which has
+# exactly the fields, calls that.
+new_tuple: Final = tuple.__new__
+
 
 def _length_ok(msg_type: int, length: int) -> bool:
     """Whether ``length`` can be a payload length of ``msg_type`` (before the count is read)."""
@@ -215,12 +220,12 @@ def _command_layout(n: int) -> struct.Struct:
 def _decode(seq: int, msg_type: int, payload: bytes) -> Frame:
     if msg_type == MSG_COMMAND:
         _, *raw, flags = _command_layout(payload[0]).unpack(payload)
-        return CommandFrame(seq, tuple([int16_to_command(r) for r in raw]), flags)
+        return new_tuple(CommandFrame, (seq, tuple([int16_to_command(r) for r in raw]), flags))
     if msg_type == MSG_STATUS:
         n = payload[0]
-        thrusters = tuple([ThrusterStatus._make(t) for t in
+        thrusters = tuple([new_tuple(ThrusterStatus, t) for t in
                            _THRUSTER_STATUS.iter_unpack(payload[1:1 + _THRUSTER_STATUS.size * n])])
-        return StatusFrame(seq, thrusters, payload[-1])
+        return new_tuple(StatusFrame, (seq, thrusters, payload[-1]))
     if msg_type == MSG_ACK:
         return AckFrame(seq, payload[0], payload[1])
     return NackFrame(seq, payload[0], payload[1], payload[2])

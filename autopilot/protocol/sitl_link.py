@@ -23,6 +23,7 @@ Message choices:
 from __future__ import annotations
 
 import math
+import struct
 from typing import Final
 
 from autopilot.geodesy import HomeFrame
@@ -31,7 +32,7 @@ from autopilot.messages import (DepthSample, DvlVelocity, ImuSample, PositionFix
                                 EnclosureSample, LeakSample, PowerSample, PressureSample,
                                 RangeSample)
 from autopilot.scalars import finite
-from autopilot.protocol.frames import encode
+from autopilot.protocol.frames import encode, encode_payload
 from autopilot.protocol.mavlink_dialect import mavlink
 
 SITL_SYSID, SITL_COMPID = 1, 200
@@ -80,11 +81,23 @@ HIL_STATE_QUATERNION: Final = mavlink.MAVLink_hil_state_quaternion_message
 BATTERY_EXTENSIONS = (0, 0, [0, 0, 0, 0], 0, 0)
 
 
+HIL_ACTUATOR_CONTROLS: Final = mavlink.MAVLink_hil_actuator_controls_message
+assert HIL_ACTUATOR_CONTROLS.unpacker.format == "<QQ16fB"     # the wire order packed below
+_ACTUATOR_HEAD: Final = struct.Struct("<QQ")      # time_usec, flags
+_CONTROLS: Final = struct.Struct("<16f")
+_MODE: Final = struct.Struct("<B")
+_NAN16_BYTES: Final = _CONTROLS.pack(*NAN16)
+
+
 def encode_actuators(mav, time_usec: int, controls, mode: int, flags: int) -> bytes:
     """HIL_ACTUATOR_CONTROLS, the autopilot's answer to a tick: ``pymavlink``'s bytes, packed
-    without building the message (autopilot/protocol/frames.py)."""
-    return encode(mav, mavlink.MAVLink_hil_actuator_controls_message, time_usec, controls,
-                  mode, flags)
+    without building the message (autopilot/protocol/frames.py); the bus modes' echo
+    (``NAN16``: the values are on the bus) from its controls' kept bytes."""
+    if mav.signing.sign_outgoing:
+        return encode(mav, HIL_ACTUATOR_CONTROLS, time_usec, controls, mode, flags)
+    body = _NAN16_BYTES if controls is NAN16 else _CONTROLS.pack(*controls[:16])
+    return encode_payload(mav, HIL_ACTUATOR_CONTROLS,
+                          _ACTUATOR_HEAD.pack(time_usec, flags) + body + _MODE.pack(mode))
 
 
 def echo_flags(sequence: int | None = None) -> int:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import select
 import socket
 import time
+from typing import Any
 
 from autopilot.protocol.frames import parse
 from autopilot.protocol.mavlink_dialect import mavlink
@@ -76,7 +77,7 @@ class MavlinkStream:
 
     def __init__(self, sysid: int, compid: int):
         self.ids = (sysid, compid)
-        self.stream = None
+        self.stream: Any = None           # a socket, or a pyserial port
         self.mav = new_parser(sysid, compid)
         self.bad_bytes = 0
 
