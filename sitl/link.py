@@ -10,7 +10,7 @@ from __future__ import annotations
 import select
 import socket
 
-from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID
+from autopilot.protocol.sitl_link import SITL_COMPID, SITL_SYSID, TICK_MESSAGES
 from autopilot.protocol.transport import (MavlinkStream, local_address, local_listener,
                                          wait_readable)
 
@@ -21,7 +21,7 @@ class LockstepServer(MavlinkStream):
     one."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 4560):
-        super().__init__(SITL_SYSID, SITL_COMPID)
+        super().__init__(SITL_SYSID, SITL_COMPID, TICK_MESSAGES)
         self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.listener.bind((host, port))

@@ -7,7 +7,8 @@ import random
 
 from autopilot.messages import EnclosureSample, PowerSample
 from autopilot.protocol.frames import encode, pack_message
-from autopilot.protocol.sitl_link import MODE_ARMED, NAN16, echo_flags, encode_actuators
+from autopilot.protocol.sitl_link import (MODE_ARMED, NAN16, TICK_MESSAGES, ActuatorControlsFields,
+                                          HilSensorFields, echo_flags, encode_actuators)
 from autopilot.protocol.sitl_link import SensorEncoder
 from autopilot.protocol.mavlink_dialect import mavlink
 from autopilot.protocol.transport import new_parser, parse
@@ -87,6 +88,44 @@ def test_every_message_of_the_dialect_decodes_as_pymavlink_decodes_it():
         got, bad = parse(new_parser(1, 1), data)
         assert bad == 0 and len(got) == len(expected) == 3
         assert [repr(_signature(m)) for m in got] == [repr(_signature(m)) for m in expected]
+
+
+_LIGHT_NAMES = {"HIL_SENSOR": mavlink.MAVLink_hil_sensor_message.fieldnames,
+                "HIL_ACTUATOR_CONTROLS": mavlink.MAVLink_hil_actuator_controls_message.fieldnames}
+
+
+def _fields(m) -> str:
+    """A message's type and field values (repr: NaNs compare), light or pymavlink's."""
+    names = _LIGHT_NAMES.get(m.get_type()) or m.get_fieldnames()
+    return repr((m.get_type(), [getattr(m, n) for n in names]))
+
+
+def test_the_lockstep_links_take_the_tick_messages_light_with_pymavlinks_values():
+    """A lockstep link (TICK_MESSAGES) decodes HIL_SENSOR and HIL_ACTUATOR_CONTROLS to their
+    fields alone, the other messages as before: every value as pymavlink decodes it, the
+    parser state the same, over the cuts, flipped bits and stray bytes of the first test."""
+    rng = random.Random(93)
+    for _ in range(2000):
+        data = bytearray(_frames(rng))
+        if rng.random() < 0.3:
+            data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
+        if rng.random() < 0.2:
+            data.insert(0, rng.randrange(256))
+        data = bytes(data)
+        cut = rng.randrange(len(data) + 1)
+        ref, fast = new_parser(1, 1), new_parser(1, 1)
+        expected, got = [], []
+        for part in (data[:cut], data[cut:]):
+            expected += ref.parse_buffer(part) or []
+            got += parse(fast, part, TICK_MESSAGES)[0]
+        expected = [m for m in expected if m.get_type() != "BAD_DATA"]
+        assert [_fields(m) for m in got] == [_fields(m) for m in expected]
+        assert _state(fast) == _state(ref)
+    mav = new_parser(1, 200)
+    frames = (mav.hil_sensor_encode(5000, *[0.5] * 13, 0x1FFF, 0).pack(mav)
+              + mav.hil_actuator_controls_encode(5000, [0.25] * 16, 128, 1).pack(mav))
+    assert [type(m) for m in parse(new_parser(1, 1), frames, TICK_MESSAGES)[0]] == \
+        [HilSensorFields, ActuatorControlsFields]
 
 
 def test_a_signed_link_is_left_to_pymavlink():

@@ -16,6 +16,7 @@ from __future__ import annotations
 import serial
 
 from autopilot.links.sim_link import AUTOPILOT_COMPID, AUTOPILOT_SYSID
+from autopilot.protocol.sitl_link import TICK_MESSAGES
 from autopilot.protocol.transport import READ_CHUNK, MavlinkStream
 
 DEFAULT_BAUDRATE = 921600
@@ -33,7 +34,7 @@ class SerialSensorLink(MavlinkStream):
     retry_s = RETRY_S
 
     def __init__(self, device: str, baudrate: int = DEFAULT_BAUDRATE):
-        super().__init__(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
+        super().__init__(AUTOPILOT_SYSID, AUTOPILOT_COMPID, TICK_MESSAGES)
         self.device = device
         self.baudrate = baudrate
         self.last_error: str | None = None   # why the port failed to open or went away

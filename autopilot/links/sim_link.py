@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import socket
 
-from autopilot.protocol.sitl_link import encode_actuators
+from autopilot.protocol.sitl_link import TICK_MESSAGES, encode_actuators
 from autopilot.protocol.transport import MavlinkStream, local_address
 
 AUTOPILOT_SYSID, AUTOPILOT_COMPID = 1, 1
@@ -18,7 +18,7 @@ class SimLink(MavlinkStream):
     SITL on this machine) rather than to TCP ``host:port``."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 4560, local: bool = False):
-        super().__init__(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
+        super().__init__(AUTOPILOT_SYSID, AUTOPILOT_COMPID, TICK_MESSAGES)
         self.addr = (host, port)
         self.local = local
 

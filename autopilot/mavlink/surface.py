@@ -202,10 +202,10 @@ class GcsSurface:
             return self.nav
         (xd, yd, zd, psid), (x, y, z, _) = ref.eta_d, est.state.eta
         dn, de = xd - x, yd - y
+        distance = math.hypot(dn, de)
         self.nav = NavOutput(nav_bearing_deg=math.degrees(psid) % 360.0,
                              target_bearing_deg=math.degrees(math.atan2(de, dn)) % 360.0,
-                             wp_dist_m=math.hypot(dn, de), alt_error_m=z - zd,
-                             xtrack_error_m=math.hypot(dn, de))
+                             wp_dist_m=distance, alt_error_m=z - zd, xtrack_error_m=distance)
         return self.nav
 
 
@@ -218,10 +218,13 @@ def _battery_voltage(escs) -> float | None:
 def _health(states: dict, *names: str) -> bool | None:
     """One SYS_STATUS bit from the sensor-health states: None if none of ``names`` ever
     delivered, True if any is ok."""
-    seen = [states.get(n, "absent") for n in names]
-    if all(st == "absent" for st in seen):
-        return None
-    return "ok" in seen
+    delivered = False
+    for name in names:
+        state = states.get(name, "absent")
+        if state == "ok":
+            return True
+        delivered = delivered or state != "absent"
+    return False if delivered else None
 
 
 def sensor_status(core) -> SensorStatus:

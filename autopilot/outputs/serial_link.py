@@ -7,9 +7,8 @@
 from __future__ import annotations
 
 import math
-import select
 import time
-from typing import Any, NamedTuple, Optional, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 from autopilot.messages import ThrusterReport
 from autopilot.protocol.transport import READ_CHUNK
@@ -24,21 +23,6 @@ class BoardReport(NamedTuple):
     with ``new_tuple`` (a compiled dataclass's ``__init__`` ran interpreted, six a STATUS)."""
     status: ThrusterStatus
     last_seen_s: float
-
-
-def _readiness(port) -> Any:
-    """A poll object on ``port``'s descriptor, None for a port without one (it is read every
-    poll). Most polls find nothing (STATUS comes at 50 Hz): asking the descriptor costs ~1 us, a
-    read through pySerial's interpreted port ~3 us."""
-    try:
-        fd = port.fileno()
-    except (AttributeError, OSError, ValueError):     # no descriptor, or not open yet
-        return None
-    if not isinstance(fd, int) or fd < 0:
-        return None
-    poller = select.poll()
-    poller.register(fd, select.POLLIN)
-    return poller
 
 
 class SerialOutput:
@@ -57,7 +41,6 @@ class SerialOutput:
 
     def __init__(self, port, n_thrusters: Optional[int] = None, clock=time.monotonic):
         self.port = port
-        self._waiting = _readiness(port)
         self.n = n_thrusters
         self.clock = clock
         self.parser = FrameParser()
@@ -111,8 +94,6 @@ class SerialOutput:
     def poll(self, now_s: Optional[float] = None) -> list:
         """Read whatever is waiting, decode it, update the table; returns the decoded frames."""
         now = self.clock() if now_s is None else now_s
-        if self._waiting is not None and not self._waiting.poll(0):
-            return []         # nothing there (a hang-up or an error polls ready: read says)
         try:                  # the port is non-blocking (timeout 0): what is there, at once
             data = self.port.read(READ_CHUNK)
         except (OSError, ValueError) as exc:

@@ -73,13 +73,19 @@ def _plan_of(msgtype) -> tuple:
     return plan
 
 
-def _message(msgtype, msgbuf: bytearray, mlen: int):
-    unpacker, _, fields = _plan_of(msgtype)
+def _wire_values(msgtype, frame: bytes | bytearray, mlen: int) -> tuple:
+    """The frame's payload unpacked, in wire order (arrays flattened)."""
+    unpacker = _plan_of(msgtype)[0]
     size = unpacker.size
     if mlen >= size:
-        t = unpacker.unpack_from(msgbuf, _HEADER)
-    else:                                       # MAVLink 2 strips trailing zeros
-        t = unpacker.unpack(msgbuf[_HEADER:_HEADER + mlen] + bytes(size - mlen))
+        return unpacker.unpack_from(frame, _HEADER)
+    return unpacker.unpack(frame[_HEADER:_HEADER + mlen] + bytes(size - mlen))   # MAVLink 2
+                                                                 # strips trailing zeros
+
+
+def _message(msgtype, msgbuf: bytearray, mlen: int):
+    fields = _plan_of(msgtype)[2]
+    t = _wire_values(msgtype, msgbuf, mlen)
     m = msgtype(*t) if fields is None else msgtype(*_values(t, fields))
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-_CRC]                # pymavlink's slice, as it is
@@ -94,9 +100,12 @@ def _message(msgtype, msgbuf: bytearray, mlen: int):
     return m
 
 
-def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
+def decode_frames(mav: mavlink.MAVLink, data: bytes, light: dict | None = None
+                  ) -> tuple[list, int]:
     """(messages, offset): the frames at the start of ``data`` decoded, and where the bytes
-    the fast path does not take begin (0: hand all of them to pymavlink)."""
+    the fast path does not take begin (0: hand all of them to pymavlink). ``light``: message
+    class -> a maker of its fields from their wire-order values, for the messages a caller
+    wants without pymavlink's object (the lockstep links' tick messages: sitl_link.py)."""
     if (mav.buf_index != len(mav.buf) or mav.signing.secret_key is not None
             or mav.callback is not None or _crc16 is None):
         return [], 0
@@ -112,8 +121,10 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
         crc = data[stop - 2] | data[stop - 1] << 8
         if _crc16(bytes(data[off + 1:stop - 2]) + _plan_of(msgtype)[1], 0xFFFF) != crc:
             break
+        make = light.get(msgtype) if light is not None else None
         try:
-            m = _message(msgtype, bytearray(data[off:stop]), mlen)
+            m = (_message(msgtype, bytearray(data[off:stop]), mlen) if make is None
+                 else make(_wire_values(msgtype, data[off:stop], mlen)))
         except Exception:                       # pymavlink will say what is wrong with it
             break
         out.append(m)
@@ -125,11 +136,12 @@ def decode_frames(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
     return out, off
 
 
-def parse(mav: mavlink.MAVLink, data: bytes) -> tuple[list, int]:
+def parse(mav: mavlink.MAVLink, data: bytes, light: dict | None = None) -> tuple[list, int]:
     """The good messages in ``data`` and the number of bytes that did not parse. Whole clean
-    frames take the fast path (``decode_frames``), the rest pymavlink's parser. Compiled here
-    with the decode (``autopilot.protocol.transport`` re-exports it)."""
-    good, off = decode_frames(mav, data)
+    frames take the fast path (``decode_frames``, with its ``light`` makers), the rest
+    pymavlink's parser. Compiled here with the decode (``autopilot.protocol.transport``
+    re-exports it)."""
+    good, off = decode_frames(mav, data, light)
     if off == len(data):
         return good, 0
     msgs = mav.parse_buffer(data[off:] if off else data) or []

@@ -100,6 +100,41 @@ def encode_actuators(mav, time_usec: int, controls, mode: int, flags: int) -> by
                           _ACTUATOR_HEAD.pack(time_usec, flags) + body + _MODE.pack(mode))
 
 
+class HilSensorFields:
+    """HIL_SENSOR as the lockstep links decode it: its fields by pymavlink's names and
+    ``get_type``, all SensorDecoder reads, without pymavlink's message (its generated
+    constructor is interpreted Python, ~10k instructions, at every tick of the autopilot)."""
+
+    def __init__(self, wire: tuple) -> None:
+        (self.time_usec, self.xacc, self.yacc, self.zacc, self.xgyro, self.ygyro, self.zgyro,
+         self.xmag, self.ymag, self.zmag, self.abs_pressure, self.diff_pressure,
+         self.pressure_alt, self.temperature, self.fields_updated, self.id) = wire
+
+    def get_type(self) -> str:
+        return "HIL_SENSOR"
+
+
+class ActuatorControlsFields:
+    """HIL_ACTUATOR_CONTROLS as the lockstep links decode it (the SITL's every tick), as
+    ``HilSensorFields``: ``time_usec``, ``controls`` (a list), ``mode``, ``flags``."""
+
+    def __init__(self, wire: tuple) -> None:
+        self.time_usec = wire[0]
+        self.flags = wire[1]
+        self.controls = list(wire[2:18])
+        self.mode = wire[18]
+
+    def get_type(self) -> str:
+        return "HIL_ACTUATOR_CONTROLS"
+
+
+# frames.parse's ``light`` for the lockstep links (autopilot/protocol/transport.py's streams):
+# the two messages of every tick, by their wire order (checked here; frames unpacks them).
+assert HIL_SENSOR.unpacker.format == "<QfffffffffffffIB"
+assert list(HIL_SENSOR.ordered_fieldnames) == list(HIL_SENSOR.fieldnames)
+TICK_MESSAGES: Final = {HIL_SENSOR: HilSensorFields, HIL_ACTUATOR_CONTROLS: ActuatorControlsFields}
+
+
 def echo_flags(sequence: int | None = None) -> int:
     """The answer's ``flags``: lockstep, plus the bus and its command's sequence number when
     the commands travel on a thruster bus (``sequence`` not None)."""

@@ -75,8 +75,9 @@ class MavlinkStream:
 
     retry_s = 0.1             # between attempts to connect
 
-    def __init__(self, sysid: int, compid: int):
+    def __init__(self, sysid: int, compid: int, light: dict | None = None):
         self.ids = (sysid, compid)
+        self.light = light                # frames.parse's makers for messages kept light
         self.stream: Any = None           # a socket, or a pyserial port
         self.mav = new_parser(sysid, compid)
         self.bad_bytes = 0
@@ -128,7 +129,7 @@ class MavlinkStream:
 
     def messages(self, data: bytes) -> list:
         """The good messages in ``data``; the bytes that did not parse are counted."""
-        good, bad = parse(self.mav, data)
+        good, bad = parse(self.mav, data, self.light)
         self.bad_bytes += bad
         return good
 
