@@ -40,16 +40,20 @@ def _state(mav) -> tuple:
             bytes(mav.buf[mav.buf_index:]), mav.expected_length)
 
 
-def test_the_fast_path_decodes_what_pymavlink_decodes():
-    rng = random.Random(14)
-    for _ in range(2000):
+def _noisy_streams(rng: random.Random, count: int):
+    """(bytes, cut): a few frames, a bit flipped or a stray byte in front now and then, read
+    in two parts split at ``cut``."""
+    for _ in range(count):
         data = bytearray(_frames(rng))
         if rng.random() < 0.3:
             data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
         if rng.random() < 0.2:
             data.insert(0, rng.randrange(256))
-        data = bytes(data)
-        cut = rng.randrange(len(data) + 1)
+        yield bytes(data), rng.randrange(len(data) + 1)
+
+
+def test_the_fast_path_decodes_what_pymavlink_decodes():
+    for data, cut in _noisy_streams(random.Random(14), 2000):
         ref, fast = new_parser(1, 1), new_parser(1, 1)
         expected, got, bad = [], [], 0
         for part in (data[:cut], data[cut:]):
@@ -104,15 +108,7 @@ def test_the_lockstep_links_take_the_tick_messages_light_with_pymavlinks_values(
     """A lockstep link (TICK_MESSAGES) decodes HIL_SENSOR and HIL_ACTUATOR_CONTROLS to their
     fields alone, the other messages as before: every value as pymavlink decodes it, the
     parser state the same, over the cuts, flipped bits and stray bytes of the first test."""
-    rng = random.Random(93)
-    for _ in range(2000):
-        data = bytearray(_frames(rng))
-        if rng.random() < 0.3:
-            data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
-        if rng.random() < 0.2:
-            data.insert(0, rng.randrange(256))
-        data = bytes(data)
-        cut = rng.randrange(len(data) + 1)
+    for data, cut in _noisy_streams(random.Random(93), 2000):
         ref, fast = new_parser(1, 1), new_parser(1, 1)
         expected, got = [], []
         for part in (data[:cut], data[cut:]):
