@@ -91,14 +91,12 @@ def _fast_frames(dtid: int, base_crc: int, payload: bytes, node_id: int, transfe
                  priority: int) -> list[can.Message]:
     ident = _can_id(dtid, node_id, priority)
     frames = _split_transfer(payload, int(transfer_id), base_crc)
-    # positional: (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
-    # channel, dlc, data), ~40 % cheaper than the keywords on every frame of the hot path
     if len(frames) == 2:      # a six-ESC RawCommand, an esc.Status: spelled out, no
         # comprehension frame; this and the two-frame join in _decode hold the 6-ESC encode +
         # decode under 8 us (benchmarks/dronecan_codec.py: ~8.1 us with the general forms)
         return [_Message(0.0, ident, True, False, False, None, None, frames[0]),
                 _Message(0.0, ident, True, False, False, None, None, frames[1])]
-    return [_Message(0.0, ident, True, False, False, None, None, data) for data in frames]
+    return transfer_messages(ident, frames)
 
 
 def command_to_raw(value: float) -> int:
@@ -169,6 +167,8 @@ def esc_status_transfer(esc_index: int, node_id: int, transfer_id: int, *, rpm: 
 
 def transfer_messages(can_id: int, frames: Sequence[bytes]) -> list[can.Message]:
     """A transfer from ``raw_values_transfer`` and the like as python-can frames."""
+    # positional: (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
+    # channel, dlc, data), ~40 % cheaper than the keywords on every frame of the hot path
     return [_Message(0.0, can_id, True, False, False, None, None, data) for data in frames]
 
 

@@ -74,13 +74,13 @@ def _plan_of(msgtype) -> tuple:
 
 
 def _wire_values(msgtype, frame: bytes | bytearray, mlen: int) -> tuple:
-    """The frame's payload unpacked, in wire order (arrays flattened)."""
+    """The frame's payload unpacked, in wire order (arrays flattened); MAVLink 2 strips the
+    payload's trailing zeros, put back here."""
     unpacker = _plan_of(msgtype)[0]
     size = unpacker.size
     if mlen >= size:
         return unpacker.unpack_from(frame, _HEADER)
-    return unpacker.unpack(frame[_HEADER:_HEADER + mlen] + bytes(size - mlen))   # MAVLink 2
-                                                                 # strips trailing zeros
+    return unpacker.unpack(frame[_HEADER:_HEADER + mlen] + bytes(size - mlen))
 
 
 def _message(msgtype, msgbuf: bytearray, mlen: int):
