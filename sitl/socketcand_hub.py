@@ -38,7 +38,6 @@ from typing import Optional, Sequence
 
 import can
 
-from autopilot.outputs.socketcand import data_message
 from autopilot.protocol.transport import READ_CHUNK, local_listener, socketcand_local_address
 
 DEFAULT_PORT = 29536          # socketcand's port
@@ -82,6 +81,15 @@ def parse_send_frame(parts: list[bytes]) -> tuple[int, bool, bytes] | None:
     if length != len(data) or length > 8 or ident > (0x1FFFFFFF if extended else 0x7FF):
         return None
     return ident, extended, data
+
+
+def _message(ident: int, extended: bool, data: bytes, timestamp_s: float,
+             channel: str | None = None) -> can.Message:
+    # as autopilot/outputs/socketcand.py's frame_message builds it: the SITL takes only the
+    # protocol layer from the autopilot (tests/test_architecture.py), not its outputs
+    # positional (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
+    # channel, dlc, data): python-can's constructor takes keywords ~40 % slower
+    return can.Message(timestamp_s, ident, extended, False, False, channel, None, data)
 
 
 def _data_bytes(parts: list[bytes]) -> bytes:
@@ -307,8 +315,8 @@ class NodeBus(can.BusABC):
         rx = self.rx
         while rx:
             ident, extended, data, stamp, sent = rx.popleft()
-            msg = sent if sent is not None else data_message(ident, extended, data, stamp,
-                                                             self.channel)
+            msg = sent if sent is not None else _message(ident, extended, data, stamp,
+                                                         self.channel)
             if self._filters is None or self._matches_filters(msg):
                 return msg
         if timeout is None:

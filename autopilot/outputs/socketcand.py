@@ -96,15 +96,9 @@ def frame_message(frame: ServerFrame, channel) -> can.Message:
     if error:
         return can.Message(timestamp=timestamp, arbitration_id=ident, is_error_frame=True,
                            data=data, is_extended_id=True, is_rx=True, channel=channel)
-    return data_message(ident, extended, data, timestamp, channel)
-
-
-def data_message(ident: int, extended: bool, data: bytes, timestamp_s: float,
-                 channel: str | None = None) -> can.Message:
-    """A data frame as a can.Message (the client's ``recv``, the SITL hub's nodes' ``recv``)."""
     # positional (timestamp, arbitration_id, is_extended_id, is_remote_frame, is_error_frame,
     # channel, dlc, data): python-can's constructor takes keywords ~40 % slower
-    return can.Message(timestamp_s, ident, extended, False, False, channel, None, data)
+    return can.Message(timestamp, ident, extended, False, False, channel, None, data)
 
 
 def split_frames(stream: bytes) -> tuple[list[ServerFrame], bytes]:
