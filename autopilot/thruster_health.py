@@ -113,11 +113,14 @@ class ThrusterHealth:
             return []
         if self._t0 is None:
             self._t0 = now_s
-        by_thruster = {r.thruster: r for r in reports if 0 <= r.thruster < self.n}
+        by_thruster: list[ThrusterReport | None] = [None] * self.n   # the last one for each
+        for r in reports:
+            if 0 <= r.thruster < self.n:
+                by_thruster[r.thruster] = r
         before = self.healthy
         events = []
         for i in range(self.n):
-            state = self._state(i, now_s, by_thruster.get(i))
+            state = self._state(i, now_s, by_thruster[i])
             if state != self._states[i]:
                 self._states[i] = state
                 self._healthy = tuple(s == OK for s in self._states)

@@ -12,16 +12,16 @@ No clock of its own: every call takes ``now_s``, the simulation time.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Final, Sequence
 
 import can
 
 from autopilot.protocol import dronecan_codec as codec
 
 FAILURES = ("silent", "fault", None)
-NODE_STATUS_PERIOD_S = 1.0     # uavcan.protocol.NodeStatus at 1 Hz
-SEND_TIMEOUT_S = 0.0           # never wait for room on the bus: the simulation loop must not stall
-_TIME_EPS_S = 1e-9             # simulation times are sums of float steps: 0.1 may be 0.0999999
+NODE_STATUS_PERIOD_S: Final = 1.0  # uavcan.protocol.NodeStatus at 1 Hz
+SEND_TIMEOUT_S: Final = 0.0    # never wait for room on the bus: the simulation loop must not stall
+_TIME_EPS_S: Final = 1e-9      # simulation times are sums of float steps: 0.1 may be 0.0999999
 
 
 def check_failure(kind: str | None) -> None:
@@ -210,10 +210,10 @@ class EscBus:
         return taken
 
     def _apply(self, decoded: codec.Decoded, now_s: float) -> None:
-        cmd = decoded.payload.cmd
+        cmd: tuple[int, ...] = tuple(decoded.payload.cmd)    # typed: its items read natively
         for k, esc in self.escs.items():
             if k < len(cmd):             # beyond the array: no command, as a real ESC
-                esc.on_raw(int(cmd[k]), now_s)
+                esc.on_raw(cmd[k], now_s)
         self.last_command_tid = decoded.transfer_id
         self.commands_received += 1
 

@@ -34,17 +34,21 @@ import select
 import socket
 import time
 from collections import deque
-from typing import Optional, Sequence
+from typing import Final, Optional, Sequence
 
 import can
 
 from autopilot.protocol.transport import READ_CHUNK, local_listener, socketcand_local_address
 
 DEFAULT_PORT = 29536          # socketcand's port
-RAW_GRACE_S = 0.02            # after "< ok >" to rawmode, before frames: python-can's client
+RAW_GRACE_S: Final = 0.02     # after "< ok >" to rawmode, before frames: python-can's client
                               # reads that "< ok >" with one recv and fails if a frame is glued on
-MAX_LINE = 200                # longest legal message is ~60 characters
-MAX_BACKLOG = 1 << 20         # bytes queued for a client that does not read: beyond, dropped
+MAX_LINE: Final = 200         # longest legal message is ~60 characters
+MAX_BACKLOG: Final = 1 << 20  # bytes queued for a client that does not read: beyond, dropped
+MAX_HEADS: Final = 256        # ids whose text frame_text and the fast send parse keep
+_frame_heads: Final[dict[int, bytes]] = {}              # id << 1 | extended -> "< frame ID "
+_send_heads: Final[dict[bytes, tuple[int, int]]] = {}   # "< send ID LEN " -> (id, length)
+_SPACES: Final = [b" " * n for n in range(9)]
 
 
 # A frame on the hub: (id, extended, data, timestamp s, the can.Message a node sent or None).
@@ -55,8 +59,13 @@ HubFrame = tuple[int, bool, bytes, float, Optional[can.Message]]
 
 def frame_text(ident: int, extended: bool, data: bytes, timestamp_s: float) -> bytes:
     """``< frame ID SEC.USEC DATA >`` as socketcand sends it (11-bit ids as 3 hex digits)."""
-    return b"< frame %s %s %s >" % (b"%08X" % ident if extended else b"%03X" % ident,
-                                    stamp_text(timestamp_s), binascii.hexlify(data).upper())
+    key = ident << 1 | (1 if extended else 0)
+    head = _frame_heads.get(key)         # kept per id: a tick's frames have a few ids
+    if head is None:
+        head = b"< frame %s " % (b"%08X" % ident if extended else b"%03X" % ident)
+        if len(_frame_heads) < MAX_HEADS:
+            _frame_heads[key] = head
+    return b"%s%s %s >" % (head, stamp_text(timestamp_s), binascii.hexlify(data).upper())
 
 
 def stamp_text(timestamp_s: float) -> bytes:
@@ -81,6 +90,34 @@ def parse_send_frame(parts: list[bytes]) -> tuple[int, bool, bytes] | None:
     if length != len(data) or length > 8 or ident > (0x1FFFFFFF if extended else 0x7FF):
         return None
     return ident, extended, data
+
+
+def fast_send_frame(text: bytes) -> tuple[int, bytes] | None:
+    """(id, data) of ``< send ID LEN B0 .. `` (up to its '>') spelled as the autopilot's
+    client writes an extended frame, whose head ``parse_send_frame`` has read before
+    (``keep_send_head``); None for anything else, which the general parse reads. The same
+    frame as that parse's, with no split into words."""
+    known = _send_heads.get(text[:18])
+    if known is None:
+        return None
+    ident, length = known
+    rest = text[18:]
+    if len(rest) != 3 * length or rest[2::3] != _SPACES[length]:
+        return None
+    try:
+        data = bytes.fromhex(rest.decode("ascii"))
+    except (ValueError, UnicodeDecodeError):
+        return None
+    return (ident, data) if len(data) == length else None
+
+
+def keep_send_head(text: bytes, ident: int, extended: bool, length: int) -> None:
+    """Remember the head of a send message ``parse_send_frame`` read, if it is spelled as
+    the autopilot's client spells an extended frame (for ``fast_send_frame``)."""
+    if extended and 0 < length <= 8 and len(_send_heads) < MAX_HEADS:
+        head = b"< send %08X %X " % (ident, length)
+        if text.startswith(head):
+            _send_heads[head] = (ident, length)
 
 
 def _message(ident: int, extended: bool, data: bytes, timestamp_s: float,
@@ -129,6 +166,10 @@ class SocketcandHub:
         self.nodes: list[NodeBus] = []
         self.from_nodes: deque[tuple[HubFrame, NodeBus]] = deque()
         self.clients: list[_Client] = []
+        self._poller = select.poll()     # a look with no wait, every tick: half a select's cost
+        self._readers: dict[int, socket.socket] = {}     # fd -> a listener or a client's socket
+        for listener in self.listeners:
+            self._watch(listener)
         self.frames_in = 0            # from TCP clients
         self.malformed = 0
         self.dropped = 0              # messages for clients that stopped reading
@@ -146,9 +187,7 @@ class SocketcandHub:
         """Accept, read and forward what is waiting (up to ``timeout_s`` for it); the frames
         forwarded from TCP clients."""
         before = self.frames_in
-        waiting = [c.sock for c in self.clients if c.out]     # a backlog: wake when it fits
-        ready = select.select(self.fds(), waiting, [], timeout_s)[0]
-        for sock in ready:
+        for sock in self._ready(timeout_s):
             if sock in self.listeners:
                 self._accept(sock)
             else:
@@ -157,6 +196,18 @@ class SocketcandHub:
                     self._read(client)
         self.pump()
         return self.frames_in - before
+
+    def _ready(self, timeout_s: float) -> list:
+        """The sockets with input (or a connection) waiting, within ``timeout_s``."""
+        waiting = [c.sock for c in self.clients if c.out]
+        if waiting and timeout_s > 0.0:          # a backlog: wake when it fits as well
+            return select.select(self.fds(), waiting, [], timeout_s)[0]
+        readers = self._readers
+        return [readers[fd] for fd, _ in self._poller.poll(timeout_s * 1000.0) if fd in readers]
+
+    def _watch(self, sock: socket.socket) -> None:
+        self._poller.register(sock, select.POLLIN)
+        self._readers[sock.fileno()] = sock
 
     def pump(self) -> int:
         """Forward the in-process nodes' frames to the TCP clients and the other nodes; how
@@ -199,9 +250,13 @@ class SocketcandHub:
         sock.setblocking(False)
         client = _Client(sock)
         self.clients.append(client)
+        self._watch(sock)
         self._write(client, b"< hi >")
 
     def _drop(self, client: _Client) -> None:
+        fd = client.sock.fileno()
+        if self._readers.pop(fd, None) is not None:
+            self._poller.unregister(fd)
         client.sock.close()
         if client in self.clients:
             self.clients.remove(client)
@@ -220,28 +275,31 @@ class SocketcandHub:
         if len(client.buffer) > MAX_LINE:           # no message can be this long: noise
             self.malformed += 1
             client.buffer = b""
+        raw = client.raw_since is not None
         for text in messages:
+            fast = fast_send_frame(text) if raw else None
+            if fast is not None:                    # the usual message: a frame
+                self._take(client, fast[0], True, fast[1])
+                continue
             start = text.rfind(b"<")
             if start < 0:
                 continue                            # noise between messages
             if text.find(b"<") < start:  # no message holds a '<': what precedes the last is a
                 self.malformed += 1      # message cut short (a client interrupted mid-write)
-            self._command(client, text[start + 1:].split(None, 3))
+            self._command(client, text, start)
 
-    def _command(self, client: _Client, words: list[bytes]) -> None:
-        """One message's first three words and the rest, between its '<' and '>'."""
+    def _command(self, client: _Client, text: bytes, start: int) -> None:
+        """One message, its '<' at ``start``, up to (not with) its '>'."""
+        words = text[start + 1:].split(None, 3)
         verb = words[0] if words else b""
         if verb == b"send" and client.raw_since is not None:
             sent = parse_send_frame(words)
             if sent is None:
                 self.malformed += 1
                 return
-            self.frames_in += 1
-            frame: HubFrame = (sent[0], sent[1], sent[2], 0.0, None)
-            for node in self.nodes:
-                node.rx.append(frame)
-            if len(self.clients) > 1:
-                self._broadcast(frame, client)
+            if start == 0:
+                keep_send_head(text, sent[0], sent[1], len(sent[2]))
+            self._take(client, sent[0], sent[1], sent[2])
         elif verb == b"open":
             if len(words) == 2 and words[1] == self.channel.encode():
                 client.opened = True
@@ -256,6 +314,15 @@ class SocketcandHub:
         else:
             self.malformed += 1
             self._write(client, b"< error unsupported >")
+
+    def _take(self, client: _Client, ident: int, extended: bool, data: bytes) -> None:
+        """A frame ``client`` sent: to every node, and to the other clients."""
+        self.frames_in += 1
+        frame: HubFrame = (ident, extended, data, 0.0, None)
+        for node in self.nodes:
+            node.rx.append(frame)
+        if len(self.clients) > 1:
+            self._broadcast(frame, client)
 
     def _broadcast(self, frame: HubFrame, sender: _Client) -> None:
         to = self._receivers(sender)

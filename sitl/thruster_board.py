@@ -23,15 +23,15 @@ import os
 import socket
 import sys
 import tty
-from typing import Callable, Sequence
+from typing import Callable, Final, Sequence
 
 from autopilot.protocol import serial_frames as sl
 from autopilot.protocol.transport import local_listener
 from sitl.esc_nodes import Periodic, Watchdog, check_failure, status_period_s
 
-_READ_CHUNK = 4096
-_NOTHING_TO_READ = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EIO)
-FAULTS_OF = {"silent": sl.FAULT_ESC_NO_RESPONSE,
+_READ_CHUNK: Final = 4096
+_NOTHING_TO_READ: Final = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EIO)
+FAULTS_OF: Final = {"silent": sl.FAULT_ESC_NO_RESPONSE,
              "fault": sl.FAULT_STALL | sl.FAULT_OVERCURRENT,
              None: 0}
 

@@ -101,6 +101,7 @@ class CanPort(_BusPort):
             raise ValueError(f"CAN config maps {len(config.esc_map)} ESCs, the frame has "
                              f"{thrusters.count} thrusters")
         self.config = config
+        self._direction = [float(d) for d in config.direction]    # typed, for every tick
         self.hub = SocketcandHub("127.0.0.1", port, config.channel)
         self.escs = EscBus(self.hub.attach(), config.esc_map,
                            autopilot_node_id=config.node_id)
@@ -121,7 +122,7 @@ class CanPort(_BusPort):
 
     def commands(self, now_s: float) -> list[float]:
         """Thruster i turns as ESC esc_map[i] drives it, reversed if wired so."""
-        return [d * c for d, c in zip(self.config.direction, self.escs.outputs(now_s))]
+        return [d * c for d, c in zip(self._direction, self.escs.outputs(now_s))]
 
     def publish(self, now_s: float, rpm: Sequence[float], currents: Sequence[float]) -> None:
         self.escs.publish_status(now_s, rpm, currents, self.power.voltage_v)

@@ -140,3 +140,40 @@ def test_send_messages_read_as_python_cans_client_and_ours_write_them():
     assert parse_send_frame(b"send 123 2 +1 02".split(None, 3))[2] == b"\x01\x02"
     for bad in (b"send 123 2 0102", b"send 123 1 zz", b"send 123 2 01", b"send 123 1 \xff1"):
         assert parse_send_frame(bad.split(None, 3)) is None, bad
+
+
+def _mutated(rng, text: bytes, alphabet: bytes) -> bytes:
+    """``text`` with one byte changed, dropped or put in."""
+    k = rng.randrange(len(text))
+    c = bytes([rng.choice(alphabet)])
+    return rng.choice([text[:k] + c + text[k + 1:], text[:k] + text[k + 1:],
+                       text[:k] + c + text[k:]])
+
+
+def test_a_send_message_read_fast_is_the_general_parse():
+    """Once a head has been read, a message spelled as the autopilot's client writes its
+    frames is read with no split into words: the frame the general parse reads, over random
+    frames, and nothing (the general parse then) for any spelling it does not read the same."""
+    import random
+
+    from autopilot.outputs.socketcand import data_text
+    from sitl.socketcand_hub import fast_send_frame, keep_send_head, parse_send_frame
+    rng = random.Random(13)
+    alphabet = b"0123456789abcdefABCDEF <>\t\nxg+-"
+    read_fast = 0
+    idents = [rng.randrange(1 << 29) for _ in range(20)]     # 160 heads: the hub keeps 256
+    for _ in range(3000):
+        ident = rng.choice(idents)
+        data = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 9)))
+        text = data_text(ident, True, len(data), data)[:-1]          # up to its '>'
+        sent = parse_send_frame(text[1:].split(None, 3))
+        keep_send_head(text, sent[0], sent[1], len(sent[2]))
+        assert sent == (ident, True, data) and fast_send_frame(text) == (ident, data)
+        for _ in range(5):
+            other = _mutated(rng, text, alphabet)
+            fast = fast_send_frame(other)
+            if fast is not None:
+                read_fast += 1
+                general = parse_send_frame(other[other.rfind(b"<") + 1:].split(None, 3))
+                assert general is not None and general == (fast[0], True, fast[1])
+    assert read_fast > 1000            # changed data digits and cases still come this way

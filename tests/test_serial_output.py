@@ -3,6 +3,7 @@ import math
 import os
 import random
 import select
+import struct
 import threading
 import time
 import tty
@@ -305,3 +306,57 @@ def test_end_to_end_over_a_pty():
         port.close()
         os.close(master)
         os.close(slave)
+
+
+def _damaged(rng: random.Random, frame: bytes) -> bytes:
+    """A frame as a read may bring it: whole, a bit flipped, cut short, or beside noise."""
+    data = bytearray(frame)
+    r = rng.random()
+    if r < 0.2:
+        data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
+    elif r < 0.3:
+        del data[rng.randrange(1, len(data)):]
+    elif r < 0.4:
+        data[rng.randrange(len(data) + 1):0] = bytes(rng.randrange(256) for _ in range(3))
+    return bytes(data)
+
+
+def test_a_read_of_one_frame_decodes_as_the_buffered_parse():
+    """A read that is one whole frame, into an empty parser (the usual one, every tick), is
+    decoded from its bytes with no buffer: the same frames, counters and held bytes as the
+    buffered parse (what a bytearray goes through) over whole, damaged and noisy reads."""
+    rng = random.Random(5)
+    for _ in range(4000):
+        frame = rng.choice([
+            encode_command(rng.randrange(256), [rng.uniform(-1.2, 1.2)
+                                                for _ in range(rng.randrange(1, 9))],
+                           rng.random() < 0.5),
+            encode_status(rng.randrange(256), STATUS_6[:rng.randrange(1, 7)], rng.randrange(4)),
+            encode_ack(rng.randrange(256), rng.randrange(256), MSG_COMMAND),
+            encode_nack(rng.randrange(256), rng.randrange(256), MSG_COMMAND, 3)])
+        data = _damaged(rng, frame)
+        fast, buffered = FrameParser(), FrameParser()
+        assert fast.feed(data) == buffered.feed(bytearray(data))
+        assert (fast.frames, fast.crc_errors, fast.truncated, fast.skipped_bytes,
+                fast.pending) == (buffered.frames, buffered.crc_errors, buffered.truncated,
+                                  buffered.skipped_bytes, buffered.pending)
+
+
+def test_commands_are_clipped_rounded_and_sent_as_the_driver_counts_them():
+    """COMMAND's int16s are round(clip(c, -1, 1) * 32767), 0 for what is not finite, and the
+    driver's frame is the encoder's for the same values (the non-finite ones counted)."""
+    rng = random.Random(8)
+    specials = [math.nan, math.inf, -math.inf, 1.0, -1.0, 0.5 / 32767, -1.5 / 32767, 2.0]
+    for seq in range(500):
+        values = [rng.choice(specials) if rng.random() < 0.3 else rng.uniform(-1.5, 1.5)
+                  for _ in range(6)]
+        frame = encode_command(seq, values, True)
+        raw = struct.unpack("<6h", frame[5:17])
+        assert list(raw) == [int(round(min(1.0, max(-1.0, v)) * 32767)) if math.isfinite(v)
+                             else 0 for v in values]
+        port = LoopPort()
+        out = SerialOutput(port, 6)
+        out.seq = seq
+        out.send(0.0, values, True)
+        assert bytes(port.written) == frame
+        assert out.nonfinite_commands == sum(not math.isfinite(v) for v in values)

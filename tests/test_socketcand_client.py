@@ -182,3 +182,25 @@ def test_a_transfer_sent_from_its_bytes_is_the_text_of_its_frames():
                 b"".join(send_text(m) for m in msgs)
             assert all(_same(a, b) for a, b in zip(codec.transfer_messages(can_id, frames), msgs))
             assert len(frames) == len(msgs)
+
+
+def test_a_frame_read_fast_is_the_general_parse():
+    """A frame whose head was read before is read with no split into words: the same parts
+    as the general parse (what a message led by a space goes through) over the hub's frames,
+    and over the same with one byte changed, dropped or put in."""
+    from sitl.socketcand_hub import frame_text
+    rng = random.Random(17)
+    alphabet = b"0123456789abcdefABCDEF. <>\t\nxg+-"
+    idents = [rng.randrange(1 << 29) for _ in range(40)]     # the client keeps 256 heads
+    for _ in range(3000):
+        ident = rng.choice(idents)
+        data = bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
+        text = frame_text(ident, True, data, rng.uniform(0, 2e9))[:-1]
+        assert parse_frame(text) == parse_frame(b" " + text)
+        assert parse_frame(text)[:3] == (ident, True, data)
+        for _ in range(5):
+            k = rng.randrange(len(text))
+            c = bytes([rng.choice(alphabet)])
+            other = rng.choice([text[:k] + c + text[k + 1:], text[:k] + text[k + 1:],
+                                text[:k] + c + text[k:]])
+            assert parse_frame(other) == parse_frame(b" " + other)

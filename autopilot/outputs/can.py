@@ -11,9 +11,8 @@ Thruster i is ESC ``esc_map[i]``, commanded ``direction[i] * scale[i] * commands
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Final, Sequence
 
 import can
 
@@ -22,7 +21,7 @@ from autopilot.outputs.socketcand import SocketcandBus
 from autopilot.protocol import dronecan_codec as codec
 from autopilot.protocol.thruster_bus import CanConfig
 
-NODE_STATUS_PERIOD_S = 1.0      # uavcan.protocol.NodeStatus.MAX_BROADCASTING_PERIOD_MS
+NODE_STATUS_PERIOD_S: Final = 1.0  # uavcan.protocol.NodeStatus.MAX_BROADCASTING_PERIOD_MS
 
 
 @dataclass
@@ -105,7 +104,7 @@ class CanOutput:
         if armed:
             for i, esc in enumerate(self.esc_map):
                 c = float(commands[i]) if i < len(commands) else 0.0
-                out[esc] = 0.0 if math.isnan(c) else self.direction[i] * self.scale[i] * c
+                out[esc] = 0.0 if c != c else self.direction[i] * self.scale[i] * c   # NaN: 0
         return out
 
     def send(self, time_s: float, commands: Sequence[float], armed: bool) -> None:

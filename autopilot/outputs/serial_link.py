@@ -14,8 +14,8 @@ from autopilot.messages import ThrusterReport
 from autopilot.protocol.transport import READ_CHUNK
 from autopilot.protocol.serial_frames import (BOARD_FLAG_WATCHDOG, FAULT_ESC_NO_RESPONSE,
                                               WATCHDOG_S, AckFrame, FrameParser, NackFrame,
-                                              StatusFrame, ThrusterStatus, encode_command,
-                                              new_tuple)
+                                              StatusFrame, ThrusterStatus, command_frame,
+                                              finite_to_int16, new_tuple)
 
 
 class BoardReport(NamedTuple):
@@ -51,7 +51,7 @@ class SerialOutput:
         self.nonfinite_commands = 0
         self.last_error: Optional[BaseException] = None
         self.last_time_s = 0.0
-        self.thrusters: dict = {}
+        self.thrusters: dict[int, BoardReport] = {}   # typed: the fields read as a tuple's items
         self.board_flags = 0
         self.watchdog_trips = 0          # STATUS frames reporting the watchdog tripped
         self.last_status_s: Optional[float] = None
@@ -64,19 +64,23 @@ class SerialOutput:
     def send(self, time_s: float, commands: Sequence[float], armed: bool) -> None:
         if self.n is None:
             self.n = len(commands)
-        values = [0.0] * self.n
+        raw = [0] * self.n
         if armed:
-            for i, c in enumerate(list(commands)[:self.n]):
-                try:
-                    c = float(c)
-                except (TypeError, ValueError):
-                    c = math.nan
-                if not math.isfinite(c):
-                    self.nonfinite_commands += 1
-                    c = 0.0
-                values[i] = c
+            for i in range(min(self.n, len(commands))):
+                raw[i] = self._int16(commands[i])
         self.last_time_s = time_s
-        self._write(encode_command(self.seq, values, armed))
+        self._write(command_frame(self.seq, raw, armed))
+
+    def _int16(self, command) -> int:
+        """A thruster's command on the wire; what is not a finite number is counted and sent 0."""
+        try:
+            c = float(command)
+        except (TypeError, ValueError):
+            c = math.nan
+        if c - c != 0.0:                   # NaN or +-inf
+            self.nonfinite_commands += 1
+            return 0
+        return finite_to_int16(c)
 
     def stop(self) -> None:
         self.send(self.last_time_s, [0.0] * (self.n or 0), armed=False)

@@ -40,11 +40,11 @@ from autopilot.protocol.transport import READ_CHUNK, socketcand_local_address
 CONNECT_TIMEOUT_S = 10.0   # as python-can's client: the server may still be starting
 HANDSHAKE_TIMEOUT_S = 5.0
 CLOSE_LINGER_S = 0.5       # the server's goodbye awaited this long at most
-MAX_PENDING = 200          # bytes without a '>': no message is this long, the rest is noise
-MAX_SEND_HEADS = 256       # ids whose text send_text keeps (a monitor may send many)
+MAX_PENDING: Final = 200      # bytes without a '>': no message is this long, the rest is noise
+MAX_SEND_HEADS: Final = 256   # ids whose text send_text keeps (a monitor may send many)
 
 
-_send_heads: Final[dict] = {}      # (id, extended, dlc) -> b"< send ID LEN "
+_send_heads: Final[dict[int, bytes]] = {}  # id << 8 | dlc << 1 | extended -> b"< send ID LEN "
 
 
 def send_text(msg: can.Message) -> bytes:
@@ -57,14 +57,14 @@ def data_text(ident: int, extended: bool, dlc: int, data: bytes) -> bytes:
     """``send_text`` of a frame's parts. The text up to the data is kept per id and length: a
     tick's frames have two or three ids (RawCommand, NodeStatus), and formatting them each time
     cost half the function."""
-    key = (ident, extended, dlc)
+    key = ident << 8 | dlc << 1 | (1 if extended else 0)    # an int: no tuple made a frame
     head = _send_heads.get(key)
     if head is None:
         ident_text = b"%08X" % (ident & 0x1FFFFFFF) if extended else b"%03X" % (ident & 0x7FF)
         head = b"< send %s %X " % (ident_text, dlc)
         if len(_send_heads) < MAX_SEND_HEADS:
             _send_heads[key] = head
-    return head + data.hex(" ").encode() + b" >"
+    return head + binascii.hexlify(data, b" ") + b" >"
 
 
 # A frame as read: (id, extended, data, timestamp s, error frame); a can.Message is built from
@@ -76,6 +76,11 @@ def parse_frame(text: bytes) -> ServerFrame | None:
     """One server message up to (not with) its '>' -> a received frame's parts; None if it is
     not a frame (as python-can reads them: ``< frame ID SEC.USEC DATA >``,
     ``< error ID SEC.USEC >``)."""
+    ident = _frame_heads.get(text[:17])
+    if ident is not None:                        # "< frame ID " of an extended id read before
+        frame = _known_frame(text, ident)
+        if frame is not None:
+            return frame
     start = text.rfind(b"<")
     words = text[start + 1:].split() if start >= 0 else []
     if len(words) < 3 or words[0] not in (b"frame", b"error"):
@@ -87,7 +92,27 @@ def parse_frame(text: bytes) -> ServerFrame | None:
         return None
     if words[0] == b"error":            # socketcand sends no details: one zero byte, as python-can
         return ident & 0x1FFFFFFF, True, b"\x00", timestamp, True
+    if start == 0 and len(words[1]) == 8 and len(_frame_heads) < MAX_SEND_HEADS:
+        head = b"< frame %s " % words[1]
+        if text.startswith(head):
+            _frame_heads[head] = ident
     return ident, len(words[1]) != 3, data, timestamp, False
+
+
+_frame_heads: Final[dict[bytes, int]] = {}  # "< frame ID " (8 hex digits) -> the id
+
+
+def _known_frame(text: bytes, ident: int) -> ServerFrame | None:
+    """``parse_frame`` of ``< frame ID SEC.USEC DATA `` spelled as socketcand (and the SITL's
+    hub) writes it, the head's id known: no split into words; None for any other spelling,
+    left to the general parse."""
+    stamp, _, rest = text[17:].partition(b" ")
+    if rest[-1:] != b" " or b" " in rest[:-1]:
+        return None
+    try:
+        return ident, True, binascii.unhexlify(rest[:-1]), float(stamp), False
+    except (ValueError, binascii.Error):
+        return None
 
 
 def frame_message(frame: ServerFrame, channel) -> can.Message:

@@ -24,9 +24,8 @@ Messages used (uavcan.* standard DSDL, as ArduPilot's AP_DroneCAN sends and read
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
+from typing import Any, Final, Iterable, Iterator, NamedTuple, Sequence
 
 import can
 
@@ -38,21 +37,20 @@ from dronecan.transport import Frame, Transfer, TransferError
 
 from autopilot.protocol import dronecan_fast as fast
 
-_Message = can.Message
-_split_transfer = fast.split_transfer
-_transfer_crc = fast.transfer_crc
+_Message: Final = can.Message
+_transfer_crc: Final = fast.transfer_crc
 
-RAW_COMMAND = "uavcan.equipment.esc.RawCommand"
-ESC_STATUS = "uavcan.equipment.esc.Status"
-NODE_STATUS = "uavcan.protocol.NodeStatus"
+RAW_COMMAND: Final = "uavcan.equipment.esc.RawCommand"
+ESC_STATUS: Final = "uavcan.equipment.esc.Status"
+NODE_STATUS: Final = "uavcan.protocol.NodeStatus"
 
-RAW_COMMAND_MAX = 8191          # int14, symmetric as ArduPilot uses it
-RAW_COMMAND_MAX_ESCS = 20       # int14[<=20]
+RAW_COMMAND_MAX: Final = 8191     # int14, symmetric as ArduPilot uses it
+RAW_COMMAND_MAX_ESCS: Final = 20  # int14[<=20]
 
 # libcanard's priority levels (0 highest .. 31 lowest)
-PRIORITY_HIGH = 8
-PRIORITY_MEDIUM = 16
-PRIORITY_LOW = 24
+PRIORITY_HIGH: Final = 8
+PRIORITY_MEDIUM: Final = 16
+PRIORITY_LOW: Final = 24
 
 HEALTH_OK, HEALTH_WARNING, HEALTH_ERROR, HEALTH_CRITICAL = 0, 1, 2, 3
 MODE_OPERATIONAL, MODE_INITIALIZATION, MODE_MAINTENANCE = 0, 1, 2
@@ -90,7 +88,7 @@ def _can_id(dtid: int, node_id: int, priority: int) -> int:
 def _fast_frames(dtid: int, base_crc: int, payload: bytes, node_id: int, transfer_id: int,
                  priority: int) -> list[can.Message]:
     ident = _can_id(dtid, node_id, priority)
-    frames = _split_transfer(payload, int(transfer_id), base_crc)
+    frames = fast.split_transfer(payload, int(transfer_id), base_crc)
     if len(frames) == 2:      # a six-ESC RawCommand, an esc.Status: spelled out, no
         # comprehension frame; this and the two-frame join in _decode hold the 6-ESC encode +
         # decode under 8 us (benchmarks/dronecan_codec.py: ~8.1 us with the general forms)
@@ -105,10 +103,9 @@ def command_to_raw(value: float) -> int:
         v = float(value)
     except (TypeError, ValueError):
         return 0
-    if math.isnan(v):
+    if v != v:                  # NaN (math.isnan is a Python call when compiled)
         return 0
-    v = min(1.0, max(-1.0, v))
-    return int(round(v * RAW_COMMAND_MAX))
+    return int(round((1.0 if v > 1.0 else -1.0 if v < -1.0 else v) * RAW_COMMAND_MAX))
 
 
 def encode_raw_command(commands: Sequence[float], node_id: int, transfer_id: int,
@@ -139,18 +136,20 @@ def raw_values_transfer(raw: Sequence[int], node_id: int, transfer_id: int,
     """``encode_raw_values`` as (29-bit CAN id, each frame's data): for a bus that writes bytes
     (``SocketcandBus.send_transfer``), with no ``can.Message`` built a frame."""
     return (_can_id(fast.RAW_COMMAND_DTID, node_id, priority),
-            _split_transfer(fast.pack_raw_command(_check_raw(raw)), int(transfer_id),
-                            fast.RAW_COMMAND_CRC))
+            fast.split_transfer(fast.pack_raw_command(_check_raw(raw)), int(transfer_id),
+                                fast.RAW_COMMAND_CRC))
 
 
 def node_status_transfer(uptime_s: float, health: int, mode: int, node_id: int,
                          transfer_id: int, sub_mode: int = 0, vendor_status: int = 0,
                          priority: int = PRIORITY_LOW) -> tuple[int, list[bytes]]:
     """``encode_node_status`` as ``raw_values_transfer``'s (CAN id, each frame's data)."""
-    fields = _node_status_fields(uptime_s, health, mode, sub_mode, vendor_status)
+    # positional, in _node_status_fields' order: a compiled call with ** goes through a dict
+    payload = fast.pack_node_status(max(0, int(uptime_s)) & 0xFFFFFFFF, int(health) & 0x3,
+                                    int(mode) & 0x7, int(sub_mode) & 0x7,
+                                    int(vendor_status) & 0xFFFF)
     return (_can_id(fast.NODE_STATUS_DTID, node_id, priority),
-            _split_transfer(fast.pack_node_status(**fields), int(transfer_id),
-                            fast.NODE_STATUS_CRC))
+            fast.split_transfer(payload, int(transfer_id), fast.NODE_STATUS_CRC))
 
 
 def esc_status_transfer(esc_index: int, node_id: int, transfer_id: int, *, rpm: int = 0,
@@ -158,11 +157,12 @@ def esc_status_transfer(esc_index: int, node_id: int, transfer_id: int, *, rpm: 
                         error_count: int = 0, power_rating_pct: int = 0,
                         priority: int = PRIORITY_MEDIUM) -> tuple[int, list[bytes]]:
     """``encode_esc_status`` as ``raw_values_transfer``'s (CAN id, each frame's data)."""
-    fields = _esc_status_fields(esc_index, rpm, voltage, current, temperature_k, error_count,
-                                power_rating_pct)
+    # positional, as _esc_status_fields converts them (see node_status_transfer)
+    payload = fast.pack_esc_status(int(error_count), float(voltage), float(current),
+                                   float(temperature_k), int(rpm), int(power_rating_pct),
+                                   int(esc_index))
     return (_can_id(fast.ESC_STATUS_DTID, node_id, priority),
-            _split_transfer(fast.pack_esc_status(**fields), int(transfer_id),
-                            fast.ESC_STATUS_CRC))
+            fast.split_transfer(payload, int(transfer_id), fast.ESC_STATUS_CRC))
 
 
 def transfer_messages(can_id: int, frames: Sequence[bytes]) -> list[can.Message]:
@@ -238,15 +238,24 @@ class Decoded(NamedTuple):
     transfer_id: int = 0    # the 5-bit transfer id of the tail bytes
 
 
-_make_decoded = Decoded._make      # the C constructor, bound once for the hot path
 
-# data type id -> (full name, its signature CRC, the fast decoder; it returns None for a payload
-# it leaves to dronecan)
-_FAST_DECODERS: dict[int, tuple[str, int, Callable[[bytes], Any]]] = {
-    fast.RAW_COMMAND_DTID: (RAW_COMMAND, fast.RAW_COMMAND_CRC, fast.unpack_raw_command),
-    fast.ESC_STATUS_DTID: (ESC_STATUS, fast.ESC_STATUS_CRC, fast.unpack_esc_status),
-    fast.NODE_STATUS_DTID: (NODE_STATUS, fast.NODE_STATUS_CRC, fast.unpack_node_status),
+# data type id -> (full name, its signature CRC) of the messages dronecan_fast decodes
+_FAST_DECODERS: Final[dict[int, tuple[str, int]]] = {
+    fast.RAW_COMMAND_DTID: (RAW_COMMAND, fast.RAW_COMMAND_CRC),
+    fast.ESC_STATUS_DTID: (ESC_STATUS, fast.ESC_STATUS_CRC),
+    fast.NODE_STATUS_DTID: (NODE_STATUS, fast.NODE_STATUS_CRC),
 }
+
+
+def _fast_unpack(dtid: int, payload: bytes) -> Any:
+    """dronecan_fast's decoder for ``dtid`` (one of _FAST_DECODERS'); None for a payload it
+    leaves to dronecan. Called by name: a decoder held in a table is a Python call when
+    compiled."""
+    if dtid == fast.RAW_COMMAND_DTID:
+        return fast.unpack_raw_command(payload)
+    if dtid == fast.ESC_STATUS_DTID:
+        return fast.unpack_esc_status(payload)
+    return fast.unpack_node_status(payload)
 
 
 @dataclass
@@ -358,7 +367,7 @@ class Reassembler:
             and not key & 0x80 and key & 0x7F else None
         if entry is None:
             return self._decode_reference(key, frames, fd)
-        name, base_crc, unpack = entry
+        name, base_crc = entry
         if len(frames) == 1:
             payload = frames[0][:-1]
         else:
@@ -370,11 +379,11 @@ class Reassembler:
                 self.stats.crc_errors += 1
                 return None
             payload = payload[2:]
-        value = unpack(payload)
+        value = _fast_unpack(key >> 8 & 0xFFFF, payload)
         if value is None:             # not a length this message packs to: as dronecan says
             return self._decode_reference(key, frames, fd)
         self.stats.transfers += 1
-        return _make_decoded((name, key & 0x7F, value, frames[0][-1] & 0x1F))
+        return fast.new_tuple(Decoded, (name, key & 0x7F, value, frames[0][-1] & 0x1F))
 
     def _decode_reference(self, key: int, frames: list[bytes], fd: bool) -> Decoded | None:
         transfer = Transfer()

@@ -28,34 +28,36 @@ from __future__ import annotations
 
 import binascii
 import struct
-from typing import Callable, NamedTuple, Sequence
+from typing import Callable, Final, NamedTuple, Sequence
 
-RAW_COMMAND_DTID = 1030
-ESC_STATUS_DTID = 1034
-NODE_STATUS_DTID = 341
+RAW_COMMAND_DTID: Final = 1030
+ESC_STATUS_DTID: Final = 1034
+NODE_STATUS_DTID: Final = 341
 # CRC-16-CCITT of each data type's 64-bit signature (dronecan's ``base_crc``): the seed of its
 # multi-frame transfer CRC
-RAW_COMMAND_CRC = 0xE4B8
-ESC_STATUS_CRC = 0x1591
-NODE_STATUS_CRC = 0xBE5F
+RAW_COMMAND_CRC: Final = 0xE4B8
+ESC_STATUS_CRC: Final = 0x1591
+NODE_STATUS_CRC: Final = 0xBE5F
 
-MAX_FRAME_PAYLOAD = 7           # classic CAN: 8 bytes, the last one the tail byte
-RAW_COMMAND_MAX_ESCS = 20
-INT14_MIN, INT14_MAX = -8192, 8191
-INT18_MIN, INT18_MAX = -131072, 131071
-UINT32_MAX = 0xFFFFFFFF
-FLOAT16_MAX = 65504.0
-ESC_STATUS_BYTES = 14           # 110 bits
-NODE_STATUS_BYTES = 7           # 56 bits
+MAX_FRAME_PAYLOAD: Final = 7  # classic CAN: 8 bytes, the last one the tail byte
+RAW_COMMAND_MAX_ESCS: Final = 20
+INT14_MIN: Final = -8192
+INT14_MAX: Final = 8191
+INT18_MIN: Final = -131072
+INT18_MAX: Final = 131071
+UINT32_MAX: Final = 0xFFFFFFFF
+FLOAT16_MAX: Final = 65504.0
+ESC_STATUS_BYTES: Final = 14  # 110 bits
+NODE_STATUS_BYTES: Final = 7  # 56 bits
 
-_F32 = struct.Struct("<f")
-_U32 = struct.Struct("<I")
-_F16 = struct.Struct("<e")
-_U16 = struct.Struct("<H")
-_STATUS_HEAD = struct.Struct("<IHHH")       # error_count, voltage, current, temperature
-_NODE_STATUS = struct.Struct("<IBH")        # uptime_sec, health|mode|sub_mode, vendor code
-_FIRST_OF_TWO = struct.Struct("<H5sB")      # transfer CRC, 5 payload bytes, tail byte
-_BYTE = [bytes((b,)) for b in range(256)]
+_F32: Final = struct.Struct("<f")
+_U32: Final = struct.Struct("<I")
+_F16: Final = struct.Struct("<e")
+_U16: Final = struct.Struct("<H")
+_STATUS_HEAD: Final = struct.Struct("<IHHH")   # error_count, voltage, current, temperature
+_NODE_STATUS: Final = struct.Struct("<IBH")    # uptime_sec, health|mode|sub_mode, vendor code
+_FIRST_OF_TWO: Final = struct.Struct("<H5sB")  # transfer CRC, 5 payload bytes, tail byte
+_BYTE: Final = [bytes((b,)) for b in range(256)]
 
 
 class RawCommand(NamedTuple):
@@ -80,9 +82,9 @@ class NodeStatus(NamedTuple):
     vendor_specific_status_code: int
 
 
-# bound once: _make is the C constructor, without the keyword handling of RawCommand(...)
-_make_raw_command = RawCommand._make
-_from_bytes = int.from_bytes
+# what a NamedTuple's interpreted constructor and ``_make`` end in (serial_frames.new_tuple):
+# the decoders, which have exactly the fields, call it
+new_tuple: Final = tuple.__new__
 
 
 # ------------------------------------------------------------------------------ transfer layer
@@ -95,7 +97,7 @@ def can_id(priority: int, dtid: int, node_id: int) -> int:
 # transfer_crc(payload, base_crc): the CRC-16-CCITT (poly 0x1021, no reflection) of a
 # multi-frame transfer seeded with the data type's signature CRC; binascii's crc_hqx is exactly
 # that, in C, and bound here without a wrapper (a Python call costs more than the CRC)
-transfer_crc: Callable[[bytes, int], int] = binascii.crc_hqx
+transfer_crc: Final[Callable[[bytes, int], int]] = binascii.crc_hqx
 
 
 def split_transfer(payload: bytes, transfer_id: int, base_crc: int) -> list[bytes]:
@@ -168,13 +170,16 @@ def _int14_tables() -> tuple[list[int], list[int]]:
 
 
 # tables: a lookup is several times faster than the shifts and the sign fix done per item
-_INT14_TO_BITS, _INT14_FROM_BITS = _int14_tables()
+_INT14_TABLES: Final = _int14_tables()
+_INT14_TO_BITS: Final = _INT14_TABLES[0]
+_INT14_FROM_BITS: Final = _INT14_TABLES[1]
 # ESC count -> (payload bytes, pad bits)
-_RAW_COMMAND_SIZE = [((14 * n + 7) >> 3, -14 * n % 8) for n in range(RAW_COMMAND_MAX_ESCS + 1)]
+_RAW_COMMAND_SIZE: Final = [((14 * n + 7) >> 3, -14 * n % 8)
+                             for n in range(RAW_COMMAND_MAX_ESCS + 1)]
 
 
 # payload length -> how many ESCs it holds (the tail array's items that fit)
-_RAW_COMMAND_COUNT = {_RAW_COMMAND_SIZE[n][0]: n for n in range(1, RAW_COMMAND_MAX_ESCS + 1)}
+_RAW_COMMAND_COUNT: Final = {_RAW_COMMAND_SIZE[n][0]: n for n in range(1, RAW_COMMAND_MAX_ESCS + 1)}
 
 
 def pack_raw_command(raw: Sequence[int]) -> bytes:
@@ -191,7 +196,8 @@ def pack_raw_command(raw: Sequence[int]) -> bytes:
 def unpack_raw_command(payload: bytes) -> RawCommand | None:
     """None for a length no RawCommand packs to (left to the reference decoder). Each item is
     read from the three bytes it lies in: small integers, which compiled code keeps native
-    (the payload as one big integer took a heap integer at every shift)."""
+    (the payload as one big integer took a heap integer at every shift, and seven bytes at a
+    time as one integer, int.from_bytes a Python call each, cost half as much again)."""
     n = _RAW_COMMAND_COUNT.get(len(payload), 0)
     if not n:
         return None
@@ -204,7 +210,7 @@ def unpack_raw_command(payload: bytes) -> RawCommand | None:
         window = data[i] << 16 | data[i + 1] << 8 | data[i + 2]
         cmd.append(table[window >> (10 - (bit & 7)) & 0x3FFF])
         bit += 14
-    return _make_raw_command((tuple(cmd),))
+    return new_tuple(RawCommand, (tuple(cmd),))
 
 
 def pack_esc_status(error_count: int, voltage: float, current: float, temperature: float,
@@ -225,9 +231,9 @@ def unpack_esc_status(payload: bytes) -> EscStatus | None:
     t = int.from_bytes(payload[10:14], "big") >> 2
     c = t >> 12
     r = (c & 0x3) << 16 | (c >> 2 & 0xFF) << 8 | c >> 10
-    return EscStatus(errors, float_from_f16(voltage), float_from_f16(current),
-                     float_from_f16(temperature), r - ((r & 0x20000) << 1), t >> 5 & 0x7F,
-                     t & 0x1F)
+    return new_tuple(EscStatus, (errors, float_from_f16(voltage), float_from_f16(current),
+                                 float_from_f16(temperature), r - ((r & 0x20000) << 1),
+                                 t >> 5 & 0x7F, t & 0x1F))
 
 
 def pack_node_status(uptime_sec: int, health: int, mode: int, sub_mode: int,
@@ -241,4 +247,4 @@ def unpack_node_status(payload: bytes) -> NodeStatus | None:
     if len(payload) < NODE_STATUS_BYTES:
         return None
     uptime, modes, vendor = _NODE_STATUS.unpack_from(payload)
-    return NodeStatus(uptime, modes >> 6, modes >> 3 & 0x7, modes & 0x7, vendor)
+    return new_tuple(NodeStatus, (uptime, modes >> 6, modes >> 3 & 0x7, modes & 0x7, vendor))

@@ -13,19 +13,20 @@ import math
 import struct
 from typing import Final, NamedTuple, Sequence, Union
 
-START = 0xA5
-HEADER_LEN = 4            # start, length, sequence, type
-CRC_LEN = 2
-MAX_PAYLOAD = 255
-MAX_FRAME = HEADER_LEN + MAX_PAYLOAD + CRC_LEN
+# Final: compiled, a constant in the code rather than a lookup in the module's dict
+START: Final = 0xA5
+HEADER_LEN: Final = 4  # start, length, sequence, type
+CRC_LEN: Final = 2
+MAX_PAYLOAD: Final = 255
+MAX_FRAME: Final = HEADER_LEN + MAX_PAYLOAD + CRC_LEN
 
-MSG_COMMAND = 0x01        # autopilot -> board
-MSG_STATUS = 0x02         # board -> autopilot
-MSG_ACK = 0x03            # either way, optional
-MSG_NACK = 0x04           # either way, optional
+MSG_COMMAND: Final = 0x01  # autopilot -> board
+MSG_STATUS: Final = 0x02   # board -> autopilot
+MSG_ACK: Final = 0x03      # either way, optional
+MSG_NACK: Final = 0x04     # either way, optional
 
-CMD_FLAG_ARMED = 0x01     # COMMAND flags bit 0
-BOARD_FLAG_WATCHDOG = 0x01  # STATUS board flags bit 0: the 250 ms command watchdog tripped
+CMD_FLAG_ARMED: Final = 0x01       # COMMAND flags bit 0
+BOARD_FLAG_WATCHDOG: Final = 0x01  # STATUS board flags bit 0: the 250 ms command watchdog tripped
 
 # STATUS per-thruster fault bits (board-defined meaning; these are the suggested ones)
 FAULT_OVERCURRENT = 0x01
@@ -40,14 +41,16 @@ NACK_UNKNOWN_TYPE = 2
 NACK_BAD_COUNT = 3        # COMMAND count differs from the board's thruster count
 NACK_BUSY = 4
 
-SCALE = 32767
+SCALE: Final = 32767
 WATCHDOG_S = 0.25         # the board zeroes its thrusters after this long without a COMMAND
 
-_THRUSTER_STATUS = struct.Struct("<hHHbB")   # rpm, voltage_mV, current_mA, temperature_C, faults
-_HEADER = struct.Struct("<BBBB")            # start, length, sequence, type
-_CRC_LE = struct.Struct("<H")
-_COMMAND_LAYOUTS: dict[int, struct.Struct] = {}   # thruster count -> COMMAND payload struct
-BAD, MORE = -1, 0         # FrameParser._check: no frame here; the header is not all there yet
+_THRUSTER_STATUS: Final = struct.Struct("<hHHbB")  # rpm, mV, mA, temperature_C, faults
+_HEADER: Final = struct.Struct("<BBBB")            # start, length, sequence, type
+_CRC_LE: Final = struct.Struct("<H")
+_COMMAND_LAYOUTS: Final[dict[int, struct.Struct]] = {}  # thruster count -> COMMAND payload
+_COMMAND_FRAMES: Final[dict[int, struct.Struct]] = {}  # thruster count -> COMMAND to its CRC
+BAD: Final = -1    # FrameParser._check: no frame here
+MORE: Final = 0    # FrameParser._check: the header is not all there yet
 MAX_COMMAND_THRUSTERS = (MAX_PAYLOAD - 2) // 2              # 126
 MAX_STATUS_THRUSTERS = (MAX_PAYLOAD - 2) // _THRUSTER_STATUS.size   # 31
 
@@ -79,13 +82,17 @@ def command_to_int16(value: float) -> int:
         v = float(value)
     except (TypeError, ValueError):
         return 0
-    if not math.isfinite(v):
-        return 0
-    return int(round(min(1.0, max(-1.0, v)) * SCALE))
+    return finite_to_int16(v) if v - v == 0.0 else 0      # inf - inf and NaN - NaN: NaN
+
+
+def finite_to_int16(v: float) -> int:
+    """``command_to_int16`` of a finite float."""
+    return int(round((1.0 if v > 1.0 else -1.0 if v < -1.0 else v) * SCALE))
 
 
 def int16_to_command(raw: int) -> float:
-    return max(-1.0, raw / SCALE)
+    v = raw / SCALE
+    return v if v > -1.0 else -1.0
 
 
 def encode_command(seq: int, commands: Sequence[float], armed: bool) -> bytes:
@@ -94,12 +101,21 @@ def encode_command(seq: int, commands: Sequence[float], armed: bool) -> bytes:
     Values are sent as given (clipped, non-finite zeroed) whatever ``armed`` says: zeroing when
     disarmed is the sender's policy (:class:`SerialOutput`); the board zeroes them as well.
     """
-    n = len(commands)
+    return command_frame(seq, [command_to_int16(c) for c in commands], armed)
+
+
+def command_frame(seq: int, raw: list[int], armed: bool) -> bytes:
+    """``encode_command`` of values already scaled (``finite_to_int16``): the header, the
+    payload and the CRC packed by one struct for the count (the frame is sent every tick)."""
+    n = len(raw)
     if n > MAX_COMMAND_THRUSTERS:
         raise ValueError(f"{n} thrusters exceed the {MAX_COMMAND_THRUSTERS} a COMMAND holds")
-    payload = _command_layout(n).pack(n, *[command_to_int16(c) for c in commands],
-                          CMD_FLAG_ARMED if armed else 0)
-    return encode_frame(seq, MSG_COMMAND, payload)
+    layout = _COMMAND_FRAMES.get(n)
+    if layout is None:
+        layout = _COMMAND_FRAMES[n] = struct.Struct(f"<BBBBB{n}hB")
+    frame = layout.pack(START, 2 + 2 * n, seq & 0xFF, MSG_COMMAND, n, *raw,
+                        CMD_FLAG_ARMED if armed else 0)
+    return frame + _CRC_LE.pack(crc16_ccitt_false(frame[1:]))
 
 
 class ThrusterStatus(NamedTuple):
@@ -113,8 +129,8 @@ class ThrusterStatus(NamedTuple):
     faults: int = 0              # uint8, FAULT_* bits
 
 
-_STATUS_LIMITS = ((-32768, 32767), (0, 65535), (0, 65535), (-128, 127), (0, 255))
-_STATUS_LAYOUTS: dict[int, struct.Struct] = {}    # thruster count -> STATUS payload struct
+_STATUS_LIMITS: Final = ((-32768, 32767), (0, 65535), (0, 65535), (-128, 127), (0, 255))
+_STATUS_LAYOUTS: Final[dict[int, struct.Struct]] = {}  # thruster count -> STATUS payload struct
 
 
 def encode_status(seq: int, thrusters: Sequence[tuple], flags: int = 0) -> bytes:
@@ -219,8 +235,10 @@ def _command_layout(n: int) -> struct.Struct:
 
 def _decode(seq: int, msg_type: int, payload: bytes) -> Frame:
     if msg_type == MSG_COMMAND:
-        _, *raw, flags = _command_layout(payload[0]).unpack(payload)
-        return new_tuple(CommandFrame, (seq, tuple([int16_to_command(r) for r in raw]), flags))
+        # typed: compiled, the items are read from the tuple, not through Python's indexing
+        values: tuple[int, ...] = _command_layout(payload[0]).unpack(payload)
+        commands = tuple([int16_to_command(values[i]) for i in range(1, len(values) - 1)])
+        return new_tuple(CommandFrame, (seq, commands, values[-1]))
     if msg_type == MSG_STATUS:
         n = payload[0]
         thrusters = tuple([new_tuple(ThrusterStatus, t) for t in
@@ -229,6 +247,19 @@ def _decode(seq: int, msg_type: int, payload: bytes) -> Frame:
     if msg_type == MSG_ACK:
         return AckFrame(seq, payload[0], payload[1])
     return NackFrame(seq, payload[0], payload[1], payload[2])
+
+
+def _single_frame(data: bytes) -> bool:
+    """Whether ``data`` is one whole frame with a good CRC and nothing else (what
+    ``FrameParser._valid_at(0)`` finds when the frame is all the buffer holds)."""
+    n = len(data)
+    if n < HEADER_LEN + 1 + CRC_LEN or data[0] != START:
+        return False
+    length, msg_type = data[1], data[3]
+    if n != HEADER_LEN + length + CRC_LEN or not _length_ok(msg_type, length) \
+            or not _count_ok(msg_type, length, data[HEADER_LEN]):
+        return False
+    return crc16_ccitt_false(data[1:n - CRC_LEN]) == data[n - 2] | data[n - 1] << 8
 
 
 class FrameParser:
@@ -267,6 +298,11 @@ class FrameParser:
 
     def feed(self, data) -> list:
         out: list = []
+        if not self._buf and data.__class__ is bytes and _single_frame(data):
+            # the usual read, one whole frame: decoded from the bytes, with no buffer kept
+            out.append(_decode(data[2], data[3], data[HEADER_LEN:len(data) - CRC_LEN]))
+            self.frames += 1
+            return out
         try:
             self._buf += bytes(data)
         except (TypeError, ValueError):
