@@ -144,10 +144,9 @@ def node_status_transfer(uptime_s: float, health: int, mode: int, node_id: int,
                          transfer_id: int, sub_mode: int = 0, vendor_status: int = 0,
                          priority: int = PRIORITY_LOW) -> tuple[int, list[bytes]]:
     """``encode_node_status`` as ``raw_values_transfer``'s (CAN id, each frame's data)."""
-    # positional, in _node_status_fields' order: a compiled call with ** goes through a dict
-    payload = fast.pack_node_status(max(0, int(uptime_s)) & 0xFFFFFFFF, int(health) & 0x3,
-                                    int(mode) & 0x7, int(sub_mode) & 0x7,
-                                    int(vendor_status) & 0xFFFF)
+    v = _node_status_values(uptime_s, health, mode, sub_mode, vendor_status)
+    # by position: a compiled call with ** goes through a dict
+    payload = fast.pack_node_status(v[0], v[1], v[2], v[3], v[4])
     return (_can_id(fast.NODE_STATUS_DTID, node_id, priority),
             fast.split_transfer(payload, int(transfer_id), fast.NODE_STATUS_CRC))
 
@@ -157,10 +156,9 @@ def esc_status_transfer(esc_index: int, node_id: int, transfer_id: int, *, rpm: 
                         error_count: int = 0, power_rating_pct: int = 0,
                         priority: int = PRIORITY_MEDIUM) -> tuple[int, list[bytes]]:
     """``encode_esc_status`` as ``raw_values_transfer``'s (CAN id, each frame's data)."""
-    # positional, as _esc_status_fields converts them (see node_status_transfer)
-    payload = fast.pack_esc_status(int(error_count), float(voltage), float(current),
-                                   float(temperature_k), int(rpm), int(power_rating_pct),
-                                   int(esc_index))
+    v = _esc_status_values(esc_index, rpm, voltage, current, temperature_k, error_count,
+                           power_rating_pct)
+    payload = fast.pack_esc_status(v[0], v[1], v[2], v[3], v[4], v[5], v[6])   # by position
     return (_can_id(fast.ESC_STATUS_DTID, node_id, priority),
             fast.split_transfer(payload, int(transfer_id), fast.ESC_STATUS_CRC))
 
@@ -179,11 +177,18 @@ def reference_raw_values(raw: Sequence[int], node_id: int, transfer_id: int,
     return reference_frames(msg, node_id, transfer_id, priority)
 
 
-def _node_status_fields(uptime_s: float, health: int, mode: int, sub_mode: int,
-                        vendor_status: int) -> dict[str, int]:
-    return dict(uptime_sec=max(0, int(uptime_s)) & 0xFFFFFFFF, health=int(health) & 0x3,
-                mode=int(mode) & 0x7, sub_mode=int(sub_mode) & 0x7,
-                vendor_specific_status_code=int(vendor_status) & 0xFFFF)
+# the fields of NodeStatus and esc.Status in DSDL order, dronecan_fast's packing order
+_NODE_STATUS_FIELDS: Final = ("uptime_sec", "health", "mode", "sub_mode",
+                              "vendor_specific_status_code")
+_ESC_STATUS_FIELDS: Final = ("error_count", "voltage", "current", "temperature", "rpm",
+                             "power_rating_pct", "esc_index")
+
+
+def _node_status_values(uptime_s: float, health: int, mode: int, sub_mode: int,
+                        vendor_status: int) -> tuple[int, int, int, int, int]:
+    """NodeStatus's fields in _NODE_STATUS_FIELDS' order, held to their bits."""
+    return (max(0, int(uptime_s)) & 0xFFFFFFFF, int(health) & 0x3, int(mode) & 0x7,
+            int(sub_mode) & 0x7, int(vendor_status) & 0xFFFF)
 
 
 def encode_node_status(uptime_s: float, health: int, mode: int, node_id: int, transfer_id: int,
@@ -197,17 +202,17 @@ def reference_node_status(uptime_s: float, health: int, mode: int, node_id: int,
                           transfer_id: int, sub_mode: int = 0, vendor_status: int = 0,
                           priority: int = PRIORITY_LOW) -> list[can.Message]:
     """``encode_node_status`` by the ``dronecan`` package (the reference)."""
-    msg = _uavcan.protocol.NodeStatus(**_node_status_fields(uptime_s, health, mode, sub_mode,
-                                                            vendor_status))
+    msg = _uavcan.protocol.NodeStatus(**dict(zip(_NODE_STATUS_FIELDS, _node_status_values(
+        uptime_s, health, mode, sub_mode, vendor_status))))
     return reference_frames(msg, node_id, transfer_id, priority)
 
 
-def _esc_status_fields(esc_index: int, rpm: int, voltage: float, current: float,
+def _esc_status_values(esc_index: int, rpm: int, voltage: float, current: float,
                        temperature_k: float, error_count: int,
-                       power_rating_pct: int) -> dict[str, Any]:
-    return dict(error_count=int(error_count), voltage=float(voltage), current=float(current),
-                temperature=float(temperature_k), rpm=int(rpm),
-                power_rating_pct=int(power_rating_pct), esc_index=int(esc_index))
+                       power_rating_pct: int) -> tuple[int, float, float, float, int, int, int]:
+    """esc.Status's fields in _ESC_STATUS_FIELDS' order."""
+    return (int(error_count), float(voltage), float(current), float(temperature_k), int(rpm),
+            int(power_rating_pct), int(esc_index))
 
 
 def encode_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm: int = 0,
@@ -226,8 +231,8 @@ def reference_esc_status(esc_index: int, node_id: int, transfer_id: int, *, rpm:
                          error_count: int = 0, power_rating_pct: int = 0,
                          priority: int = PRIORITY_MEDIUM) -> list[can.Message]:
     """``encode_esc_status`` by the ``dronecan`` package (the reference)."""
-    msg = _uavcan.equipment.esc.Status(**_esc_status_fields(
-        esc_index, rpm, voltage, current, temperature_k, error_count, power_rating_pct))
+    msg = _uavcan.equipment.esc.Status(**dict(zip(_ESC_STATUS_FIELDS, _esc_status_values(
+        esc_index, rpm, voltage, current, temperature_k, error_count, power_rating_pct))))
     return reference_frames(msg, node_id, transfer_id, priority)
 
 
@@ -236,7 +241,6 @@ class Decoded(NamedTuple):
     source_node_id: int
     payload: Any            # fields as attributes: a dronecan CompoundValue, or dronecan_fast's
     transfer_id: int = 0    # the 5-bit transfer id of the tail bytes
-
 
 
 # data type id -> (full name, its signature CRC) of the messages dronecan_fast decodes
