@@ -9,14 +9,15 @@ over the same tick computed in one process):
 
 - ``cases``: ``rov-sitl --speedup max`` on ``helix`` (realistic sensors, EKF, vectored6
   thrusters, 200 Hz control) with each of ``--thrusters`` (hil, can, serial; ``--repeats`` runs
-  each, taken in turn, the median reported with all the factors), and on
+  each, taken in turn with ``in_process``'s, the median reported with all the factors), and on
   ``paper_helix`` (ideal sensors, 1 kHz, hil): real-time factor, wall time per tick, and from
   the autopilot's log the cost of each iteration (estimator + guidance + controller +
   allocation, timed inside the autopilot; I/O excluded); ``phases_us``, the tick's wall time
   by part as the two processes time it, means that add up to the tick (``phases``).
 - ``in_process``: ``helix`` in one process (campaign/runner.py, the same pipeline and the same
   MAVLink bytes) as this install runs it (``compiled_modules``: how many of config/compiled.py's
-  modules are the compiled ones), each tick timed whole; and its ``stages``, a perf_counter
+  modules are the compiled ones), each tick timed whole, a run in each round of the cases (the
+  median run; ``hil_tick_over_compute`` is hil's tick over its mean tick); and its ``stages``, a perf_counter
   timer around each stage, per tick: SITL physics (plant,
   thrusters, current substeps), sensors, sensor encode, autopilot decode, estimator, vehicle
   core (modes, failsafes, guidance), controller, allocation, output encode (HIL_ACTUATOR_CONTROLS)
@@ -145,9 +146,17 @@ class StageClock:
         self.tick.clear()
 
 
-def in_process(duration_s: float) -> dict:
+def in_process(duration_s: float, runs: list[dict] | None = None) -> dict:
     """The helix in one process as this install runs it (compiled or not), each tick timed
-    whole, and the stage breakdown (``in_process_stages``) beside it."""
+    whole (``in_process_tick``; of ``runs``, the median one), and the stage breakdown
+    (``in_process_stages``) beside it."""
+    return {**median_run(runs or [in_process_tick(duration_s)]),
+            "stages": in_process_stages(duration_s)}
+
+
+def in_process_tick(duration_s: float) -> dict:
+    """One run of the helix in one process, each tick timed whole: the two processes' own
+    compute without the link between them."""
     from campaign.runner import InProcessRun
 
     run = InProcessRun("helix", duration_s)
@@ -155,8 +164,14 @@ def in_process(duration_s: float) -> dict:
     wall = _fly(run, ticks.append)
     return {"scenario": "helix", "compiled_modules": len(compiled.in_use()), "ticks": run.ticks,
             "wall_s": wall, "real_time_factor": run.world.time_s / wall,
-            "tick_us_median": float(np.median(ticks)) * 1e6,
-            "stages": in_process_stages(duration_s)}
+            "tick_us_median": float(np.median(ticks)) * 1e6}
+
+
+def median_run(runs: list[dict]) -> dict:
+    """The median of ``runs`` by real-time factor, with all their factors beside it."""
+    rs = sorted(runs, key=lambda r: r["real_time_factor"])
+    return {**rs[len(rs) // 2], "runs": len(rs),
+            "real_time_factors": [r["real_time_factor"] for r in rs]}
 
 
 def in_process_stages(duration_s: float) -> dict:
@@ -335,21 +350,20 @@ def host_probe(loops: int = PROBE_LOOPS) -> float:
 
 # ---------------------------------------------------------------- report
 
-def helix_cases(thrusters: list[str], duration_s: float, repeats: int) -> list[dict]:
-    """Each thruster path's median run (by real-time factor) of ``repeats``, and hil's over TCP
-    beside its local link, the paths taken in turn so that a slow spell of a shared machine
-    falls on all of them alike."""
+def helix_cases(thrusters: list[str], duration_s: float,
+                repeats: int) -> tuple[list[dict], list[dict]]:
+    """Each thruster path's median run (by real-time factor) of ``repeats``, hil's over TCP
+    beside its local link, and the helix in one process (``in_process_tick``, its runs): the
+    paths taken in turn, round after round, so that a slow spell of a shared machine falls
+    on all of them alike."""
     paths = [(t, "local") for t in thrusters] + ([("hil", "tcp")] if "hil" in thrusters else [])
     runs: dict[tuple[str, str], list[dict]] = {p: [] for p in paths}
+    one: list[dict] = []
     for _ in range(max(1, repeats)):
         for t, link in paths:
             runs[t, link].append(measure("helix", duration_s, t, link))
-    out = []
-    for rs in runs.values():
-        rs.sort(key=lambda r: r["real_time_factor"])
-        out.append({**rs[len(rs) // 2], "runs": len(rs),
-                    "real_time_factors": [r["real_time_factor"] for r in rs]})
-    return out
+        one.append(in_process_tick(duration_s))
+    return [median_run(rs) for rs in runs.values()], one
 
 
 def ratios(cases: list[dict], one: dict) -> dict:
@@ -368,11 +382,14 @@ def ratios(cases: list[dict], one: dict) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds per case")
+    ap.add_argument("--duration", type=float, default=60.0,
+                    help="simulated seconds per case (60: issue 14's helix; a run long enough "
+                         "to span the shared machine's sub-second swings)")
     ap.add_argument("--thrusters", nargs="+", choices=THRUSTERS, default=list(THRUSTERS),
                     help="thruster paths for the helix (default: all three)")
-    ap.add_argument("--repeats", type=int, default=3,
-                    help="runs of each helix case, interleaved; the median run is reported (3)")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="runs of each helix case and of the helix in one process, "
+                         "interleaved; the median run is reported (5)")
     ap.add_argument("--pong", nargs=4, help=argparse.SUPPRESS)   # the floor's far end
     ap.add_argument("--stages", type=float, help=argparse.SUPPRESS)   # in_process_stages' child
     args = ap.parse_args(argv)
@@ -384,9 +401,9 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(in_process_stages(args.stages)))
         return 0
     probe_before = host_probe()
-    cases = helix_cases(args.thrusters, args.duration, args.repeats)
+    cases, one_runs = helix_cases(args.thrusters, args.duration, args.repeats)
     cases.append(measure("paper_helix", args.duration))
-    one = in_process(args.duration)
+    one = in_process(args.duration, one_runs)
     sizes = one["stages"]
     floor = {link: ping_pong(sizes["bundle_bytes_median"], sizes["answer_bytes_median"], link)
              for link in ("local", "tcp")}

@@ -14,9 +14,8 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
+import struct
 import zipfile
-from array import array
 from pathlib import Path
 from typing import Iterator
 
@@ -27,7 +26,6 @@ SUFFIX = ".rows"
 CHUNK_ROWS = 1024               # rows held in memory before they go to disk
 COPY_ROWS = 16384               # rows per read when assembling or scanning
 _F8 = np.dtype("<f8")
-_LITTLE_ENDIAN = sys.byteorder == "little"       # the stream is little-endian everywhere
 
 
 def stream_path(npz_path: Path) -> Path:
@@ -42,16 +40,19 @@ def _header(columns: list[str]) -> bytes:
 
 
 class RowWriter:
-    """Rows appended to a stream file; at most ``chunk_rows`` of them in memory, as C doubles
-    (``array``: a row's numbers copied in one call, where a list of tuples turned into a numpy
+    """Rows appended to a stream file; at most ``chunk_rows`` of them in memory, as the
+    stream's bytes: a row packed by one ``struct`` call (a third of what ``array("d")``'s
+    extend by a tuple costs, which converts item by item; a list of tuples turned into a numpy
     array cost more than the row's own computing)."""
 
     def __init__(self, path: Path, columns: list[str], chunk_rows: int = CHUNK_ROWS):
         self.path = Path(path)
         self.columns = list(columns)
         self.chunk_rows = chunk_rows
-        self._values = array("d")
-        self._limit = chunk_rows * len(self.columns)
+        self._pack = struct.Struct(f"<{len(self.columns)}d").pack   # little-endian float64
+        self._row_bytes = 8 * len(self.columns)
+        self._values = bytearray()
+        self._limit = chunk_rows * self._row_bytes
         self.written = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
@@ -60,7 +61,7 @@ class RowWriter:
     @property
     def held(self) -> int:
         """Rows in memory, not yet written."""
-        return len(self._values) // len(self.columns)
+        return len(self._values) // self._row_bytes
 
     @property
     def count(self) -> int:
@@ -68,25 +69,23 @@ class RowWriter:
 
     def add(self, row: tuple) -> None:
         """One row of ``len(columns)`` numbers (bools and ints as floats)."""
-        if len(row) != len(self.columns):
-            raise ValueError(f"{self.path.name}: a row of {len(row)} values for "
-                             f"{len(self.columns)} columns")
-        held = len(self._values)
         try:
-            self._values.extend(row)
-        except TypeError:         # a None (not known yet): NaN, as a float array makes it
-            del self._values[held:]
-            self._values.extend([math.nan if v is None else v for v in row])
+            packed = self._pack(*row)
+        except struct.error:
+            if len(row) != len(self.columns):
+                raise ValueError(f"{self.path.name}: a row of {len(row)} values for "
+                                 f"{len(self.columns)} columns") from None
+            # a None (not known yet): NaN, as a float array makes it
+            packed = self._pack(*[math.nan if v is None else v for v in row])
+        self._values += packed
         if len(self._values) >= self._limit:
             self.flush()
 
     def flush(self) -> None:
         if self._values:
-            if not _LITTLE_ENDIAN:
-                self._values.byteswap()
-            self._file.write(self._values.tobytes())
+            self._file.write(self._values)
             self.written += self.held
-            self._values = array("d")
+            self._values = bytearray()
         self._file.flush()
 
     def close(self) -> None:
