@@ -5,7 +5,8 @@
 
 Three parts, in one run, and issue 14's ratios from them (``can_over_hil``,
 ``serial_over_hil``: real-time factors; ``hil_tick_over_compute``: the lockstep tick's wall time
-over the same tick computed in one process):
+over the same tick computed in one process), of the median runs and (``paired``) as the median
+of each round's ratio:
 
 - ``cases``: ``rov-sitl --speedup max`` on ``helix`` (realistic sensors, EKF, vectored6
   thrusters, 200 Hz control) with each of ``--thrusters`` (hil, can, serial; ``--repeats`` runs
@@ -168,10 +169,11 @@ def in_process_tick(duration_s: float) -> dict:
 
 
 def median_run(runs: list[dict]) -> dict:
-    """The median of ``runs`` by real-time factor, with all their factors beside it."""
+    """The median of ``runs`` by real-time factor, with all their factors beside it (in the
+    runs' order: round by round)."""
     rs = sorted(runs, key=lambda r: r["real_time_factor"])
     return {**rs[len(rs) // 2], "runs": len(rs),
-            "real_time_factors": [r["real_time_factor"] for r in rs]}
+            "real_time_factors": [r["real_time_factor"] for r in runs]}
 
 
 def in_process_stages(duration_s: float) -> dict:
@@ -368,15 +370,27 @@ def helix_cases(thrusters: list[str], duration_s: float,
 
 def ratios(cases: list[dict], one: dict) -> dict:
     """Issue 14's ratios: can and serial RTF over hil's, and hil's lockstep tick over the same
-    tick computed in one process (the two processes' own compute, without the link)."""
-    helix = [c for c in cases if c["scenario"] == "helix" and c["link"] == "local"]
-    rtf = {c["thrusters"]: c["real_time_factor"] for c in helix}
-    hil = next((c for c in helix if c["thrusters"] == "hil"), None)
+    tick computed in one process (the two processes' own compute, without the link); of the
+    median runs, and (``paired``) round by round, the median of each round's ratio: a swing
+    of the host longer than a round then falls on both sides of a ratio."""
+    helix = {c["thrusters"]: c for c in cases
+             if c["scenario"] == "helix" and c["link"] == "local"}
+    hil = helix.get("hil")
     compute_us = one["wall_s"] / one["ticks"] * 1e6
-    return {"can_over_hil": rtf["can"] / rtf["hil"] if {"can", "hil"} <= rtf.keys() else None,
-            "serial_over_hil": rtf["serial"] / rtf["hil"] if {"serial", "hil"} <= rtf.keys()
-            else None,
-            "hil_tick_over_compute": hil["tick_us"] / compute_us if hil else None}
+    out: dict = {f"{t}_over_hil": helix[t]["real_time_factor"] / hil["real_time_factor"]
+                 if hil and t in helix else None for t in ("can", "serial")}
+    out["hil_tick_over_compute"] = hil["tick_us"] / compute_us if hil else None
+    out["paired"] = {f"{t}_over_hil": _paired(helix[t], hil) if hil and t in helix else None
+                     for t in ("can", "serial")}
+    # the same helix in both: the ticks' wall times are in the inverse ratio of the factors
+    out["paired"]["hil_tick_over_compute"] = _paired(one, hil) if hil else None
+    return out
+
+
+def _paired(num: dict, den: dict) -> float:
+    """The median over the rounds of ``num``'s real-time factor over ``den``'s."""
+    return float(np.median([a / b for a, b in zip(num["real_time_factors"],
+                                                  den["real_time_factors"])]))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -428,7 +442,11 @@ def main(argv: list[str] | None = None) -> int:
           f"per tick from the sources (us):")
     for name, v in one["stages"]["stages_us"].items():
         print(f"  {name:<20}{v['median']:>9.1f} median{v['p99']:>9.1f} p99")
-    print("\n" + ", ".join(f"{k} {v:.2f}" for k, v in summary.items() if v is not None))
+    paired = summary["paired"]
+    print("\n" + ", ".join(f"{k} {v:.2f}" for k, v in summary.items()
+                           if isinstance(v, float)))
+    print("round by round (medians): " + ", ".join(f"{k} {v:.2f}" for k, v in paired.items()
+                                                   if v is not None))
     for f in floor.values():
         print(f"floor ({f['link']}): ping-pong {f['request_bytes']} B / {f['answer_bytes']} B "
               f"between two processes: {f['round_trip_us_median']:.1f} us median, "

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from autopilot.allocation import Allocator
-from benchmarks.sitl_speed import STAGES, host_probe, in_process, ping_pong
+from benchmarks.sitl_speed import STAGES, host_probe, in_process, median_run, ping_pong, ratios
 from config import compiled
 
 
@@ -35,3 +35,26 @@ def test_the_floor_is_a_round_trip_between_two_processes(link):
 def test_the_host_probe_times_its_loop():
     short, longer = host_probe(10_000), host_probe(400_000)
     assert 0.0 < short < longer
+
+
+def _case(thrusters: str, factors: list[float]) -> dict:
+    runs = [{"scenario": "helix", "thrusters": thrusters, "link": "local",
+             "real_time_factor": f, "tick_us": 5e3 / f} for f in factors]   # 1 s, 200 ticks
+    return median_run(runs)
+
+
+def test_the_ratios_are_of_the_median_runs_and_round_by_round():
+    # round 2 is a slow spell for every path: the median runs come from different rounds
+    hil = _case("hil", [60.0, 30.0, 50.0])
+    can = _case("can", [45.0, 24.0, 50.0])
+    one = median_run([{"real_time_factor": f, "wall_s": 1.0 / f, "ticks": 200}
+                      for f in (120.0, 60.0, 100.0)])
+    assert hil["real_time_factor"] == 50.0 and hil["real_time_factors"] == [60.0, 30.0, 50.0]
+    out = ratios([hil, can], one)
+    assert out["can_over_hil"] == pytest.approx(45.0 / 50.0)
+    assert out["serial_over_hil"] is None
+    assert out["hil_tick_over_compute"] == pytest.approx(100.0 / 50.0)
+    paired = out["paired"]
+    assert paired["can_over_hil"] == pytest.approx(0.8)        # of 0.75, 0.8, 1.0
+    assert paired["serial_over_hil"] is None
+    assert paired["hil_tick_over_compute"] == pytest.approx(2.0)   # 2.0 in every round
