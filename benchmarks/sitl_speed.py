@@ -18,8 +18,8 @@ of each round's ratio:
 - ``in_process``: ``helix`` in one process (campaign/runner.py, the same pipeline and the same
   MAVLink bytes) as this install runs it (``compiled_modules``: how many of config/compiled.py's
   modules are the compiled ones), each tick timed whole, a run in each round of the cases (the
-  median run; ``hil_tick_over_compute`` is hil's tick over its mean tick); and its ``stages``, a perf_counter
-  timer around each stage, per tick: SITL physics (plant,
+  median run; ``hil_tick_over_compute`` is hil's tick over its mean tick); and its
+  ``stages``, a perf_counter timer around each stage, per tick: SITL physics (plant,
   thrusters, current substeps), sensors, sensor encode, autopilot decode, estimator, vehicle
   core (modes, failsafes, guidance), controller, allocation, output encode (HIL_ACTUATOR_CONTROLS)
   and the rest (the MAVLink parse on both sides, logs); medians and p99 in us. The timers are
@@ -397,8 +397,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--duration", type=float, default=60.0,
-                    help="simulated seconds per case (60: issue 14's helix; a run long enough "
-                         "to span the shared machine's sub-second swings)")
+                    help="simulated seconds per case (60: issue 14's helix)")
     ap.add_argument("--thrusters", nargs="+", choices=THRUSTERS, default=list(THRUSTERS),
                     help="thruster paths for the helix (default: all three)")
     ap.add_argument("--repeats", type=int, default=5,
