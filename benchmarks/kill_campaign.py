@@ -7,7 +7,7 @@ nothing of the run is left.
 
 A trial starts the launcher (no ``--log``, TMPDIR a private folder), waits until the target
 runs, sleeps a random time (uniform up to ``--max-delay-s``), kills the target with SIGKILL and
-checks: no process of the run (the launcher and every process whose environment names it)
+checks (the run paced, ``paced_speedup``, so that the kill lands while it flies): no process of the run (the launcher and every process whose environment names it)
 is left 2 s later; the private TMPDIR is empty (no temporary folder, no log stream); with
 ``--state DIR`` (given to the launcher), every parameter file there parses and is as before
 the campaign, and no temporary file of an interrupted write is left. Whatever is left is killed before the next trial.
@@ -81,9 +81,17 @@ def _kill_and_watch(launcher, target: str, delay_s: float):
     return victim, {p: seen.get(p, "?") for p in left}, waited
 
 
+def paced_speedup(duration_s: float, max_delay_s: float) -> float:
+    """The speedup at which a run of ``duration_s`` lasts twice the longest delay (at least
+    real time): a kill then lands mid-run on any machine, where at ``--speedup max`` a fast one
+    flies a 30 s helix in half a second, before the kill."""
+    return max(duration_s / (2.0 * max(max_delay_s, 0.5)), 1.0)
+
+
 def trial(n: int, target: str, delay_s: float, args, work: Path) -> dict:
     tmpdir = private_tmpdir("rov-kill-")
     cmd = ["--scenario", args.scenario, "--duration", str(args.duration), "--json",
+           "--speedup", f"{paced_speedup(args.duration, args.max_delay_s):g}",
            "--port", "0", "--can-port", "0", "--give-up", "5"]
     if args.state is not None:
         cmd += ["--state", str(args.state)]
