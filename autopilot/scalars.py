@@ -1,5 +1,5 @@
 """The model's scalar helpers that run on every tick (compiled with mypyc, config/compiled.py):
-the heading wrap ``ssa``, the input checks ``isfinite`` and ``finite`` and n(nu) = C(nu) nu +
+the heading wrap ``ssa``, the input checks ``isfinite`` and ``finite``, ``unit_clip`` and n(nu) = C(nu) nu +
 D(nu) nu + g in scalar form (Eq. 7-9). ``autopilot.model`` re-exports them with its matrices;
 the compiled modules call these directly, as native calls.
 """
@@ -21,6 +21,12 @@ def isfinite(x: float) -> bool:
     """``math.isfinite(x)`` as native code: mypyc has no primitive for it (a call through the
     math module costs ~100x this); x - x is 0.0 for every finite x and NaN for inf and NaN."""
     return x - x == 0.0
+
+
+def unit_clip(x: float) -> float:
+    """x held to [-1, 1] (a normalised thruster command), as native code: ``min`` and ``max``
+    are Python calls when compiled."""
+    return 1.0 if x > 1.0 else -1.0 if x < -1.0 else x
 
 
 def finite(*values: object) -> bool:

@@ -32,8 +32,8 @@ from sitl.esc_nodes import Periodic, Watchdog, check_failure, status_period_s
 _READ_CHUNK: Final = 4096
 _NOTHING_TO_READ: Final = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EIO)
 FAULTS_OF: Final = {"silent": sl.FAULT_ESC_NO_RESPONSE,
-             "fault": sl.FAULT_STALL | sl.FAULT_OVERCURRENT,
-             None: 0}
+                    "fault": sl.FAULT_STALL | sl.FAULT_OVERCURRENT,
+                    None: 0}
 
 # master fd -> slave fd of the ptys open_pty made. The slave stays open here so that the master
 # never reads EIO (no slave holder) while the autopilot closes and reopens the slave path.

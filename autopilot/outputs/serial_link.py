@@ -12,6 +12,7 @@ from typing import NamedTuple, Optional, Sequence
 
 from autopilot.messages import ThrusterReport
 from autopilot.protocol.transport import READ_CHUNK
+from autopilot.scalars import isfinite
 from autopilot.protocol.serial_frames import (BOARD_FLAG_WATCHDOG, FAULT_ESC_NO_RESPONSE,
                                               WATCHDOG_S, AckFrame, FrameParser, NackFrame,
                                               StatusFrame, ThrusterStatus, command_frame,
@@ -77,7 +78,7 @@ class SerialOutput:
             c = float(command)
         except (TypeError, ValueError):
             c = math.nan
-        if c - c != 0.0:                   # NaN or +-inf
+        if not isfinite(c):
             self.nonfinite_commands += 1
             return 0
         return finite_to_int16(c)

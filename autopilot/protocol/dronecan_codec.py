@@ -36,6 +36,7 @@ import dronecan  # noqa: E402
 from dronecan.transport import Frame, Transfer, TransferError
 
 from autopilot.protocol import dronecan_fast as fast
+from autopilot.scalars import unit_clip
 
 _Message: Final = can.Message
 _transfer_crc: Final = fast.transfer_crc
@@ -105,7 +106,7 @@ def command_to_raw(value: float) -> int:
         return 0
     if v != v:                  # NaN (math.isnan is a Python call when compiled)
         return 0
-    return int(round((1.0 if v > 1.0 else -1.0 if v < -1.0 else v) * RAW_COMMAND_MAX))
+    return int(round(unit_clip(v) * RAW_COMMAND_MAX))
 
 
 def encode_raw_command(commands: Sequence[float], node_id: int, transfer_id: int,

@@ -9,9 +9,10 @@ is autopilot/outputs/serial_link.py, the board stand-in sitl/thruster_board.py.
 from __future__ import annotations
 
 import binascii
-import math
 import struct
 from typing import Final, NamedTuple, Sequence, Union
+
+from autopilot.scalars import isfinite, unit_clip
 
 # Final: compiled, a constant in the code rather than a lookup in the module's dict
 START: Final = 0xA5
@@ -82,12 +83,12 @@ def command_to_int16(value: float) -> int:
         v = float(value)
     except (TypeError, ValueError):
         return 0
-    return finite_to_int16(v) if v - v == 0.0 else 0      # inf - inf and NaN - NaN: NaN
+    return finite_to_int16(v) if isfinite(v) else 0
 
 
 def finite_to_int16(v: float) -> int:
     """``command_to_int16`` of a finite float."""
-    return int(round((1.0 if v > 1.0 else -1.0 if v < -1.0 else v) * SCALE))
+    return int(round(unit_clip(v) * SCALE))
 
 
 def int16_to_command(raw: int) -> float:
