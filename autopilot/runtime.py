@@ -5,8 +5,9 @@ Time is the sensor time: one iteration runs on each HIL_SENSOR (the IMU sample t
 lockstep tick), after the fixes and DVL samples that came with it. The wall clock is read only
 to measure the iteration's cost, for the ground-station protocols' timeouts, and to notice
 that no sensor data comes at all (then: zero thrust, and a HEARTBEAT kept going without ticks).
-Each tick also reads the thruster output's ESC feedback and re-allocates around a thruster that
-went silent or faulted.
+Each tick also reads the thruster output's ESC feedback (after its command is sent: the read,
+a burst of six ESCs' Status every tenth of a second, is off the path from sensor to command; the
+next tick acts on it) and re-allocates around a thruster that went silent or faulted.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from autopilot.guidance.trajectory import make_reference
 from autopilot.messages import (DepthSample, DvlVelocity, EnclosureSample, ImuSample,
                                 LeakSample, PositionFix, PowerSample, RangeSample)
 from autopilot.protocol.transport import wait_readable
+from autopilot.scalars import isfinite
 from autopilot.core.vehicle import Vehicle
 from autopilot.core.vehicle_core import GroundInput, Setpoint, Text, VehicleCore
 from autopilot.mavlink.surface import GcsSurface
@@ -37,6 +39,7 @@ from autopilot.settings import Settings
 
 SENSOR_SILENT_S: Final = 1.0     # wall time without a tick before the sensor link is called silent
 NO_GROUND: Final = GroundInput()  # no ground station: no sticks, no GCS heartbeat (frozen: shared)
+LOAD_SPAN_S: Final = 1.0          # vehicle time over which SYS_STATUS.load is averaged
 
 
 def _nothing() -> None:
@@ -104,6 +107,29 @@ class Pipeline:
         return self.allocation
 
 
+class LoopLoad:
+    """The main loop's load for SYS_STATUS.load (ArduPilot's: the scheduler's busy share of its
+    loop period): the wall time spent on the ticks over the vehicle time they cover, per
+    ``span_s`` of vehicle time. On the vehicle, the share of the CPU the loop takes; in a SITL
+    faster than real time, the share it would take running in real time at the same rate."""
+
+    def __init__(self, span_s: float = LOAD_SPAN_S) -> None:
+        self.span_s = span_s
+        self.load = 0.0                # 0..: the last complete span's
+        self._start_s = math.nan       # vehicle time of the span's first tick
+        self._busy_s = 0.0             # wall time of the span's ticks so far
+
+    def add(self, t: float, busy_s: float) -> None:
+        """A tick at vehicle time ``t`` that took ``busy_s`` of wall time."""
+        start = self._start_s
+        if not t >= start:             # the first tick, or the clock restarted (a new run)
+            self._start_s, self._busy_s = t, 0.0
+        elif t - start >= self.span_s:
+            self.load = self._busy_s / (t - start)
+            self._start_s, self._busy_s = t, 0.0
+        self._busy_s += busy_s
+
+
 class RunLog:
     """Per-iteration estimate, reference, tau, thrusts, current estimate, cost: streamed to
     ``DIR/autopilot.rows`` during the run, assembled into ``autopilot.npz`` at the end
@@ -162,6 +188,7 @@ class Runtime:
         self.sensors_silent = False
         self.last_idle_heartbeat = 0.0
         self.read_at = math.nan                # perf_counter when the link's input was read
+        self.loop_load = LoopLoad()
 
     @property
     def vehicle(self) -> Vehicle:
@@ -188,16 +215,15 @@ class Runtime:
         self._tick(imu)
 
     def _tick(self, imu: ImuSample) -> None:
-        """Estimate, read the ESCs, one step of the vehicle core, control and allocate, command
-        the thrusters, log, report."""
+        """Estimate, one step of the vehicle core on the ESCs' last reports, control and
+        allocate, command the thrusters, read the ESCs, log, report."""
         t = imu.time_s
         wall = self.clock()
         self._sensors_back(wall)
         start = time.perf_counter()
         est = self.pipeline.estimate_step(imu, self.pending)
         self.pending = []
-        self.output.poll(t)
-        escs = self.output.reports(t)
+        escs = self.output.reports(t)          # as read after the last tick's command
         step = self.core.step(t, est, escs, self._ground_input(wall),
                               self.pipeline.sensor_health.states())
         if step.setpoint.reset_faults:         # disarmed: faulted ESCs may be tried again
@@ -208,9 +234,12 @@ class Runtime:
         self.last_tick_s, self.last_commands = t, commands
         self.output.send(t, commands, self.vehicle.armed)
         answer_us = (time.perf_counter() - self.read_at) * 1e6
+        self.output.poll(t)   # the ESCs' feedback, read off the sensor-to-command path
         self.iterations += 1
         self.log.add(t, self.pipeline, cost_us, answer_us)
         self._report(t, step.events, commands, alloc.saturated, escs)
+        began = self.read_at if isfinite(self.read_at) else start   # no link: the runner
+        self.loop_load.add(t, time.perf_counter() - began)
 
     def _ground_input(self, wall: float) -> GroundInput:
         return self.surface.ground_input(wall) if self.surface is not None else NO_GROUND
@@ -223,7 +252,8 @@ class Runtime:
         if self.surface is None:
             return
         self.gcs.send_all(self.surface.report(t, events, commands, saturated, escs,
-                                              self.core.health.timeout_s), t)
+                                              self.core.health.timeout_s,
+                                              self.loop_load.load), t)
 
     def _serve_gcs(self, readable: bool = True) -> None:
         """``readable`` False: a select has just found the GCS socket empty."""

@@ -88,6 +88,9 @@ def test_launcher_closes_the_loop_and_writes_logs(procs, tmp_path):
     assert heartbeats, "no HEARTBEAT in gcs.tlog"
     assert all(m.type == MAV_TYPE_SUBMARINE and m.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
                for m in heartbeats), [(m.type, m.autopilot) for m in heartbeats]
+    # the loop's busy share of its vehicle time, per mille, once its first second is done
+    loads = [m.load for m in read_tlog(tlog) if m.get_type() == "SYS_STATUS"]
+    assert loads and 0 < max(loads) <= 1000, loads
     assert wait_gone(str(log_dir)) == [], "the launcher left a process behind"
 
 

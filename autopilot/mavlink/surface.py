@@ -141,9 +141,10 @@ class GcsSurface:
         return out
 
     def report(self, t: float, events: list, commands, saturated: bool, escs,
-               esc_timeout_s: float) -> list:
+               esc_timeout_s: float, load: float = 0.0) -> list:
         """This tick's events, the saturation notice, and the telemetry due. ``escs``: the
-        output's ThrusterReports (None: no ESC feedback, HIL)."""
+        output's ThrusterReports (None: no ESC feedback, HIL); ``load``: the main loop's,
+        0..1 (runtime.LoopLoad)."""
         self._text_time = t
         out = self.encode_events(events)
         self.saturation.add(t, saturated)
@@ -153,14 +154,14 @@ class GcsSurface:
                                             if notice else "Thrust back within limits")])
 
         def snapshot() -> Snapshot:             # built only when telemetry reads it
-            return self._snapshot(t, commands, saturated, escs, esc_timeout_s)
+            return self._snapshot(t, commands, saturated, escs, esc_timeout_s, load)
 
         if self.telemetry.quiet(t, snapshot):
             return out
         return out + self.telemetry.due(t, snapshot())
 
     def _snapshot(self, t: float, commands, saturated: bool, escs,
-                  esc_timeout_s: float) -> Snapshot:
+                  esc_timeout_s: float, load: float) -> Snapshot:
         """What the telemetry of tick ``t`` reads."""
         core = self.core
         lat, lon = core.home_lat_lon
@@ -173,7 +174,7 @@ class GcsSurface:
                         esc_bus=self.esc_bus, esc_timeout_s=esc_timeout_s,
                         sensors=sensor_status(core), saturation=self.saturation.fraction,
                         depth_sensor=core.depth_sensor, rangefinder=_range(core),
-                        rc_channels=lambda: core.rc.pwm(t),
+                        rc_channels=lambda: core.rc.pwm(t), load=load,
                         **_power_fields(core, escs))
 
     def idle_status(self, t: float) -> list:
