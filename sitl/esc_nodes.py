@@ -40,19 +40,27 @@ def status_period_s(status_rate_hz: float) -> float:
 class Periodic:
     """A fixed-rate schedule on the caller's clock: ``due(now_s)`` is True once per period.
 
-    The first call is due at once; later ones keep the phase (period after period) unless the
-    clock jumped by more than a period either way, which restarts the schedule from ``now_s``.
+    The first call is due at once, or ``delay_s`` (0 <= delay < period) after it; later ones
+    keep the phase (period after period) unless the clock jumped by more than a period either
+    way, which restarts the schedule from ``now_s``.
     """
 
-    def __init__(self, period_s: float):
+    def __init__(self, period_s: float, delay_s: float = 0.0):
         if not period_s > 0.0:
             raise ValueError(f"period must be > 0 s, got {period_s}")
+        if not 0.0 <= delay_s < period_s:
+            raise ValueError(f"delay must be in [0, period), got {delay_s} s")
         self.period_s = period_s
+        self.delay_s = delay_s
         self.started = False
         self.next_s = 0.0             # a float, never None: compiled, it stays unboxed
 
     def due(self, now_s: float) -> bool:
         nxt, period = self.next_s, self.period_s
+        if not self.started and self.delay_s > 0.0:
+            self.started = True
+            self.next_s = now_s + self.delay_s
+            return False
         if not self.started or now_s < nxt - period - _TIME_EPS_S or now_s >= nxt + period:
             self.started = True
             self.next_s = now_s + period          # first call, or the clock jumped
@@ -148,12 +156,13 @@ class SimEsc:
 
 
 class _Node:
-    """One ESC's DroneCAN node state: schedules and per-data-type transfer ids."""
+    """One ESC's DroneCAN node state: schedules and per-data-type transfer ids. ``phase``
+    (0..1): where in each period its broadcasts fall, after the first publish."""
 
-    def __init__(self, esc: SimEsc, status_period_s: float):
+    def __init__(self, esc: SimEsc, status_period_s: float, phase: float = 0.0):
         self.esc = esc
-        self.status_due = Periodic(status_period_s)
-        self.node_status_due = Periodic(NODE_STATUS_PERIOD_S)
+        self.status_due = Periodic(status_period_s, phase * status_period_s)
+        self.node_status_due = Periodic(NODE_STATUS_PERIOD_S, phase * NODE_STATUS_PERIOD_S)
         self.status_tid = 0
         self.node_status_tid = 0
         self.start_s: float | None = None      # the first publish: uptime 0
@@ -164,7 +173,10 @@ class EscBus:
 
     ``service`` takes the RawCommands from ``autopilot_node_id``, ``outputs`` gives what each ESC
     drives (in ``esc_indices`` order), ``publish_status`` broadcasts the telemetry the simulator
-    hands it. The bus is the caller's: EscBus never opens or shuts it.
+    hands it. The nodes' broadcasts are spread over each period (node j of n at j/n of it), as
+    ESCs with clocks of their own send theirs: not all six Status in one tick, which made every
+    tenth of a second a burst of 18 frames for the hub to write and the autopilot to read. The
+    bus is the caller's: EscBus never opens or shuts it.
     """
 
     def __init__(self, bus: can.BusABC, esc_indices: Sequence[int], node_id_base: int = 20,
@@ -179,7 +191,8 @@ class EscBus:
         self.esc_indices = indices
         self.autopilot_node_id = int(autopilot_node_id)
         self.escs = {k: SimEsc(k, node_id_base + k, watchdog_s) for k in indices}
-        self._nodes = [_Node(self.escs[k], period_s) for k in indices]
+        self._nodes = [_Node(self.escs[k], period_s, j / len(indices))
+                       for j, k in enumerate(indices)]
         self.reassembler = codec.Reassembler(fast=True)
         self.reader = codec.BusReader(bus, self.reassembler)
         # the hub's node bus takes a transfer's bytes (sitl/socketcand_hub.py): no can.Message

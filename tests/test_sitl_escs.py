@@ -220,6 +220,30 @@ def test_periodic_keeps_phase_and_restarts_after_a_jump():
     assert p.due(1.0) and not p.due(1.05)                            # the clock went back
 
 
+def test_a_delayed_periodic_keeps_its_phase():
+    p = Periodic(0.1, delay_s=0.05)
+    ticks = [k * STEP_S for k in range(100)]
+    assert [t for t in ticks if p.due(t)] == pytest.approx([0.05 + 0.1 * k for k in range(5)])
+    with pytest.raises(ValueError):
+        Periodic(0.1, delay_s=0.1)
+
+
+def test_the_escs_status_is_spread_over_its_period(buses):
+    """Six ESCs at 10 Hz: one Status a 1/60 s, never six in one tick; each ESC every 0.1 s."""
+    _, b = buses
+    escs = EscBus(b, esc_indices=range(6))
+    sent = {}
+    for k in range(200):                           # 1 s at 200 Hz
+        t = k * STEP_S
+        before = escs.tx_frames
+        escs.publish_status(t, [1000.0] * 6, [2.0] * 6, 16.0)
+        sent[k] = escs.tx_frames - before
+    status_frames = 3                              # esc.Status: a three-frame transfer
+    busiest = max(n for k, n in sent.items() if k > 0)
+    assert busiest <= status_frames + 1            # one Status, maybe one NodeStatus
+    assert sum(sent.values()) == 6 * 10 * status_frames + 6     # and the six 1 Hz NodeStatus
+
+
 # -- battery -------------------------------------------------------------------------------------
 
 def test_battery_sags_under_load_and_with_discharge():

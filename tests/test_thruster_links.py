@@ -67,8 +67,9 @@ def test_raw_command_and_status_cross_processes_through_the_hub(procs):
         assert escs.last_command_tid == out.last_sequence
         got = escs.outputs(1.0)
         assert got == pytest.approx([0.5, -0.25, -0.75, 0.0, 1.0, -1.0], abs=1e-3)
-        escs.publish_status(1.0, [1000, -900, 0, 0, 3800, -3800], [3.0] * 6, 15.8)
-        assert _until(lambda: (out.poll(1.0), len(out.escs))[1] == 6)
+        for k in range(20):     # a period: the six ESCs' Status fall at their own phases
+            escs.publish_status(1.0 + k * 0.005, [1000, -900, 0, 0, 3800, -3800], [3.0] * 6, 15.8)
+        assert _until(lambda: (out.poll(1.1), len(out.escs))[1] == 6)
         reports = out.reports(1.0)
         assert reports[0].rpm == 1000 and reports[1].rpm == 900    # reversed ESC, thruster sense
         assert reports[4].voltage_v == pytest.approx(15.8, abs=0.01)
