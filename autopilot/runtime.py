@@ -5,9 +5,9 @@ Time is the sensor time: one iteration runs on each HIL_SENSOR (the IMU sample t
 lockstep tick), after the fixes and DVL samples that came with it. The wall clock is read only
 to measure the iteration's cost, for the ground-station protocols' timeouts, and to notice
 that no sensor data comes at all (then: zero thrust, and a HEARTBEAT kept going without ticks).
-Each tick also reads the thruster output's ESC feedback (after its command is sent: the read,
-a burst of six ESCs' Status every tenth of a second, is off the path from sensor to command; the
-next tick acts on it) and re-allocates around a thruster that went silent or faulted.
+Each tick also reads the thruster output's ESC feedback (after its command is sent, off the
+path from sensor to command; the next tick acts on it) and re-allocates around a thruster that
+went silent or faulted.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The model's scalar helpers that run on every tick (compiled with mypyc, config/compiled.py):
-the heading wrap ``ssa``, the input checks ``isfinite`` and ``finite``, ``unit_clip`` and n(nu) = C(nu) nu +
-D(nu) nu + g in scalar form (Eq. 7-9). ``autopilot.model`` re-exports them with its matrices;
+the heading wrap ``ssa``, the input checks ``isfinite`` and ``finite``, ``unit_clip`` and
+n(nu) = C(nu) nu + D(nu) nu + g in scalar form (Eq. 7-9). ``autopilot.model`` re-exports them with its matrices;
 the compiled modules call these directly, as native calls.
 """
 from __future__ import annotations

@@ -7,10 +7,12 @@ nothing of the run is left.
 
 A trial starts the launcher (no ``--log``, TMPDIR a private folder), waits until the target
 runs, sleeps a random time (uniform up to ``--max-delay-s``), kills the target with SIGKILL and
-checks (the run paced, ``paced_speedup``, so that the kill lands while it flies): no process of the run (the launcher and every process whose environment names it)
-is left 2 s later; the private TMPDIR is empty (no temporary folder, no log stream); with
-``--state DIR`` (given to the launcher), every parameter file there parses and is as before
-the campaign, and no temporary file of an interrupted write is left. Whatever is left is killed before the next trial.
+checks (the run paced, ``paced_speedup``, so that the kill lands while it flies): no process
+of the run (the launcher and every process whose environment names it) is left 2 s later; the
+private TMPDIR is empty (no temporary folder, no log stream); with ``--state DIR`` (given to
+the launcher), every parameter file there parses and is as before the campaign, and no
+temporary file of an interrupted write is left. Whatever is left is killed before the next
+trial.
 """
 from __future__ import annotations
 

@@ -57,13 +57,13 @@ class Periodic:
 
     def due(self, now_s: float) -> bool:
         nxt, period = self.next_s, self.period_s
-        if not self.started and self.delay_s > 0.0:
+        if not self.started:
             self.started = True
-            self.next_s = now_s + self.delay_s
-            return False
-        if not self.started or now_s < nxt - period - _TIME_EPS_S or now_s >= nxt + period:
-            self.started = True
-            self.next_s = now_s + period          # first call, or the clock jumped
+            delayed = self.delay_s > 0.0
+            self.next_s = now_s + (self.delay_s if delayed else period)
+            return not delayed
+        if now_s < nxt - period - _TIME_EPS_S or now_s >= nxt + period:
+            self.next_s = now_s + period          # the clock jumped: restart from now
             return True
         if now_s < nxt - _TIME_EPS_S:
             return False
